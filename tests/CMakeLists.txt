@@ -1,0 +1,16 @@
+find_package(doctest REQUIRED)
+
+# One doctest executable per area; each area folder lists its sources in its own CMakeLists.txt.
+function(dvs_add_test name)
+  add_executable(${name} ${PROJECT_SOURCE_DIR}/tests/doctest_main.cpp ${ARGN})
+  target_link_libraries(${name} PRIVATE dvs::dvs dvs_project_flags doctest::doctest)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  target_compile_definitions(${name} PRIVATE DVS_TEST_DATA="${PROJECT_SOURCE_DIR}/tests/data" DVS_ENABLE_ASSERT=1)
+  add_test(NAME ${name} COMMAND ${name})
+endfunction()
+
+foreach(area core layers net train io data eval pipeline cli compile_fail consumer)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+    add_subdirectory(${area})
+  endif()
+endforeach()
