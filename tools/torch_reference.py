@@ -774,17 +774,17 @@ def scene_grids(gen, n, voxel_sizes, grid):
     for i in range(n):
         half = max(voxel_sizes) * grid / 2
         u = rng.uniform(-half, half, size=(60000, 2))
-        slope = rng.normal(0, 0.05, size=2)
-        ground = np.c_[u, u @ slope + rng.normal(0, 0.01, len(u))]
-        wall_x = rng.uniform(-0.5, 0.5) * half
-        w = rng.uniform([-half, 0], [half, half], size=(20000, 2))
+        slope = rng.normal(0, 0.02, size=2)
+        ground = np.c_[u, u @ slope + rng.normal(0, 0.003, len(u))]
+        wall_x, wall_y = rng.uniform(-0.5, 0.5, 2) * half
+        w = rng.uniform([wall_y - 0.6, 0], [wall_y + 0.6, 1.0], size=(20000, 2))
         wall = np.c_[np.full(len(w), wall_x), w]
         t = rng.uniform(0, 2 * np.pi, 3000)
-        pole = np.c_[0.1 * np.cos(t) + rng.uniform(-half, half) / 2, 0.1 * np.sin(t), rng.uniform(0, half, 3000)]
+        pole = np.c_[0.06 * np.cos(t) + rng.uniform(-half, half) / 2, 0.06 * np.sin(t), rng.uniform(0, half, 3000)]
         s = rng.normal(size=(5000, 3))
-        ball = s / np.linalg.norm(s, axis=1, keepdims=True) * 0.3 + rng.uniform(-half, half, 3) / 2
+        ball = s / np.linalg.norm(s, axis=1, keepdims=True) * 0.2 + rng.uniform(-half, half, 3) / 2
         pts = np.concatenate([ground, wall, pole, ball])
-        centre = np.array([rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-0.2, 0.5)])
+        centre = np.array([rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(0.0, 1.0)])
         for k, d in enumerate(voxel_sizes):
             idx = np.floor((pts - centre) / d).astype(np.int64) + grid // 2
             keep = np.all((idx >= 0) & (idx < grid), axis=1)
@@ -827,10 +827,12 @@ def cmd_check_forward(args):
             print(f"dvs-forward failed (exit {proc.returncode}):\n{proc.stdout}{proc.stderr}", file=sys.stderr)
             return 1
         got = np.load(lpath)
-    t0 = time.perf_counter()
     with torch.no_grad():
+        # PyTorch's own float32 result shows what this metric gives a correct float32 implementation.
+        base = model(torch.from_numpy(grids).float()).numpy()
+        t0 = time.perf_counter()
         want = model.double()(torch.from_numpy(grids).double()).numpy()
-    t_ref = time.perf_counter() - t0
+        t_ref = time.perf_counter() - t0
     if got.shape != want.shape or got.dtype != np.float32:
         print(f"dvs-forward wrote {got.dtype} {list(got.shape)}, expected float32 {list(want.shape)}",
               file=sys.stderr)
@@ -838,8 +840,9 @@ def cmd_check_forward(args):
     err = max_rel_error(got, want)
     ok = err <= args.tolerance
     print(f"dvs-forward {t_dvs:.2f} s (whole process), PyTorch float64 reference {t_ref:.2f} s")
-    print(f"logits range [{want.min():.4g}, {want.max():.4g}]; max relative error {err:.3e} "
-          f"(tolerance {args.tolerance:g}): {'PASS' if ok else 'FAIL'}")
+    print(f"logits range [{want.min():.4g}, {want.max():.4g}]; PyTorch float32 max relative error "
+          f"{max_rel_error(base, want):.3e}")
+    print(f"dvs-forward max relative error {err:.3e} (tolerance {args.tolerance:g}): {'PASS' if ok else 'FAIL'}")
     return 0 if ok else 1
 
 
