@@ -1,0 +1,103 @@
+#pragma once
+/// \file
+/// CellHashMap: integer 3-D cell coordinates -> a dense slot number 0, 1, 2, ... in order of first
+/// insertion. Open addressing with linear probing on a power-of-two table kept at most half full.
+///
+/// Subsampling and the spatial index both bucket millions of points by cell; std::unordered_map
+/// allocates a node per cell and is several times slower for this.
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "dvs/core/error.hpp"
+#include "dvs/core/index.hpp"
+
+namespace dvs {
+
+/// Packs cell coordinates of up to 21 bits each (signed, |c| < 2^20) into one 64-bit key.
+inline constexpr std::int64_t cell_coordinate_limit = std::int64_t{1} << 20;
+
+class CellHashMap {
+ public:
+  /// `expected_cells` only sizes the first table; it grows as needed.
+  explicit CellHashMap(index_t expected_cells = 16) { rehash(capacity_for(expected_cells)); }
+
+  /// Slot of the cell, inserting it (with the next slot number) when new.
+  /// Coordinates must satisfy |c| < cell_coordinate_limit (callers check; see pack()).
+  index_t insert(std::int64_t ix, std::int64_t iy, std::int64_t iz) {
+    if (2 * (size_ + 1) > static_cast<index_t>(keys_.size())) rehash(2 * keys_.size());
+    const std::uint64_t key = pack(ix, iy, iz);
+    std::size_t pos = hash(key) & mask_;
+    while (true) {
+      if (keys_[pos] == empty_key) {
+        keys_[pos] = key;
+        slots_[pos] = size_;
+        return size_++;
+      }
+      if (keys_[pos] == key) return slots_[pos];
+      pos = (pos + 1) & mask_;
+    }
+  }
+
+  /// Slot of the cell, or -1 when it holds no point.
+  index_t find(std::int64_t ix, std::int64_t iy, std::int64_t iz) const {
+    if (!in_range(ix) || !in_range(iy) || !in_range(iz)) return -1;
+    const std::uint64_t key = pack(ix, iy, iz);
+    std::size_t pos = hash(key) & mask_;
+    while (true) {
+      if (keys_[pos] == key) return slots_[pos];
+      if (keys_[pos] == empty_key) return -1;
+      pos = (pos + 1) & mask_;
+    }
+  }
+
+  /// Number of distinct cells inserted.
+  index_t size() const { return size_; }
+
+  static bool in_range(std::int64_t c) { return c > -cell_coordinate_limit && c < cell_coordinate_limit; }
+
+ private:
+  // All-ones never results from pack(): the top bit stays clear.
+  static constexpr std::uint64_t empty_key = ~std::uint64_t{0};
+
+  static std::uint64_t pack(std::int64_t ix, std::int64_t iy, std::int64_t iz) {
+    constexpr std::uint64_t bias = static_cast<std::uint64_t>(cell_coordinate_limit);
+    constexpr std::uint64_t bits = 0x1FFFFF;
+    return ((static_cast<std::uint64_t>(ix) + bias) & bits) << 42 |
+           ((static_cast<std::uint64_t>(iy) + bias) & bits) << 21 |
+           ((static_cast<std::uint64_t>(iz) + bias) & bits);
+  }
+  static std::uint64_t hash(std::uint64_t key) {
+    key ^= key >> 31;
+    key *= 0x7FB5D329728EA185ULL;
+    key ^= key >> 27;
+    key *= 0x81DADEF4BC2DD44DULL;
+    return key ^ (key >> 33);
+  }
+  static std::size_t capacity_for(index_t cells) {
+    std::size_t capacity = 16;
+    while (capacity < 2 * static_cast<std::size_t>(cells > 0 ? cells : 1)) capacity *= 2;
+    return capacity;
+  }
+  void rehash(std::size_t capacity) {
+    std::vector<std::uint64_t> old_keys(capacity, empty_key);
+    std::vector<index_t> old_slots(capacity, -1);
+    old_keys.swap(keys_);
+    old_slots.swap(slots_);
+    mask_ = capacity - 1;
+    for (std::size_t i = 0; i < old_keys.size(); ++i) {
+      if (old_keys[i] == empty_key) continue;
+      std::size_t pos = hash(old_keys[i]) & mask_;
+      while (keys_[pos] != empty_key) pos = (pos + 1) & mask_;
+      keys_[pos] = old_keys[i];
+      slots_[pos] = old_slots[i];
+    }
+  }
+
+  std::vector<std::uint64_t> keys_;
+  std::vector<index_t> slots_;
+  std::size_t mask_ = 0;
+  index_t size_ = 0;
+};
+
+}  // namespace dvs

@@ -1,0 +1,418 @@
+#pragma once
+/// \file
+/// ClassMap: a dataset's raw label ids -> training class 0..Nc-1 -> name -> RGB colour.
+///
+/// A raw id the map does not list, or lists with class -1, is *ignored*: class_of() returns -1 and
+/// such points are neither trained on nor scored. Built-in maps cover the datasets the project
+/// knows (see builtin_names() and docs/data.md); others come from CSV files:
+///
+///     raw_id,class_index,name,r,g,b        (header optional; '#' lines and blank lines skipped)
+///     1203,0,ground,150,110,70
+///     1004,-1,ignore                       (colour optional; class -1 lists an ignored id)
+///
+/// The header may also name the columns `fine_id`/`id`/`raw` and `class`/`train_id`/`class_name`
+/// (the form of oakland3d/classmap-5.csv); columns are then found by name, and a missing colour
+/// gets the built-in palette. Every class index 0..Nc-1 must occur, with one name (and one colour).
+#include <algorithm>
+#include <array>
+#include <cctype>
+#include <charconv>
+#include <cstdint>
+#include <fstream>
+#include <initializer_list>
+#include <span>
+#include <sstream>
+#include <string>
+#include <string_view>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include "dvs/core/error.hpp"
+#include "dvs/core/index.hpp"
+
+namespace dvs {
+
+using Colour = std::array<std::uint8_t, 3>;
+
+class ClassMap {
+ public:
+  /// One raw id and the class it trains (-1: ignored).
+  struct Entry {
+    std::int32_t raw_id;
+    std::int32_t class_index;
+  };
+
+  ClassMap() = default;
+
+  /// Builds a map from class names (index = position), their colours and the raw-id entries.
+  /// Throws dvs::error on duplicate raw ids, class indices out of range, or unused classes.
+  ClassMap(std::vector<std::string> names, std::vector<Colour> colours, std::vector<Entry> entries)
+      : names_(std::move(names)), colours_(std::move(colours)), entries_(std::move(entries)) {
+    finish("ClassMap");
+  }
+
+  /// Names accepted by builtin().
+  static std::vector<std::string> builtin_names() {
+    return {"oakland3d-5", "semantickitti", "scannet20", "semantic3d", "paris_lille3d", "s3dis", "synthetic_street"};
+  }
+
+  /// A built-in map by name (see builtin_names(); docs/data.md lists every id of each).
+  static ClassMap builtin(std::string_view name);
+
+  /// Reads a CSV class map; errors name the file and line.
+  static ClassMap load(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) fail("ClassMap::load", "cannot open '" + path + "'");
+    std::ostringstream text;
+    text << in.rdbuf();
+    return parse(text.str(), path);
+  }
+
+  /// Parses CSV text; `source` names it in error messages ("source:line: ...").
+  static ClassMap parse(std::string_view text, std::string_view source);
+
+  /// The map as CSV text (header `raw_id,class_index,name,r,g,b`), entries by raw id; parse() reads it back.
+  std::string to_csv() const {
+    std::string out = "raw_id,class_index,name,r,g,b\n";
+    for (const auto& e : entries_) {
+      out += std::to_string(e.raw_id) + "," + std::to_string(e.class_index) + ",";
+      if (e.class_index < 0) {
+        out += "ignore\n";
+        continue;
+      }
+      const auto c = static_cast<std::size_t>(e.class_index);
+      out += names_[c] + "," + std::to_string(colours_[c][0]) + "," + std::to_string(colours_[c][1]) + "," +
+             std::to_string(colours_[c][2]) + "\n";
+    }
+    return out;
+  }
+
+  /// Writes to_csv() to `path`.
+  void save(const std::string& path) const {
+    std::ofstream out(path, std::ios::binary);
+    if (!out) fail("ClassMap::save", "cannot write '" + path + "'");
+    out << to_csv();
+    if (!out) fail("ClassMap::save", "writing '" + path + "' failed");
+  }
+
+  index_t num_classes() const { return static_cast<index_t>(names_.size()); }
+  /// Training class of a raw id, -1 when ignored.
+  std::int32_t class_of(std::int64_t raw_id) const {
+    if (raw_id >= lut_base_ && raw_id - lut_base_ < static_cast<std::int64_t>(lut_.size()))
+      return lut_[static_cast<std::size_t>(raw_id - lut_base_)];
+    if (!lut_.empty()) return -1;  // the table spans every listed id
+    const auto it = std::lower_bound(entries_.begin(), entries_.end(), raw_id,
+                                     [](const Entry& e, std::int64_t id) { return e.raw_id < id; });
+    return (it != entries_.end() && it->raw_id == raw_id) ? it->class_index : -1;
+  }
+  const std::string& name(index_t c) const { return names_.at(static_cast<std::size_t>(c)); }
+  Colour colour(index_t c) const { return colours_.at(static_cast<std::size_t>(c)); }
+  /// Index of the class with this name, -1 when none.
+  index_t find(std::string_view class_name) const {
+    for (std::size_t c = 0; c < names_.size(); ++c)
+      if (names_[c] == class_name) return static_cast<index_t>(c);
+    return -1;
+  }
+  /// Every listed raw id, by increasing id (ignored ones with class -1).
+  const std::vector<Entry>& entries() const { return entries_; }
+  const std::vector<std::string>& names() const { return names_; }
+
+  /// Class indices of raw labels (-1 for ignored ids).
+  std::vector<std::int32_t> apply(std::span<const std::int32_t> labels) const {
+    std::vector<std::int32_t> out(labels.size());
+    for (std::size_t i = 0; i < labels.size(); ++i) out[i] = class_of(labels[i]);
+    return out;
+  }
+
+  /// A distinct, readable colour for class c of a map without colours.
+  static Colour palette(index_t c) {
+    static constexpr std::array<Colour, 20> colours{{{31, 119, 180}, {255, 127, 14}, {44, 160, 44},  {214, 39, 40},
+                                                     {148, 103, 189}, {140, 86, 75},  {227, 119, 194}, {127, 127, 127},
+                                                     {188, 189, 34},  {23, 190, 207}, {174, 199, 232}, {255, 187, 120},
+                                                     {152, 223, 138}, {255, 152, 150}, {197, 176, 213}, {196, 156, 148},
+                                                     {247, 182, 210}, {199, 199, 199}, {219, 219, 141}, {158, 218, 229}}};
+    return colours[static_cast<std::size_t>(c) % colours.size()];
+  }
+
+ private:
+  void finish(std::string_view where) {
+    const auto nc = static_cast<std::int32_t>(names_.size());
+    if (colours_.size() != names_.size())
+      fail(where, std::to_string(names_.size()) + " class names but " + std::to_string(colours_.size()) + " colours");
+    std::sort(entries_.begin(), entries_.end(), [](const Entry& a, const Entry& b) { return a.raw_id < b.raw_id; });
+    std::vector<bool> used(names_.size(), false);
+    for (std::size_t i = 0; i < entries_.size(); ++i) {
+      if (i > 0 && entries_[i].raw_id == entries_[i - 1].raw_id)
+        fail(where, "raw id " + std::to_string(entries_[i].raw_id) + " is listed twice");
+      if (entries_[i].class_index < -1 || entries_[i].class_index >= nc)
+        fail(where, "raw id " + std::to_string(entries_[i].raw_id) + " maps to class " +
+                        std::to_string(entries_[i].class_index) + ", outside -1.." + std::to_string(nc - 1));
+      if (entries_[i].class_index >= 0) used[static_cast<std::size_t>(entries_[i].class_index)] = true;
+    }
+    for (std::size_t c = 0; c < used.size(); ++c)
+      if (!used[c]) fail(where, "class " + std::to_string(c) + " ('" + names_[c] + "') has no raw id");
+    // A dense table makes apply() one load per point; ids spread wider fall back to binary search.
+    lut_.clear();
+    lut_base_ = 0;
+    if (!entries_.empty()) {
+      const std::int64_t span = static_cast<std::int64_t>(entries_.back().raw_id) - entries_.front().raw_id + 1;
+      if (span <= (std::int64_t{1} << 20)) {
+        lut_base_ = entries_.front().raw_id;
+        lut_.assign(static_cast<std::size_t>(span), -1);
+        for (const auto& e : entries_) lut_[static_cast<std::size_t>(e.raw_id - lut_base_)] = e.class_index;
+      }
+    }
+  }
+
+  std::vector<std::string> names_;
+  std::vector<Colour> colours_;
+  std::vector<Entry> entries_;
+  std::vector<std::int32_t> lut_;
+  std::int64_t lut_base_ = 0;
+};
+
+namespace detail {
+
+inline std::string_view trim(std::string_view s) {
+  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.front()))) s.remove_prefix(1);
+  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.back()))) s.remove_suffix(1);
+  return s;
+}
+
+inline std::vector<std::string_view> split_csv(std::string_view line) {
+  std::vector<std::string_view> fields;
+  while (true) {
+    const auto comma = line.find(',');
+    fields.push_back(trim(line.substr(0, comma)));
+    if (comma == std::string_view::npos) return fields;
+    line.remove_prefix(comma + 1);
+  }
+}
+
+inline bool parse_int(std::string_view s, std::int64_t& value) {
+  if (!s.empty() && s.front() == '+') s.remove_prefix(1);
+  const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), value);
+  return ec == std::errc() && end == s.data() + s.size() && !s.empty();
+}
+
+inline std::string lower(std::string_view s) {
+  std::string out(s);
+  for (auto& ch : out) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  return out;
+}
+
+}  // namespace detail
+
+inline ClassMap ClassMap::parse(std::string_view text, std::string_view source) {
+  // Column positions; the defaults are the header-less order raw,class,name,r,g,b.
+  int col_raw = 0, col_class = 1, col_name = 2, col_r = 3, col_g = 4, col_b = 5;
+  bool header_seen = false, data_seen = false;
+  std::vector<std::string> names;
+  std::vector<Colour> colours;
+  std::vector<bool> has_colour;
+  std::vector<std::int64_t> first_line;  // per class: line that named it
+  std::vector<Entry> entries;
+  std::unordered_map<std::int64_t, std::int64_t> line_of_raw;
+  std::int64_t line_number = 0;
+  while (!text.empty()) {
+    ++line_number;
+    const auto eol = text.find('\n');
+    std::string_view line = text.substr(0, eol);
+    text = eol == std::string_view::npos ? std::string_view{} : text.substr(eol + 1);
+    line = detail::trim(line);
+    if (line.empty() || line.front() == '#') continue;
+    const auto fields = detail::split_csv(line);
+    std::int64_t probe = 0;
+    if (!header_seen && !data_seen && !detail::parse_int(fields[0], probe)) {
+      header_seen = true;
+      col_raw = col_class = col_name = col_r = col_g = col_b = -1;
+      for (std::size_t i = 0; i < fields.size(); ++i) {
+        const std::string f = detail::lower(fields[i]);
+        const int c = static_cast<int>(i);
+        if (f == "raw_id" || f == "fine_id" || f == "id" || f == "raw" || f == "label") col_raw = c;
+        else if (f == "class_index" || f == "class" || f == "train_id" || f == "index") col_class = c;
+        else if (f == "name" || f == "class_name") col_name = c;
+        else if (f == "r" || f == "red") col_r = c;
+        else if (f == "g" || f == "green") col_g = c;
+        else if (f == "b" || f == "blue") col_b = c;
+      }
+      if (col_raw < 0 || col_class < 0 || col_name < 0)
+        fail_at_line(source, line_number,
+                     "header must name a raw id column (raw_id or fine_id), a class column (class_index) "
+                     "and a name column (name or class_name)");
+      if ((col_r < 0) != (col_g < 0) || (col_r < 0) != (col_b < 0))
+        fail_at_line(source, line_number, "header names some but not all of the colour columns r, g, b");
+      continue;
+    }
+    data_seen = true;
+    const auto field = [&](int col) -> std::string_view {
+      return col >= 0 && col < static_cast<int>(fields.size()) ? fields[static_cast<std::size_t>(col)] : std::string_view{};
+    };
+    const int needed = std::max({col_raw, col_class, col_name});
+    if (static_cast<int>(fields.size()) <= needed)
+      fail_at_line(source, line_number, "expected at least " + std::to_string(needed + 1) + " comma-separated fields, got " +
+                                            std::to_string(fields.size()));
+    std::int64_t raw = 0, cls = 0;
+    if (!detail::parse_int(field(col_raw), raw) || raw < INT32_MIN || raw > INT32_MAX)
+      fail_at_line(source, line_number, "expected an integer raw id, got '" + std::string(field(col_raw)) + "'");
+    if (!detail::parse_int(field(col_class), cls) || cls < -1 || cls > 65535)
+      fail_at_line(source, line_number,
+                   "expected a class index in -1..65535, got '" + std::string(field(col_class)) + "'");
+    const std::string_view name = field(col_name);
+    if (const auto [it, fresh] = line_of_raw.emplace(raw, line_number); !fresh)
+      fail_at_line(source, line_number,
+                   "raw id " + std::to_string(raw) + " already listed on line " + std::to_string(it->second));
+    entries.push_back({static_cast<std::int32_t>(raw), static_cast<std::int32_t>(cls)});
+    if (cls < 0) continue;  // an ignored id: its name and colour carry no meaning
+    if (name.empty()) fail_at_line(source, line_number, "class " + std::to_string(cls) + " needs a name");
+    const auto c = static_cast<std::size_t>(cls);
+    if (c >= names.size()) {
+      names.resize(c + 1);
+      colours.resize(c + 1);
+      has_colour.resize(c + 1, false);
+      first_line.resize(c + 1, 0);
+    }
+    if (names[c].empty()) {
+      names[c] = std::string(name);
+      first_line[c] = line_number;
+    } else if (names[c] != name) {
+      fail_at_line(source, line_number, "class " + std::to_string(cls) + " is named '" + std::string(name) +
+                                            "' here but '" + names[c] + "' on line " + std::to_string(first_line[c]));
+    }
+    const bool colour_given = col_r >= 0 && !field(col_r).empty();
+    if (colour_given) {
+      Colour rgb{};
+      const int cols[3] = {col_r, col_g, col_b};
+      for (int k = 0; k < 3; ++k) {
+        std::int64_t v = 0;
+        if (!detail::parse_int(field(cols[k]), v) || v < 0 || v > 255)
+          fail_at_line(source, line_number, "expected a colour component in 0..255, got '" + std::string(field(cols[k])) + "'");
+        rgb[static_cast<std::size_t>(k)] = static_cast<std::uint8_t>(v);
+      }
+      if (has_colour[c] && colours[c] != rgb)
+        fail_at_line(source, line_number, "class " + std::to_string(cls) + " has another colour on an earlier line");
+      colours[c] = rgb;
+      has_colour[c] = true;
+    }
+  }
+  for (std::size_t c = 0; c < names.size(); ++c) {
+    if (names[c].empty())
+      fail_at_line(source, line_number, "class indices must run 0..Nc-1 without gaps; class " + std::to_string(c) +
+                                            " never occurs");
+    if (!has_colour[c]) colours[c] = palette(static_cast<index_t>(c));
+  }
+  return ClassMap(std::move(names), std::move(colours), std::move(entries));
+}
+
+namespace detail {
+
+struct BuiltinClass {
+  const char* name;
+  Colour colour;
+};
+
+inline ClassMap make_class_map(std::initializer_list<BuiltinClass> classes,
+                               std::initializer_list<ClassMap::Entry> entries) {
+  std::vector<std::string> names;
+  std::vector<Colour> colours;
+  for (const auto& c : classes) {
+    names.emplace_back(c.name);
+    colours.push_back(c.colour);
+  }
+  return ClassMap(std::move(names), std::move(colours), std::vector<ClassMap::Entry>(entries));
+}
+
+// Paris-Lille-3D's coarse classes and the synthetic street share these names, order and colours
+// (the colours of synth/street_class.hpp);
+// raw 0 is "unclassified" in both and listed as ignored.
+inline ClassMap street_map() {
+  return make_class_map({{"ground", {170, 170, 170}}, {"building", {230, 120, 60}}, {"pole", {250, 230, 30}},
+                         {"bollard", {240, 60, 200}}, {"trash_can", {120, 60, 20}}, {"barrier", {60, 220, 230}},
+                         {"pedestrian", {230, 20, 20}}, {"car", {30, 60, 230}}, {"vegetation", {40, 170, 40}}},
+                        {{0, -1}, {1, 0}, {2, 1}, {3, 2}, {4, 3}, {5, 4}, {6, 5}, {7, 6}, {8, 7}, {9, 8}});
+}
+
+}  // namespace detail
+
+inline ClassMap ClassMap::builtin(std::string_view name) {
+  if (name == "oakland3d-5") {
+    // The 5-class protocol of Munoz et al. 2009, id for id as in oakland3d/classmap-5.csv.
+    return detail::make_class_map(
+        {{"ground", {150, 110, 70}}, {"facade", {200, 60, 50}}, {"vegetation", {40, 170, 40}},
+         {"pole", {250, 210, 0}}, {"wire", {0, 120, 255}}},
+        {{1000, -1}, {1001, -1}, {1002, -1}, {1003, -1}, {1004, 2},  {1005, -1}, {1100, 4},  {1101, 4},
+         {1102, 4},  {1103, 3},  {1104, -1}, {1105, -1}, {1106, -1}, {1107, -1}, {1108, -1}, {1109, -1},
+         {1110, 3},  {1111, -1}, {1112, -1}, {1113, -1}, {1114, -1}, {1115, -1}, {1116, -1}, {1117, -1},
+         {1118, -1}, {1119, -1}, {1200, 0},  {1201, -1}, {1202, 0},  {1203, 0},  {1204, -1}, {1205, -1},
+         {1206, 0},  {1207, -1}, {1300, 2},  {1301, 0},  {1302, 3},  {1303, 3},  {1304, -1}, {1305, -1},
+         {1306, 2},  {1400, 1},  {1401, 1},  {1402, -1}, {1403, -1}, {1404, -1}, {1405, -1}, {1406, -1},
+         {1407, -1}, {1408, -1}, {1409, -1}, {1410, -1}, {1411, -1}, {1412, 1},  {1413, -1}, {1500, -1},
+         {1501, -1}, {1600, -1}, {1601, -1}, {9999, -1}});
+  }
+  if (name == "semantickitti") {
+    // learning_map of semantic-kitti.yaml: training ids 1..19 become classes 0..18, training id 0
+    // (unlabeled, outlier, other-structure, other-object) is ignored. Raw = label & 0xFFFF.
+    return detail::make_class_map(
+        {{"car", {100, 150, 245}},          {"bicycle", {100, 230, 245}},   {"motorcycle", {30, 60, 150}},
+         {"truck", {80, 30, 180}},          {"other-vehicle", {0, 0, 255}}, {"person", {255, 30, 30}},
+         {"bicyclist", {255, 40, 200}},     {"motorcyclist", {150, 30, 90}}, {"road", {255, 0, 255}},
+         {"parking", {255, 150, 255}},      {"sidewalk", {75, 0, 75}},      {"other-ground", {175, 0, 75}},
+         {"building", {255, 200, 0}},       {"fence", {255, 120, 50}},      {"vegetation", {0, 175, 0}},
+         {"trunk", {135, 60, 0}},           {"terrain", {150, 240, 80}},    {"pole", {255, 240, 150}},
+         {"traffic-sign", {255, 0, 0}}},
+        {{0, -1},   {1, -1},   {10, 0},   {11, 1},   {13, 4},   {15, 2},   {16, 4},   {18, 3},   {20, 4},
+         {30, 5},   {31, 6},   {32, 7},   {40, 8},   {44, 9},   {48, 10},  {49, 11},  {50, 12},  {51, 13},
+         {52, -1},  {60, 8},   {70, 14},  {71, 15},  {72, 16},  {80, 17},  {81, 18},  {99, -1},  {252, 0},
+         {253, 6},  {254, 5},  {255, 7},  {256, 4},  {257, 4},  {258, 3},  {259, 4}});
+  }
+  if (name == "scannet20") {
+    // The 20 benchmark classes from NYU40 ids; every other id 0..40 (0 = unannotated) is ignored.
+    auto map = detail::make_class_map(
+        {{"wall", {174, 199, 232}},   {"floor", {152, 223, 138}},   {"cabinet", {31, 119, 180}},
+         {"bed", {255, 187, 120}},    {"chair", {188, 189, 34}},    {"sofa", {140, 86, 75}},
+         {"table", {255, 152, 150}},  {"door", {214, 39, 40}},      {"window", {197, 176, 213}},
+         {"bookshelf", {148, 103, 189}}, {"picture", {196, 156, 148}}, {"counter", {23, 190, 207}},
+         {"desk", {247, 182, 210}},   {"curtain", {219, 219, 141}}, {"refrigerator", {255, 127, 14}},
+         {"shower curtain", {158, 218, 229}}, {"toilet", {44, 160, 44}}, {"sink", {112, 128, 144}},
+         {"bathtub", {227, 119, 194}}, {"otherfurniture", {82, 84, 163}}},
+        {{1, 0},   {2, 1},   {3, 2},   {4, 3},   {5, 4},   {6, 5},   {7, 6},   {8, 7},   {9, 8},  {10, 9},
+         {11, 10}, {12, 11}, {14, 12}, {16, 13}, {24, 14}, {28, 15}, {33, 16}, {34, 17}, {36, 18}, {39, 19},
+         {0, -1},  {13, -1}, {15, -1}, {17, -1}, {18, -1}, {19, -1}, {20, -1}, {21, -1}, {22, -1}, {23, -1},
+         {25, -1}, {26, -1}, {27, -1}, {29, -1}, {30, -1}, {31, -1}, {32, -1}, {35, -1}, {37, -1}, {38, -1},
+         {40, -1}});
+    return map;
+  }
+  if (name == "semantic3d") {
+    // Semantic3D's .labels: 0 unlabelled (ignored), 1..8 the benchmark classes.
+    return detail::make_class_map(
+        {{"man-made terrain", {160, 160, 160}}, {"natural terrain", {150, 110, 70}},
+         {"high vegetation", {0, 120, 0}},       {"low vegetation", {120, 220, 60}},
+         {"buildings", {200, 60, 50}},           {"hard scape", {250, 210, 0}},
+         {"scanning artefacts", {255, 0, 255}},  {"cars", {0, 200, 230}}},
+        {{0, -1}, {1, 0}, {2, 1}, {3, 2}, {4, 3}, {5, 4}, {6, 5}, {7, 6}, {8, 7}});
+  }
+  if (name == "paris_lille3d") {
+    // The coarse `class` field of the Paris-Lille-3D files (0 unclassified, 1..9), as in the paper.
+    return detail::street_map();
+  }
+  if (name == "s3dis") {
+    // S3DIS has no numeric ids of its own; raw ids are the usual 0..12 order of its 13 classes.
+    return detail::make_class_map(
+        {{"ceiling", {120, 170, 255}}, {"floor", {150, 110, 70}},  {"wall", {200, 200, 200}},
+         {"beam", {255, 200, 0}},      {"column", {255, 120, 50}}, {"window", {100, 230, 245}},
+         {"door", {200, 60, 50}},      {"table", {170, 120, 200}}, {"chair", {255, 30, 30}},
+         {"sofa", {0, 160, 100}},      {"bookcase", {10, 200, 100}}, {"board", {0, 80, 200}},
+         {"clutter", {90, 90, 90}}},
+        {{0, 0}, {1, 1}, {2, 2}, {3, 3}, {4, 4}, {5, 5}, {6, 6}, {7, 7}, {8, 8}, {9, 9}, {10, 10}, {11, 11}, {12, 12}});
+  }
+  if (name == "synthetic_street") {
+    // The procedural street generator's ids: 0 unlabelled (ignored), 1..9 the street classes.
+    return detail::street_map();
+  }
+  std::string known;
+  for (const auto& n : builtin_names()) known += (known.empty() ? "" : ", ") + n;
+  fail("ClassMap::builtin", "no built-in class map '" + std::string(name) + "' (known: " + known + ")");
+}
+
+}  // namespace dvs

@@ -1,0 +1,179 @@
+#include <doctest/doctest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "data/helpers.hpp"
+#include "dvs/data/class_map.hpp"
+
+#if __has_include("dvs/synth/street_class.hpp")
+#include "dvs/synth/street_class.hpp"
+#define DVS_TEST_HAVE_STREET_CLASS 1
+#endif
+
+using dvs::ClassMap;
+
+TEST_CASE("ClassMap: every built-in map is well formed and has the documented class count") {
+  const std::map<std::string, dvs::index_t> expected{{"oakland3d-5", 5},   {"semantickitti", 19}, {"scannet20", 20},
+                                                     {"semantic3d", 8},    {"paris_lille3d", 9},  {"s3dis", 13},
+                                                     {"synthetic_street", 9}};
+  CHECK(ClassMap::builtin_names().size() == expected.size());
+  for (const auto& name : ClassMap::builtin_names()) {
+    CAPTURE(name);
+    const ClassMap m = ClassMap::builtin(name);
+    REQUIRE(expected.count(name) == 1);
+    CHECK(m.num_classes() == expected.at(name));
+    // Each class is reachable from some raw id and names are unique.
+    for (dvs::index_t c = 0; c < m.num_classes(); ++c) {
+      bool reached = false;
+      for (const auto& e : m.entries()) reached |= e.class_index == c;
+      CHECK(reached);
+      CHECK(m.find(m.name(c)) == c);
+    }
+  }
+  CHECK_THROWS_AS(ClassMap::builtin("no-such-map"), dvs::error);
+}
+
+TEST_CASE("ClassMap: unknown ids are ignored and apply() maps a label vector") {
+  const ClassMap m = ClassMap::builtin("synthetic_street");
+  const std::vector<std::int32_t> raw{0, 1, 9, 5, 10, -3, 123456};
+  const auto classes = m.apply(raw);
+  const std::vector<std::int32_t> want{-1, 0, 8, 4, -1, -1, -1};
+  CHECK(classes == want);
+  CHECK(m.name(8) == "vegetation");
+  CHECK(m.name(4) == "trash_can");
+  const ClassMap pl = ClassMap::builtin("paris_lille3d");
+  CHECK(pl.names() == m.names());
+  for (std::int32_t raw_id = -1; raw_id <= 10; ++raw_id) CHECK(pl.class_of(raw_id) == m.class_of(raw_id));
+}
+
+#ifdef DVS_TEST_HAVE_STREET_CLASS
+TEST_CASE("ClassMap: synthetic_street agrees with the street generator's ids, names and colours") {
+  const ClassMap m = ClassMap::builtin("synthetic_street");
+  CHECK(m.class_of(0) == -1);
+  for (std::int32_t id = 1; id <= dvs::street_class_count; ++id) {
+    const auto c = m.class_of(id);
+    REQUIRE(c >= 0);
+    CHECK(m.name(c) == std::string(dvs::street_classes[static_cast<std::size_t>(id)].name));
+    CHECK(m.colour(c) == dvs::street_classes[static_cast<std::size_t>(id)].colour);
+  }
+}
+#endif
+
+TEST_CASE("ClassMap: ScanNet-20 and S3DIS keep their benchmark order") {
+  const ClassMap s = ClassMap::builtin("scannet20");
+  const std::vector<int> nyu{1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 14, 16, 24, 28, 33, 34, 36, 39};
+  for (std::size_t c = 0; c < nyu.size(); ++c) CHECK(s.class_of(nyu[c]) == static_cast<std::int32_t>(c));
+  int ignored = 0;
+  for (int id = 0; id <= 40; ++id) ignored += s.class_of(id) == -1 ? 1 : 0;
+  CHECK(ignored == 41 - 20);
+  CHECK(s.name(s.class_of(24)) == "refrigerator");
+  const ClassMap d = ClassMap::builtin("s3dis");
+  CHECK(d.name(0) == "ceiling");
+  CHECK(d.name(12) == "clutter");
+  const ClassMap s3 = ClassMap::builtin("semantic3d");
+  CHECK(s3.class_of(0) == -1);
+  CHECK(s3.name(s3.class_of(8)) == "cars");
+}
+
+TEST_CASE("ClassMap: CSV round trip keeps ids, classes, names and colours") {
+  for (const auto& name : ClassMap::builtin_names()) {
+    CAPTURE(name);
+    const ClassMap m = ClassMap::builtin(name);
+    const ClassMap back = ClassMap::parse(m.to_csv(), "round-trip");
+    REQUIRE(back.num_classes() == m.num_classes());
+    REQUIRE(back.entries().size() == m.entries().size());
+    for (std::size_t i = 0; i < m.entries().size(); ++i) {
+      CHECK(back.entries()[i].raw_id == m.entries()[i].raw_id);
+      CHECK(back.entries()[i].class_index == m.entries()[i].class_index);
+    }
+    for (dvs::index_t c = 0; c < m.num_classes(); ++c) {
+      CHECK(back.name(c) == m.name(c));
+      CHECK(back.colour(c) == m.colour(c));
+    }
+  }
+  const auto path = std::filesystem::temp_directory_path() / "dvs_test_class_map.csv";
+  ClassMap::builtin("semantickitti").save(path.string());
+  const ClassMap loaded = ClassMap::load(path.string());
+  CHECK(loaded.class_of(252) == loaded.find("car"));
+  std::filesystem::remove(path);
+}
+
+TEST_CASE("ClassMap: header-less files, comments and the fine_id,class_index,class_name form") {
+  const ClassMap a = ClassMap::parse("# comment\n\n7,0,road,1,2,3\n8,1,tree,4,5,6\n9,-1,ignore\n", "a.csv");
+  CHECK(a.num_classes() == 2);
+  CHECK(a.class_of(8) == 1);
+  CHECK(a.class_of(9) == -1);
+  CHECK(a.colour(1) == dvs::Colour{4, 5, 6});
+  const ClassMap b = ClassMap::parse("fine_id,class_index,class_name\n5,1,b\n4,0,a\n6,0,a\n", "b.csv");
+  CHECK(b.num_classes() == 2);
+  CHECK(b.class_of(6) == 0);
+  CHECK(b.colour(0) == ClassMap::palette(0));  // no colour column: the palette
+  // Columns found by name in any order.
+  const ClassMap c = ClassMap::parse("name,r,g,b,class_index,raw_id\nx,9,8,7,0,42\n", "c.csv");
+  CHECK(c.class_of(42) == 0);
+  CHECK(c.colour(0) == dvs::Colour{9, 8, 7});
+}
+
+TEST_CASE("ClassMap: file errors name the file, the line and what was expected") {
+  using dvs_test::error_message;
+  const auto parse = [](const char* text) { return [text] { ClassMap::parse(text, "m.csv"); }; };
+  CHECK(error_message(parse("raw_id,class_index,name\n1,0,a\n1,0,a\n")).find("m.csv:3: raw id 1 already listed on line 2") !=
+        std::string::npos);
+  CHECK(error_message(parse("1,0,a\n2,1,b\n3,0,c\n")).find("m.csv:3: class 0 is named 'c'") != std::string::npos);
+  CHECK(error_message(parse("1,0,a\n2,2,c\n")).find("class 1 never occurs") != std::string::npos);
+  CHECK(error_message(parse("1,0,a,300,0,0\n")).find("m.csv:1: expected a colour component") != std::string::npos);
+  CHECK(error_message(parse("1,0,a\nx1,0,a\n")).find("m.csv:2: expected an integer raw id") != std::string::npos);
+  CHECK(error_message(parse("1,-2,a\n")).find("m.csv:1: expected a class index") != std::string::npos);
+  CHECK(error_message(parse("1,0\n")).find("m.csv:1: expected at least 3") != std::string::npos);
+  CHECK(error_message(parse("id,name\n1,a\n")).find("m.csv:1: header must name") != std::string::npos);
+  CHECK(error_message(parse("1,0,\n")).find("m.csv:1: class 0 needs a name") != std::string::npos);
+  CHECK(error_message(parse("raw_id,class_index,name,r,g,b\n1,0,a,1,2,3\n2,0,a,3,2,1\n")).find("m.csv:3:") !=
+        std::string::npos);
+  CHECK(error_message([] { ClassMap::load("/nonexistent/dir/map.csv"); }).find("/nonexistent/dir/map.csv") !=
+        std::string::npos);
+}
+
+TEST_CASE("ClassMap: oakland3d-5 agrees id for id with the dataset's classmap-5.csv") {
+  const std::string dir = dvs_test::data_dir();
+  if (dir.empty()) {
+    MESSAGE("SKIPPED: DVS_DATA_DIR is unset, oakland3d/classmap-5.csv not checked");
+    return;
+  }
+  const std::string path = dir + "/oakland3d/classmap-5.csv";
+  const ClassMap file = ClassMap::load(path);
+  const ClassMap builtin = ClassMap::builtin("oakland3d-5");
+  REQUIRE(file.num_classes() == builtin.num_classes());
+  CHECK(file.entries().size() == builtin.entries().size());
+  for (const auto& e : file.entries()) {
+    CAPTURE(e.raw_id);
+    CHECK(builtin.class_of(e.raw_id) == e.class_index);
+    if (e.class_index >= 0) CHECK(builtin.name(e.class_index) == file.name(e.class_index));
+  }
+}
+
+TEST_CASE("ClassMap: semantickitti agrees with the learning_map table of the dataset README") {
+  const std::string dir = dvs_test::data_dir();
+  if (dir.empty()) {
+    MESSAGE("SKIPPED: DVS_DATA_DIR is unset, semantickitti/README.md not checked");
+    return;
+  }
+  std::ifstream in(dir + "/semantickitti/README.md");
+  REQUIRE(in);
+  const ClassMap m = ClassMap::builtin("semantickitti");
+  std::string line;
+  int rows = 0;
+  while (std::getline(in, line)) {
+    // Rows of the form "| 252 | moving-car | 1 |".
+    int raw = 0, train = 0;
+    char name[64] = {};
+    if (std::sscanf(line.c_str(), "| %d | %63[^|]| %d |", &raw, name, &train) != 3) continue;
+    CAPTURE(line);
+    CHECK(m.class_of(raw) == train - 1);  // training id 0 is ignored (-1)
+    ++rows;
+  }
+  CHECK(rows == 34);
+}
