@@ -8,8 +8,10 @@ written here directly, since Debian packages no safetensors module.
 """
 
 import argparse
+import contextlib
 import copy
 import hashlib
+import io
 import json
 import math
 import os
@@ -409,7 +411,7 @@ def load_checkpoint(path):
             raise DvsError(f"{path}: tensor {name} is {arr.dtype}, checkpoints hold F32")
     model = build_model(spec)
     state = {}
-    for name, ref in model.state_dict().items():
+    for name in model.state_dict():
         if name.endswith("num_batches_tracked"):
             state[name] = torch.zeros((), dtype=torch.long)
         else:
@@ -449,9 +451,11 @@ def cmd_to_dvs(args):
     state = _load_torch_state(args.state_dict)
     voxel_sizes = _parse_list(args.voxel_sizes, float)
     class_names = _parse_list(args.class_names, str)
-    scales = args.scales if args.scales is not None else (len(voxel_sizes) if voxel_sizes else None)
-    spec = make_spec(args.model_type, args.classes, scales if args.model_type == "MSK_DVS" else args.scales,
-                     args.grid, _parse_list(args.channels, int), args.fc, args.se_reduction)
+    scales = args.scales
+    if scales is None and args.model_type == "MSK_DVS" and voxel_sizes:
+        scales = len(voxel_sizes)
+    spec = make_spec(args.model_type, args.classes, scales, args.grid, _parse_list(args.channels, int),
+                     args.fc, args.se_reduction)
     for name, t in state.items():
         if not name.endswith("num_batches_tracked") and not t.is_floating_point():
             raise DvsError(f"{args.state_dict}: tensor {name} is {t.dtype}, expected floating point")
@@ -553,9 +557,28 @@ def net_inputs(spec, seed):
     return model, x, labels
 
 
+def pool_inputs_have_ties(model, x):
+    """True if a max-pool window in a train-mode forward holds two equal maxima, which would make
+    the routed gradient depend on the implementation's scan order."""
+    probe = copy.deepcopy(model).train()
+    if isinstance(probe, VoxNet):
+        pooled = [probe.block2.conv]  # LeakyReLU between is strictly increasing: ties are kept as they are
+    else:
+        pooled = [getattr(probe, f"scale{k}").block2 for k in range(probe.K)] + \
+                 [getattr(probe, f"scale{k}").block4 for k in range(probe.K)]
+    found = []
+    for m in pooled:
+        m.register_forward_hook(lambda mod, inp, out: found.append(_has_pool_ties(out)))
+    with torch.no_grad():
+        probe(x)
+    return any(found)
+
+
 def net_fixture(name):
     spec, seed = NET_FIXTURES[name]["spec"], NET_FIXTURES[name]["seed"]
     model, x, labels = net_inputs(spec, seed)
+    if pool_inputs_have_ties(model, x):
+        raise DvsError(f"{name}: a max-pool window has tied maxima; choose another seed")
     tensors = {f"param.{k}": _f32(v) for k, v in model.state_dict().items()
                if not k.endswith("num_batches_tracked")}
     tensors["input"] = _f32(x)
@@ -821,7 +844,10 @@ def cmd_check_forward(args):
         np.save(gpath, grids)
         cmd = [args.dvs_forward, "--model", ckpt, "--grids", gpath, "--out", lpath]
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=args.timeout)
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=args.timeout)
+        except (OSError, subprocess.TimeoutExpired) as e:
+            raise DvsError(f"cannot run {args.dvs_forward}: {e}") from None
         t_dvs = time.perf_counter() - t0
         if proc.returncode != 0:
             print(f"dvs-forward failed (exit {proc.returncode}):\n{proc.stdout}{proc.stderr}", file=sys.stderr)
@@ -947,9 +973,8 @@ def cmd_selftest(args):
             print(f"FAIL {label}: {e}")
 
     names = sorted(f for f in os.listdir(args.fixtures) if f.endswith(".safetensors"))
-    expected = [f"{n}.safetensors" for n, _ in
-                [(n, None) for n in NET_FIXTURES] + [(f"layer_{c}", None) for c in LAYER_CASES]
-                + [("layer_cross_entropy", None), ("ckpt_tiny_ms2", None)]]
+    expected = [f"{n}.safetensors" for n in
+                [*NET_FIXTURES, *(f"layer_{c}" for c in LAYER_CASES), "layer_cross_entropy", "ckpt_tiny_ms2"]]
     check("fixture set complete", lambda: _assert(sorted(expected) == names,
                                                   f"missing {sorted(set(expected) - set(names))}, "
                                                   f"extra {sorted(set(names) - set(expected))}"))
@@ -995,8 +1020,7 @@ def cmd_selftest(args):
     check("ckpt_tiny_ms2 loads and equals net_tiny_ms2's params", ckpt_matches)
     check("to-dvs/from-dvs round trips", _roundtrip_tests)
     check("checkpoint errors are clear", _error_tests)
-    if args.regenerate:
-        check("fixtures regenerate byte for byte", lambda: _regenerate_test(args.fixtures))
+    check("fixtures regenerate byte for byte", lambda: _regenerate_test(args.fixtures))
     print("selftest: " + ("all passed" if failures == 0 else f"{failures} failure(s)"))
     return 1 if failures else 0
 
@@ -1063,7 +1087,12 @@ def _roundtrip_tests():
             _run_cli(argv)
             with open(st, "rb") as a, open(st2, "rb") as b:
                 _assert(a.read() == b.read(), f"{describe(spec)}: re-conversion changed the file")
-    return f"{len(specs)} networks, bit-exact"
+            # Training scripts often save {"state_dict": ...} from nn.DataParallel (`module.` names).
+            torch.save({"epoch": 3, "state_dict": {f"module.{k}": v for k, v in original.items()}}, pt2)
+            _run_cli(argv)
+            with open(st, "rb") as a, open(st2, "rb") as b:
+                _assert(a.read() == b.read(), f"{describe(spec)}: a wrapped DataParallel state_dict converts differently")
+    return f"{len(specs)} networks, bit-exact, also from a wrapped DataParallel state_dict"
 
 
 def _error_tests():
@@ -1105,21 +1134,18 @@ def _error_tests():
 
 def _regenerate_test(folder):
     with tempfile.TemporaryDirectory(prefix="dvs-selftest-") as tmp:
-        _run_cli(["fixtures", "--out", tmp], quiet=True)
+        _run_cli(["fixtures", "--out", tmp])
         for name in sorted(os.listdir(tmp)):
             with open(os.path.join(tmp, name), "rb") as a, open(os.path.join(folder, name), "rb") as b:
                 _assert(a.read() == b.read(), f"{name} differs from a fresh regeneration")
     return "identical"
 
 
-def _run_cli(argv, quiet=True):
+def _run_cli(argv):
+    """Runs a subcommand in-process with its progress lines swallowed."""
     args = make_parser().parse_args(argv)
-    if quiet:
-        import contextlib
-        import io
-        with contextlib.redirect_stdout(io.StringIO()):
-            return args.func(args)
-    return args.func(args)
+    with contextlib.redirect_stdout(io.StringIO()):
+        return args.func(args)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -1132,20 +1158,19 @@ def make_parser():
     s.add_argument("--out", default="tests/data/fixtures")
     s.set_defaults(func=cmd_fixtures)
 
-    for name, helptext in (("to-dvs", "PyTorch state_dict (.pt) -> dvs checkpoint"),):
-        s = sub.add_parser(name, help=helptext)
-        s.add_argument("state_dict")
-        s.add_argument("out")
-        s.add_argument("--model-type", required=True, choices=["MS1_DVS", "MS3_DVS", "MSK_DVS", "VoxNet"])
-        s.add_argument("--classes", required=True, type=int)
-        s.add_argument("--class-names", help='comma-separated, or a JSON array: "ground,building,..."')
-        s.add_argument("--voxel-sizes", help="metres, one per scale: 0.05,0.1,0.15")
-        s.add_argument("--scales", type=int, help="K for MSK_DVS (default: number of voxel sizes)")
-        s.add_argument("--grid", type=int, help="grid side (default 32)")
-        s.add_argument("--channels", help="extractor channels (default 32,32,64,64; VoxNet: 32)")
-        s.add_argument("--fc", type=int, help="extractor FC width (default 1024; VoxNet hidden: 128)")
-        s.add_argument("--se-reduction", type=int, help="SE reduction r (default 16)")
-        s.set_defaults(func=cmd_to_dvs)
+    s = sub.add_parser("to-dvs", help="PyTorch state_dict (.pt) -> dvs checkpoint")
+    s.add_argument("state_dict")
+    s.add_argument("out")
+    s.add_argument("--model-type", required=True, choices=["MS1_DVS", "MS3_DVS", "MSK_DVS", "VoxNet"])
+    s.add_argument("--classes", required=True, type=int)
+    s.add_argument("--class-names", help='comma-separated, or a JSON array: "ground,building,..."')
+    s.add_argument("--voxel-sizes", help="metres, one per scale: 0.05,0.1,0.15")
+    s.add_argument("--scales", type=int, help="K for MSK_DVS (default: number of voxel sizes)")
+    s.add_argument("--grid", type=int, help="grid side (default 32)")
+    s.add_argument("--channels", help="extractor channels (default 32,32,64,64; VoxNet: 32)")
+    s.add_argument("--fc", type=int, help="extractor FC width (default 1024; VoxNet hidden: 128)")
+    s.add_argument("--se-reduction", type=int, help="SE reduction r (default 16)")
+    s.set_defaults(func=cmd_to_dvs)
 
     s = sub.add_parser("from-dvs", help="dvs checkpoint -> PyTorch state_dict (.pt)")
     s.add_argument("checkpoint")
@@ -1174,7 +1199,6 @@ def make_parser():
 
     s = sub.add_parser("selftest", help="replay every fixture and round-trip checkpoints")
     s.add_argument("--fixtures", default="tests/data/fixtures")
-    s.add_argument("--regenerate", action="store_true", help="also check that regeneration is byte-identical")
     s.set_defaults(func=cmd_selftest)
     return p
 
