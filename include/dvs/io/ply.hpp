@@ -1,0 +1,605 @@
+#pragma once
+/// \file
+/// PLY point files: read_ply, parse_ply, write_ply.
+///
+/// Reading accepts `ascii`, `binary_little_endian` and `binary_big_endian` PLY 1.0 with any
+/// elements and properties of every scalar type (char uchar short ushort int uint float double and
+/// the int8 ... float64 aliases). The points are the `vertex` element (else the first element with
+/// x, y and z properties): x, y, z become the double coordinates; the label property (the caller's
+/// name, else the first of default_label_fields) becomes the labels (it must hold integral values);
+/// every other scalar property becomes a float attribute of the same name; list properties and
+/// other elements are skipped. `comment` and `obj_info` lines are ignored.
+/// Every count is checked against the bytes left in the file before anything is allocated;
+/// truncated data, unknown types, malformed header lines, non-finite coordinates and
+/// non-integral labels are dvs::errors naming the file and the line (header, ascii) or byte.
+///
+/// Writing: one `vertex` element; x, y, z as float when every coordinate survives the round trip
+/// through float exactly, else as double; attributes as float; labels as `int` named
+/// PlyWriteOptions::label_field ("class"). Binary little endian unless told otherwise.
+#include <algorithm>
+#include <array>
+#include <charconv>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "dvs/core/error.hpp"
+#include "dvs/data/point_cloud.hpp"
+#include "dvs/io/atomic_file.hpp"
+#include "dvs/io/byte_order.hpp"
+#include "dvs/io/label_field.hpp"
+#include "dvs/io/mapped_file.hpp"
+#include "dvs/io/number_text.hpp"
+
+namespace dvs {
+
+/// The three PLY encodings.
+enum class PlyEncoding { ascii, binary_little_endian, binary_big_endian };
+
+/// How to read a PLY file.
+struct PlyReadOptions {
+  /// Label property name; empty: the first of default_label_fields present.
+  std::string label_field;
+};
+
+/// How to write a PLY file.
+struct PlyWriteOptions {
+  PlyEncoding encoding = PlyEncoding::binary_little_endian;
+  /// Name of the int label property.
+  std::string label_field = "class";
+  /// Extra `comment` lines for the header.
+  std::vector<std::string> comments;
+};
+
+/// PLY scalar types.
+enum class PlyType : std::uint8_t { int8, uint8, int16, uint16, int32, uint32, float32, float64 };
+
+/// Bytes of a PLY scalar type.
+constexpr std::size_t ply_type_size(PlyType t) {
+  constexpr std::size_t sizes[] = {1, 1, 2, 2, 4, 4, 4, 8};
+  return sizes[static_cast<int>(t)];
+}
+
+namespace detail {
+
+inline bool ply_type_from_name(std::string_view name, PlyType& t) {
+  struct Entry {
+    std::string_view a, b;
+    PlyType type;
+  };
+  constexpr Entry table[] = {{"char", "int8", PlyType::int8},       {"uchar", "uint8", PlyType::uint8},
+                             {"short", "int16", PlyType::int16},    {"ushort", "uint16", PlyType::uint16},
+                             {"int", "int32", PlyType::int32},      {"uint", "uint32", PlyType::uint32},
+                             {"float", "float32", PlyType::float32}, {"double", "float64", PlyType::float64}};
+  for (const auto& e : table)
+    if (name == e.a || name == e.b) {
+      t = e.type;
+      return true;
+    }
+  return false;
+}
+
+/// Calls f(T{}) with the C++ type of a PLY scalar type.
+template <class F>
+decltype(auto) visit_ply_type(PlyType t, F&& f) {
+  switch (t) {
+    case PlyType::int8: return f(std::int8_t{});
+    case PlyType::uint8: return f(std::uint8_t{});
+    case PlyType::int16: return f(std::int16_t{});
+    case PlyType::uint16: return f(std::uint16_t{});
+    case PlyType::int32: return f(std::int32_t{});
+    case PlyType::uint32: return f(std::uint32_t{});
+    case PlyType::float32: return f(float{});
+    case PlyType::float64: break;
+  }
+  return f(double{});
+}
+
+struct PlyProperty {
+  std::string name;
+  PlyType type = PlyType::float32;
+  bool is_list = false;
+  PlyType count_type = PlyType::uint8;  // lists only
+};
+
+struct PlyElement {
+  std::string name;
+  std::uint64_t count = 0;
+  std::vector<PlyProperty> properties;
+  bool has_list() const {
+    return std::any_of(properties.begin(), properties.end(), [](const PlyProperty& p) { return p.is_list; });
+  }
+  /// Bytes of one record when it has no lists; the least bytes of one record otherwise.
+  std::size_t min_record_size() const {
+    std::size_t s = 0;
+    for (const auto& p : properties) s += ply_type_size(p.is_list ? p.count_type : p.type);
+    return s;
+  }
+};
+
+struct PlyHeader {
+  PlyEncoding encoding = PlyEncoding::ascii;
+  std::vector<PlyElement> elements;
+  std::size_t data_offset = 0;
+  std::int64_t lines = 0;  // header lines, for ascii line numbers
+};
+
+/// Splits a header line into at most words.size() words (counting all).
+inline std::size_t split_ply_words(std::string_view line, std::vector<std::string_view>& words) {
+  std::size_t n = 0, i = 0;
+  while (i < line.size()) {
+    while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
+    if (i == line.size()) break;
+    const std::size_t start = i;
+    while (i < line.size() && line[i] != ' ' && line[i] != '\t') ++i;
+    if (n < words.size()) words[n] = line.substr(start, i - start);
+    ++n;
+  }
+  return n;
+}
+
+inline PlyHeader parse_ply_header(std::string_view text, std::string_view name) {
+  PlyHeader header;
+  std::size_t pos = 0;
+  std::int64_t line_number = 0;
+  bool have_format = false;
+  auto next_line = [&](std::string_view& line) {
+    if (pos >= text.size()) return false;
+    const auto end = text.find('\n', pos);
+    if (end == std::string_view::npos) return false;
+    line = text.substr(pos, end - pos);
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    pos = end + 1;
+    ++line_number;
+    return true;
+  };
+  std::string_view line;
+  if (!next_line(line) || line != "ply") fail_at_line(name, 1, "not a PLY file (expected the first line 'ply')");
+  std::vector<std::string_view> words(8);
+  while (true) {
+    if (!next_line(line)) fail_at_line(name, line_number + 1, "header ends before 'end_header'");
+    if (line.size() > 4096) fail_at_line(name, line_number, "header line longer than 4096 characters");
+    const std::size_t n = split_ply_words(line, words);
+    if (n == 0) continue;
+    const auto key = words[0];
+    if (key == "comment" || key == "obj_info") continue;
+    if (key == "end_header") break;
+    if (key == "format") {
+      if (n != 3) fail_at_line(name, line_number, "expected 'format <encoding> 1.0'");
+      if (words[1] == "ascii") header.encoding = PlyEncoding::ascii;
+      else if (words[1] == "binary_little_endian") header.encoding = PlyEncoding::binary_little_endian;
+      else if (words[1] == "binary_big_endian") header.encoding = PlyEncoding::binary_big_endian;
+      else fail_at_line(name, line_number, "unknown PLY format '" + std::string(words[1]) + "' (expected ascii, binary_little_endian or binary_big_endian)");
+      if (words[2] != "1.0") fail_at_line(name, line_number, "unsupported PLY version '" + std::string(words[2]) + "' (expected 1.0)");
+      have_format = true;
+    } else if (key == "element") {
+      if (n != 3) fail_at_line(name, line_number, "expected 'element <name> <count>'");
+      PlyElement e;
+      e.name = std::string(words[1]);
+      const auto [end, ec] = std::from_chars(words[2].data(), words[2].data() + words[2].size(), e.count);
+      if (ec != std::errc() || end != words[2].data() + words[2].size())
+        fail_at_line(name, line_number, "element count '" + std::string(words[2]) + "' is not a non-negative integer");
+      if (header.elements.size() >= 1024) fail_at_line(name, line_number, "more than 1024 elements");
+      header.elements.push_back(std::move(e));
+    } else if (key == "property") {
+      if (header.elements.empty()) fail_at_line(name, line_number, "property before any element");
+      PlyProperty p;
+      if (n >= 2 && words[1] == "list") {
+        if (n != 5) fail_at_line(name, line_number, "expected 'property list <count type> <item type> <name>'");
+        p.is_list = true;
+        if (!ply_type_from_name(words[2], p.count_type))
+          fail_at_line(name, line_number, "unknown list count type '" + std::string(words[2]) + "'");
+        if (p.count_type == PlyType::float32 || p.count_type == PlyType::float64)
+          fail_at_line(name, line_number, "list count type must be an integer type");
+        if (!ply_type_from_name(words[3], p.type))
+          fail_at_line(name, line_number, "unknown list item type '" + std::string(words[3]) + "'");
+        p.name = std::string(words[4]);
+      } else {
+        if (n != 3) fail_at_line(name, line_number, "expected 'property <type> <name>'");
+        if (!ply_type_from_name(words[1], p.type))
+          fail_at_line(name, line_number, "unknown property type '" + std::string(words[1]) +
+                                              "' (expected char uchar short ushort int uint float double or int8 ... float64)");
+        p.name = std::string(words[2]);
+      }
+      auto& props = header.elements.back().properties;
+      if (props.size() >= 1024) fail_at_line(name, line_number, "more than 1024 properties");
+      for (const auto& q : props)
+        if (q.name == p.name) fail_at_line(name, line_number, "duplicate property '" + p.name + "'");
+      props.push_back(std::move(p));
+    } else {
+      fail_at_line(name, line_number, "unexpected header line starting '" + std::string(key.substr(0, 40)) + "'");
+    }
+  }
+  if (!have_format) fail_at_line(name, line_number, "header has no 'format' line");
+  header.data_offset = pos;
+  header.lines = line_number;
+  return header;
+}
+
+/// Where each vertex property goes.
+struct PlyTarget {
+  enum Kind : std::uint8_t { none, coordinate, label, attribute } kind = none;
+  int index = 0;  // axis, or attribute number
+};
+
+/// Destination columns of the point element.
+struct PlySink {
+  std::array<double*, 3> xyz{};
+  std::int32_t* labels = nullptr;
+  std::vector<float*> attributes;
+};
+
+/// Converts a decoded value to its destination; returns false for bad labels or coordinates.
+template <class T>
+inline bool store_ply_value(const PlyTarget& t, T v, std::size_t i, PlySink& sink) {
+  switch (t.kind) {
+    case PlyTarget::coordinate: {
+      const double d = static_cast<double>(v);
+      if constexpr (std::is_floating_point_v<T>)
+        if (!std::isfinite(d)) return false;
+      sink.xyz[static_cast<std::size_t>(t.index)][i] = d;
+      return true;
+    }
+    case PlyTarget::label:
+      if constexpr (std::is_floating_point_v<T>) {
+        return label_from_double(static_cast<double>(v), sink.labels[i]);
+      } else {
+        if (!std::in_range<std::int32_t>(v)) return false;
+        sink.labels[i] = static_cast<std::int32_t>(v);
+        return true;
+      }
+    case PlyTarget::attribute:
+      sink.attributes[static_cast<std::size_t>(t.index)][i] = static_cast<float>(v);
+      return true;
+    case PlyTarget::none:
+      break;
+  }
+  return true;
+}
+
+[[noreturn]] inline void ply_bad_value(std::string_view name, std::int64_t where, bool ascii, const PlyTarget& t,
+                                       const std::string& property) {
+  const std::string what = t.kind == PlyTarget::label
+                               ? "label property '" + property + "' holds a value that is not an integer in int32 range"
+                               : "non-finite coordinate " + property + " (NaN/Inf coordinates are rejected)";
+  if (ascii) fail_at_line(name, where, what);
+  fail_at_byte(name, where, what);
+}
+
+/// Decodes one scalar column of fixed-size binary records, in blocks (the records stay in cache).
+template <class T>
+void decode_ply_column(const std::byte* base, std::size_t stride, std::size_t begin, std::size_t end, bool little,
+                       const PlyTarget& t, PlySink& sink, std::string_view name, std::size_t data_offset,
+                       std::size_t column_offset, const std::string& property) {
+  const std::byte* p = base + begin * stride;
+  for (std::size_t i = begin; i < end; ++i, p += stride) {
+    const T v = load<T>(p, little);
+    if (!store_ply_value(t, v, i, sink))
+      ply_bad_value(name, static_cast<std::int64_t>(data_offset + i * stride + column_offset), false, t, property);
+  }
+}
+
+/// Reads ascii tokens, counting lines.
+class PlyTokens {
+ public:
+  PlyTokens(std::string_view text, std::size_t pos, std::int64_t line) : text_(text), pos_(pos), line_(line + 1) {}
+  bool next(std::string_view& token) {
+    while (pos_ < text_.size()) {
+      const char c = text_[pos_];
+      if (c == '\n') ++line_;
+      else if (c != ' ' && c != '\t' && c != '\r') break;
+      ++pos_;
+    }
+    if (pos_ >= text_.size()) return false;
+    const std::size_t start = pos_;
+    while (pos_ < text_.size() && text_[pos_] != ' ' && text_[pos_] != '\t' && text_[pos_] != '\r' && text_[pos_] != '\n')
+      ++pos_;
+    token = text_.substr(start, pos_ - start);
+    return true;
+  }
+  std::int64_t line() const { return line_; }
+  std::size_t remaining() const { return text_.size() - pos_; }
+
+ private:
+  std::string_view text_;
+  std::size_t pos_;
+  std::int64_t line_;
+};
+
+inline int find_ply_property(const PlyElement& e, std::string_view wanted) {
+  for (std::size_t i = 0; i < e.properties.size(); ++i)
+    if (!e.properties[i].is_list && e.properties[i].name == wanted) return static_cast<int>(i);
+  return -1;
+}
+
+}  // namespace detail
+
+/// Decodes a PLY image held in memory; `name` labels the errors (a file name).
+inline PointCloud parse_ply(std::span<const std::byte> data, std::string_view name, const PlyReadOptions& options = {}) {
+  using detail::PlyTarget;
+  const std::string_view text(reinterpret_cast<const char*>(data.data()), data.size());
+  const detail::PlyHeader header = detail::parse_ply_header(text, name);
+  const bool ascii = header.encoding == PlyEncoding::ascii;
+  const bool little = header.encoding == PlyEncoding::binary_little_endian;
+
+  // The point element: `vertex`, else the first with x, y and z.
+  int point_element = -1;
+  auto has_xyz = [](const detail::PlyElement& e) {
+    return detail::find_ply_property(e, "x") >= 0 && detail::find_ply_property(e, "y") >= 0 &&
+           detail::find_ply_property(e, "z") >= 0;
+  };
+  for (std::size_t i = 0; i < header.elements.size() && point_element < 0; ++i)
+    if (header.elements[i].name == "vertex") point_element = static_cast<int>(i);
+  if (point_element < 0 || !has_xyz(header.elements[static_cast<std::size_t>(point_element)])) {
+    point_element = -1;
+    for (std::size_t i = 0; i < header.elements.size() && point_element < 0; ++i)
+      if (has_xyz(header.elements[i])) point_element = static_cast<int>(i);
+  }
+  if (point_element < 0) fail_at_line(name, header.lines, "no vertex element with x, y and z properties");
+  const auto& points = header.elements[static_cast<std::size_t>(point_element)];
+
+  // Roles of the point properties.
+  std::vector<PlyTarget> targets(points.properties.size());
+  std::vector<std::string> scalar_names;
+  for (const auto& p : points.properties)
+    scalar_names.push_back(p.is_list ? std::string() : p.name);
+  const int label = find_label_field(scalar_names, options.label_field);
+  if (label < 0 && !options.label_field.empty())
+    fail_at_line(name, header.lines, "no vertex property named '" + options.label_field + "' for the labels");
+  std::vector<std::string> attribute_names;
+  for (std::size_t i = 0; i < points.properties.size(); ++i) {
+    const auto& p = points.properties[i];
+    if (p.is_list) continue;
+    if (static_cast<int>(i) == label) {
+      targets[i] = {PlyTarget::label, 0};
+    } else if (p.name == "x" || p.name == "y" || p.name == "z") {
+      targets[i] = {PlyTarget::coordinate, p.name[0] - 'x'};
+    } else {
+      targets[i] = {PlyTarget::attribute, static_cast<int>(attribute_names.size())};
+      attribute_names.push_back(p.name);
+    }
+  }
+
+  // Every element's records must fit in what is left of the file before anything is allocated.
+  std::size_t pos = header.data_offset;
+  PointCloud cloud;
+  detail::PlySink sink;
+  auto allocate = [&](std::size_t n) {
+    cloud.x.resize(n);
+    cloud.y.resize(n);
+    cloud.z.resize(n);
+    sink.xyz = {cloud.x.data(), cloud.y.data(), cloud.z.data()};
+    if (label >= 0) {
+      cloud.labels.resize(n);
+      sink.labels = cloud.labels.data();
+    }
+    for (auto& a : attribute_names) cloud.attributes.push_back({a, std::vector<float>(n)});
+    for (auto& a : cloud.attributes) sink.attributes.push_back(a.values.data());
+  };
+
+  if (!ascii) {
+    for (std::size_t e = 0; e < header.elements.size(); ++e) {
+      const auto& element = header.elements[e];
+      const std::size_t record = element.min_record_size();
+      const std::size_t left = data.size() - pos;
+      if (record == 0) continue;  // no properties: no bytes, whatever the count
+      if (element.count > left / record)
+        fail_at_byte(name, static_cast<std::int64_t>(pos),
+                     "element '" + element.name + "' claims " + std::to_string(element.count) + " records of at least " +
+                         std::to_string(record) + " bytes, only " + std::to_string(left) + " bytes follow");
+      const auto count = static_cast<std::size_t>(element.count);
+      const bool is_points = static_cast<int>(e) == point_element;
+      if (is_points) allocate(count);
+      if (!element.has_list()) {
+        if (is_points) {
+          constexpr std::size_t block = 4096;
+          for (std::size_t begin = 0; begin < count; begin += block) {
+            const std::size_t end = std::min(count, begin + block);
+            std::size_t offset = 0;
+            for (std::size_t k = 0; k < element.properties.size(); ++k) {
+              const auto& prop = element.properties[k];
+              if (targets[k].kind != PlyTarget::none) {
+                detail::visit_ply_type(prop.type, [&](auto tag) {
+                  using T = decltype(tag);
+                  detail::decode_ply_column<T>(data.data() + pos + offset, record, begin, end, little, targets[k], sink,
+                                               name, pos, offset, prop.name);
+                });
+              }
+              offset += ply_type_size(prop.type);
+            }
+          }
+        }
+        pos += count * record;
+        continue;
+      }
+      // Records with lists: walk them one by one, every step bounds-checked.
+      for (std::size_t i = 0; i < count; ++i) {
+        for (std::size_t k = 0; k < element.properties.size(); ++k) {
+          const auto& prop = element.properties[k];
+          if (prop.is_list) {
+            const std::size_t cs = ply_type_size(prop.count_type);
+            if (data.size() - pos < cs) fail_at_byte(name, static_cast<std::int64_t>(pos), "file ends inside a list count");
+            const std::int64_t items = detail::visit_ply_type(prop.count_type, [&](auto tag) {
+              using T = decltype(tag);
+              return static_cast<std::int64_t>(load<T>(data.data() + pos, little));
+            });
+            if (items < 0) fail_at_byte(name, static_cast<std::int64_t>(pos), "negative list length");
+            pos += cs;
+            const std::size_t bytes = static_cast<std::size_t>(items) * ply_type_size(prop.type);
+            if (data.size() - pos < bytes)
+              fail_at_byte(name, static_cast<std::int64_t>(pos), "file ends inside a list of " + std::to_string(items) + " items");
+            pos += bytes;
+          } else {
+            const std::size_t s = ply_type_size(prop.type);
+            if (data.size() - pos < s)
+              fail_at_byte(name, static_cast<std::int64_t>(pos), "file ends inside element '" + element.name + "' record " + std::to_string(i));
+            if (is_points && targets[k].kind != PlyTarget::none) {
+              const bool ok = detail::visit_ply_type(prop.type, [&](auto tag) {
+                using T = decltype(tag);
+                return detail::store_ply_value(targets[k], load<T>(data.data() + pos, little), i, sink);
+              });
+              if (!ok) detail::ply_bad_value(name, static_cast<std::int64_t>(pos), false, targets[k], prop.name);
+            }
+            pos += s;
+          }
+        }
+      }
+    }
+  } else {
+    detail::PlyTokens tokens(text, header.data_offset, header.lines);
+    std::string_view token;
+    auto need = [&](const detail::PlyElement& element, std::size_t i) {
+      if (!tokens.next(token))
+        fail_at_line(name, tokens.line(), "file ends inside element '" + element.name + "' record " + std::to_string(i) +
+                                              " of " + std::to_string(element.count));
+    };
+    for (std::size_t e = 0; e < header.elements.size(); ++e) {
+      const auto& element = header.elements[e];
+      if (element.properties.empty()) continue;
+      // Each record needs at least one character and one separator per property.
+      const std::size_t least = 2 * element.properties.size();
+      if (element.count > tokens.remaining() / least + 1)
+        fail_at_line(name, tokens.line(), "element '" + element.name + "' claims " + std::to_string(element.count) +
+                                              " records, more than the " + std::to_string(tokens.remaining()) +
+                                              " bytes left can hold");
+      const auto count = static_cast<std::size_t>(element.count);
+      const bool is_points = static_cast<int>(e) == point_element;
+      if (is_points) allocate(count);
+      for (std::size_t i = 0; i < count; ++i) {
+        for (std::size_t k = 0; k < element.properties.size(); ++k) {
+          const auto& prop = element.properties[k];
+          need(element, i);
+          if (prop.is_list) {
+            std::int64_t items = -1;
+            const auto [end, ec] = std::from_chars(token.data(), token.data() + token.size(), items);
+            if (ec != std::errc() || end != token.data() + token.size() || items < 0)
+              fail_at_line(name, tokens.line(), "list length '" + std::string(token.substr(0, 40)) + "' is not a non-negative integer");
+            if (static_cast<std::uint64_t>(items) > tokens.remaining())
+              fail_at_line(name, tokens.line(), "list of " + std::to_string(items) + " items is longer than the rest of the file");
+            for (std::int64_t j = 0; j < items; ++j) need(element, i);
+            continue;
+          }
+          if (!is_points || targets[k].kind == PlyTarget::none) continue;
+          double v;
+          if (!detail::parse_number(token, v))
+            fail_at_line(name, tokens.line(), "'" + std::string(token.substr(0, 40)) + "' is not a number (property " + prop.name + ")");
+          if (!detail::store_ply_value(targets[k], v, i, sink))
+            detail::ply_bad_value(name, tokens.line(), true, targets[k], prop.name);
+        }
+      }
+    }
+  }
+  return cloud;
+}
+
+/// Reads a PLY file.
+inline PointCloud read_ply(const std::string& path, const PlyReadOptions& options = {}) {
+  MappedFile file(path);
+  return parse_ply(file.bytes(), path, options);
+}
+
+namespace detail {
+inline bool survives_float(const std::vector<double>& v) {
+  for (double d : v)
+    if (static_cast<double>(static_cast<float>(d)) != d) return false;
+  return true;
+}
+inline void check_ply_name(const std::string& path, const std::string& n) {
+  if (n.empty() || n.find_first_of(" \t\r\n") != std::string::npos)
+    fail("write_ply", path + ": property name '" + n + "' is empty or contains blanks");
+}
+}  // namespace detail
+
+/// Writes `cloud` as a PLY file (see the file comment for the layout), atomically.
+inline void write_ply(const std::string& path, const PointCloud& cloud, const PlyWriteOptions& options = {}) {
+  cloud.check_consistent(path);
+  for (const auto& a : cloud.attributes) detail::check_ply_name(path, a.name);
+  if (cloud.has_labels()) detail::check_ply_name(path, options.label_field);
+  const bool as_float = detail::survives_float(cloud.x) && detail::survives_float(cloud.y) && detail::survives_float(cloud.z);
+  const char* coord_type = as_float ? "float" : "double";
+  std::string header = "ply\nformat ";
+  header += options.encoding == PlyEncoding::ascii                  ? "ascii"
+            : options.encoding == PlyEncoding::binary_little_endian ? "binary_little_endian"
+                                                                    : "binary_big_endian";
+  header += " 1.0\n";
+  for (const auto& c : options.comments) {
+    if (c.find('\n') != std::string::npos) fail("write_ply", path + ": a comment holds a line break");
+    header += "comment " + c + "\n";
+  }
+  header += "element vertex " + std::to_string(cloud.size()) + "\n";
+  for (const char* axis : {"x", "y", "z"}) header += std::string("property ") + coord_type + " " + axis + "\n";
+  for (const auto& a : cloud.attributes) header += "property float " + a.name + "\n";
+  if (cloud.has_labels()) header += "property int " + options.label_field + "\n";
+  header += "end_header\n";
+
+  AtomicFile out(path);
+  out.write(header);
+  const auto n = static_cast<std::size_t>(cloud.size());
+  const std::vector<const std::vector<double>*> coords{&cloud.x, &cloud.y, &cloud.z};
+  if (options.encoding == PlyEncoding::ascii) {
+    std::string text;
+    for (std::size_t i = 0; i < n; ++i) {
+      for (int axis = 0; axis < 3; ++axis) {
+        if (axis > 0) text += ' ';
+        const double v = (*coords[static_cast<std::size_t>(axis)])[i];
+        if (as_float) detail::append_number(text, static_cast<float>(v));
+        else detail::append_number(text, v);
+      }
+      for (const auto& a : cloud.attributes) {
+        text += ' ';
+        detail::append_number(text, a.values[i]);
+      }
+      if (cloud.has_labels()) {
+        text += ' ';
+        detail::append_number(text, cloud.labels[i]);
+      }
+      text += '\n';
+      if (text.size() > (1u << 20)) {
+        out.write(text);
+        text.clear();
+      }
+    }
+    out.write(text);
+  } else {
+    const bool swap = (options.encoding == PlyEncoding::binary_big_endian) == (std::endian::native == std::endian::little);
+    const std::size_t record = 3 * (as_float ? 4 : 8) + 4 * cloud.attributes.size() + (cloud.has_labels() ? 4 : 0);
+    constexpr std::size_t block = 4096;
+    std::vector<std::byte> buffer(block * record);
+    auto put = [&](std::byte* p, auto v) {
+      if (swap) v = byteswap_value(v);
+      std::memcpy(p, &v, sizeof(v));
+    };
+    for (std::size_t begin = 0; begin < n; begin += block) {
+      const std::size_t end = std::min(n, begin + block);
+      // Column by column within a block, so each inner loop is one simple strided store.
+      std::size_t offset = 0;
+      for (int axis = 0; axis < 3; ++axis) {
+        const auto& c = *coords[static_cast<std::size_t>(axis)];
+        std::byte* p = buffer.data() + offset;
+        if (as_float)
+          for (std::size_t i = begin; i < end; ++i, p += record) put(p, static_cast<float>(c[i]));
+        else
+          for (std::size_t i = begin; i < end; ++i, p += record) put(p, c[i]);
+        offset += as_float ? 4 : 8;
+      }
+      for (const auto& a : cloud.attributes) {
+        std::byte* p = buffer.data() + offset;
+        for (std::size_t i = begin; i < end; ++i, p += record) put(p, a.values[i]);
+        offset += 4;
+      }
+      if (cloud.has_labels()) {
+        std::byte* p = buffer.data() + offset;
+        for (std::size_t i = begin; i < end; ++i, p += record) put(p, cloud.labels[i]);
+      }
+      out.write(buffer.data(), (end - begin) * record);
+    }
+  }
+  out.commit();
+}
+
+}  // namespace dvs
