@@ -993,7 +993,9 @@ def cmd_selftest(args):
             f32[mean] = f32[mean] - 0.1 * (f32[f"adam1.{name}"] - tensors[f"param.{name}"])
             tensors[mean] = tensors[mean] - 0.1 * (tensors[f"adam1.{name}"] - tensors[f"param.{name}"])
         worst32, where32 = max_float32_error(tensors, f32, skip)
-        note = f"float64 replay max-rel {worst64:.1e}; float32 PyTorch norm-rel {worst32:.1e} ({where32})"
+        worst_max, where_max = max_float32_error(tensors, f32, skip, max_rel_error)
+        note = (f"float64 replay max-rel {worst64:.1e}; float32 PyTorch norm-rel {worst32:.1e} ({where32}), "
+                f"max-rel {worst_max:.1e} ({where_max})")
         for name in skip:
             # The one rule for the zero-gradient biases: any float32 step stays within lr per step.
             for step in (1, 2):
@@ -1035,10 +1037,11 @@ def norm_rel_error(a, b):
     return float(np.linalg.norm(a - b) / max(np.linalg.norm(b), 1e-30))
 
 
-def max_float32_error(stored, recomputed, skip=()):
-    """(worst ||a-b||/||b||, its tensor) over the outputs, leaving out the names in skip. The norm
-    form suits gradients, whose small entries carry BatchNorm's cancellation error."""
-    errs = [(norm_rel_error(recomputed[k], stored[k]), k) for k in recomputed
+def max_float32_error(stored, recomputed, skip=(), metric=None):
+    """(worst error, its tensor) over the outputs, leaving out the names in skip. The default
+    ||a-b||/||b|| suits gradients, whose small entries carry BatchNorm's cancellation error."""
+    metric = metric or norm_rel_error
+    errs = [(metric(recomputed[k], stored[k]), k) for k in recomputed
             if stored[k].dtype == np.float32 and stored[k].size and not k.startswith("param.")
             and k not in ("input", "upstream") and k.split(".", 1)[-1] not in skip]
     return max(errs, default=(0.0, "-"))
