@@ -1,0 +1,116 @@
+#pragma once
+/// \file
+/// The contract every bound layer fulfils, and what Sequential hands it on each call.
+///
+/// A layer *spec* (`Conv<32,3>`, `BatchNorm`, ...) is an empty type holding only settings. Its
+/// member template `bind<In, Position, Pools>` gives the *bound layer*: a type that knows its
+/// input and output shapes, parameter counts and workspace needs as `static constexpr` members
+/// and computes with static functions over memory it is given:
+///
+///   using in_shape, out_shape;                       // Shape<C,D,H,W>
+///   static constexpr index_t num_params;             // trainable floats
+///   static constexpr index_t num_state;              // saved, non-trainable floats (BN running stats)
+///   static constexpr index_t workspace_per_sample;   // bytes kept from forward to backward
+///   static constexpr index_t workspace_fixed;        // bytes independent of the batch size
+///   static constexpr std::string_view name;          // "conv", "bn", ... (checkpoint names)
+///   static constexpr bool opens_block;               // Conv/DeConv/FC start the next block{j}
+///   static void init(float* params, float* state, Rng&);
+///   static void forward(const float* x, float* y, const float* params, float* state, const LayerContext&);
+///   static void backward(const float* x, const float* y, const float* dy, float* dx,
+///                        const float* params, float* dparams, const LayerContext&);
+///   static void describe(TensorList&);              // tensors in PyTorch names and layouts
+///
+/// Backward rule: a layer *adds* its input gradient into dx (dx may be null when nobody needs it)
+/// and *writes* its parameter gradients. Activations are per-sample NDHWC, batch-major.
+#include <cmath>
+#include <concepts>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "dvs/core/index.hpp"
+#include "dvs/core/random.hpp"
+#include "dvs/core/shape.hpp"
+
+namespace dvs {
+
+enum class Mode { train, eval };
+
+/// What a bound layer gets besides its tensors.
+struct LayerContext {
+  index_t batch = 1;
+  Mode mode = Mode::eval;
+  std::byte* workspace = nullptr;                ///< this layer's bytes, kept from forward to backward
+  const std::byte* partner_workspace = nullptr;  ///< MaxUnPool: the workspace of its MaxPool
+  std::uint64_t seed = 0;                        ///< DropOut: differs per step and per layer
+};
+
+/// One named tensor of a layer, as PyTorch sees it.
+struct TensorInfo {
+  std::string name;                  ///< e.g. "weight", "running_mean", "fc1.bias"
+  std::vector<index_t> torch_shape;  ///< PyTorch shape
+  bool is_state = false;             ///< in the state buffer (not trained) rather than params
+  index_t offset = 0;                ///< first float inside the layer's params or state
+  index_t count = 0;                 ///< floats
+  /// Maps a flat index in PyTorch's C-order layout to the flat index in dvs's layout;
+  /// null when both layouts agree.
+  index_t (*internal_index)(index_t torch_index) = nullptr;
+};
+
+using TensorList = std::vector<TensorInfo>;
+
+/// Spec of the network input: the per-sample shape.
+template <index_t C, index_t D, index_t H, index_t W>
+struct Input {
+  using shape = Shape<C, D, H, W>;
+};
+
+/// Compile-time list of the MaxPool layers still waiting for their MaxUnPool (innermost first).
+template <class... Records>
+struct PoolStack {};
+
+/// A MaxPool bound at `Position` with input shape `In`, remembered for its MaxUnPool.
+template <index_t Position, class In, class Out>
+struct PoolRecord {
+  static constexpr index_t position = Position;
+  using in_shape = In;
+  using out_shape = Out;
+};
+
+template <class L>
+concept BoundLayer = requires {
+  typename L::in_shape;
+  typename L::out_shape;
+  requires ShapeType<typename L::in_shape> && ShapeType<typename L::out_shape>;
+  { L::num_params } -> std::convertible_to<index_t>;
+  { L::num_state } -> std::convertible_to<index_t>;
+  { L::workspace_per_sample } -> std::convertible_to<index_t>;
+  { L::workspace_fixed } -> std::convertible_to<index_t>;
+  { L::name } -> std::convertible_to<std::string_view>;
+  { L::opens_block } -> std::convertible_to<bool>;
+};
+
+/// Defaults for layers without parameters, state, workspace or tensors.
+template <ShapeType In, ShapeType Out>
+struct LayerBase {
+  using in_shape = In;
+  using out_shape = Out;
+  static constexpr index_t num_params = 0;
+  static constexpr index_t num_state = 0;
+  static constexpr index_t workspace_per_sample = 0;
+  static constexpr index_t workspace_fixed = 0;
+  static constexpr bool opens_block = false;
+  static void init(float*, float*, Rng&) {}
+  static void describe(TensorList&) {}
+};
+
+/// Bias/weight initialisation PyTorch uses by default for Conv and Linear (kaiming_uniform with
+/// a = sqrt(5)): U(-1/sqrt(fan_in), 1/sqrt(fan_in)) for both weights and biases.
+inline void init_uniform_fan_in(float* values, index_t count, index_t fan_in, Rng& rng) {
+  const double bound = 1.0 / std::sqrt(static_cast<double>(fan_in));
+  for (index_t i = 0; i < count; ++i) values[i] = static_cast<float>(rng.uniform(-bound, bound));
+}
+
+}  // namespace dvs

@@ -1,0 +1,80 @@
+#pragma once
+/// \file
+/// MaxPool<K>: 3D max pooling with window K and stride K, no padding (PyTorch's MaxPool3d(K)).
+///
+/// Requirements: K >= 1 and at least K voxels per side. Output shape: C x floor(D / K) per axis.
+/// No parameters. Workspace: the argmax (int32, flat index inside the sample) of every output
+/// element, kept in both modes because a matching MaxUnPool reads it.
+/// Cost: K^3 comparisons per output element.
+#include <cstdint>
+#include <limits>
+#include <string_view>
+
+#include "dvs/layers/layer.hpp"
+
+namespace dvs {
+
+template <ShapeType In, index_t Position, index_t K>
+struct MaxPoolLayer : LayerBase<In, Shape<In::channels, std::max<index_t>(1, In::depth / std::max<index_t>(K, 1)),
+                                          std::max<index_t>(1, In::height / std::max<index_t>(K, 1)),
+                                          std::max<index_t>(1, In::width / std::max<index_t>(K, 1))>> {
+  static_assert(K >= 1, "MaxPool<K> needs K >= 1 (see the position in the instantiation of MaxPoolLayer above)");
+  static_assert(In::depth >= K && In::height >= K && In::width >= K,
+                "MaxPool<K> needs an input of at least K voxels per side; the MaxPoolLayer instantiation above "
+                "names the layer's position and its input shape");
+  using out_shape = Shape<In::channels, std::max<index_t>(1, In::depth / std::max<index_t>(K, 1)),
+                          std::max<index_t>(1, In::height / std::max<index_t>(K, 1)),
+                          std::max<index_t>(1, In::width / std::max<index_t>(K, 1))>;
+  static constexpr index_t position = Position;
+  static constexpr index_t window = K;
+  static constexpr index_t workspace_per_sample = out_shape::size * static_cast<index_t>(sizeof(std::int32_t));
+  static constexpr std::string_view name = "pool";
+
+  static void forward(const float* x, float* y, const float*, float*, const LayerContext& ctx) {
+    constexpr index_t C = In::channels;
+    auto* argmax = reinterpret_cast<std::int32_t*>(ctx.workspace);
+    for (index_t n = 0; n < ctx.batch; ++n) {
+      const float* xn = x + n * In::size;
+      float* yn = y + n * out_shape::size;
+      std::int32_t* an = argmax + n * out_shape::size;
+      for (index_t od = 0; od < out_shape::depth; ++od)
+        for (index_t oh = 0; oh < out_shape::height; ++oh)
+          for (index_t ow = 0; ow < out_shape::width; ++ow)
+            for (index_t c = 0; c < C; ++c) {
+              float best = -std::numeric_limits<float>::infinity();
+              index_t best_at = In::offset(od * K, oh * K, ow * K, c);
+              for (index_t a = 0; a < K; ++a)
+                for (index_t b = 0; b < K; ++b)
+                  for (index_t e = 0; e < K; ++e) {
+                    const index_t at = In::offset(od * K + a, oh * K + b, ow * K + e, c);
+                    if (xn[at] > best) {
+                      best = xn[at];
+                      best_at = at;
+                    }
+                  }
+              const index_t out_at = out_shape::offset(od, oh, ow, c);
+              yn[out_at] = xn[best_at];
+              an[out_at] = static_cast<std::int32_t>(best_at);
+            }
+    }
+  }
+
+  static void backward(const float*, const float*, const float* dy, float* dx, const float*, float*,
+                       const LayerContext& ctx) {
+    if (dx == nullptr) return;
+    const auto* argmax = reinterpret_cast<const std::int32_t*>(ctx.workspace);
+    for (index_t n = 0; n < ctx.batch; ++n)
+      for (index_t j = 0; j < out_shape::size; ++j)
+        dx[n * In::size + argmax[n * out_shape::size + j]] += dy[n * out_shape::size + j];
+  }
+};
+
+/// Spec: max pooling over K x K x K windows with stride K.
+template <index_t K>
+struct MaxPool {
+  static constexpr index_t window = K;
+  template <ShapeType In, index_t Position, class Pools>
+  using bind = MaxPoolLayer<In, Position, K>;
+};
+
+}  // namespace dvs

@@ -1,0 +1,58 @@
+#pragma once
+/// \file
+/// PReLU: y = x for x > 0, a_c * x otherwise, one learnt slope per channel (PyTorch's
+/// PReLU(num_parameters = C, init = 0.25)).
+/// Any shape, output shape = input shape. Parameters: slopes [C]; in PyTorch `prelu.weight` [C].
+/// Cost: one op per element.
+#include <algorithm>
+#include <string_view>
+
+#include "dvs/layers/layer.hpp"
+
+namespace dvs {
+
+template <ShapeType In, index_t Position>
+struct PReLULayer : LayerBase<In, In> {
+  static constexpr index_t position = Position;
+  static constexpr index_t num_params = In::channels;
+  static constexpr std::string_view name = "prelu";
+  static constexpr float initial_slope = 0.25f;
+
+  static void init(float* params, float*, Rng&) { std::fill(params, params + In::channels, initial_slope); }
+
+  static void forward(const float* x, float* y, const float* params, float*, const LayerContext& ctx) {
+    constexpr index_t C = In::channels;
+    for (index_t v = 0; v < ctx.batch * In::voxels; ++v)
+      for (index_t c = 0; c < C; ++c) {
+        const float xv = x[v * C + c];
+        y[v * C + c] = xv > 0.0f ? xv : params[c] * xv;
+      }
+  }
+
+  static void backward(const float* x, const float*, const float* dy, float* dx, const float* params,
+                       float* dparams, const LayerContext& ctx) {
+    constexpr index_t C = In::channels;
+    double slope_grad[C] = {};
+    for (index_t v = 0; v < ctx.batch * In::voxels; ++v)
+      for (index_t c = 0; c < C; ++c) {
+        const index_t i = v * C + c;
+        if (x[i] > 0.0f) {
+          if (dx != nullptr) dx[i] += dy[i];
+        } else {
+          slope_grad[c] += static_cast<double>(dy[i]) * x[i];
+          if (dx != nullptr) dx[i] += params[c] * dy[i];
+        }
+      }
+    for (index_t c = 0; c < C; ++c) dparams[c] = static_cast<float>(slope_grad[c]);
+  }
+
+  static void describe(TensorList& list) { list.push_back({"weight", {In::channels}, false, 0, In::channels, nullptr}); }
+};
+
+/// Spec: parametric ReLU with one slope per channel.
+struct PReLU {
+  template <ShapeType In, index_t Position, class Pools>
+  using bind = PReLULayer<In, Position>;
+};
+
+}  // namespace dvs

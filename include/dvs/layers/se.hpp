@@ -1,0 +1,122 @@
+#pragma once
+/// \file
+/// SE<r = 16>: Squeeze-and-Excitation (Hu et al. 2018): global average pool over the voxels ->
+/// FC(C -> H) -> ReLU -> FC(H -> C) -> sigmoid -> scale each channel, with H = max(1, C / r).
+/// On a feature vector (Shape<C,1,1,1>) the average pool is the identity.
+///
+/// Requirements: r >= 1. Any shape, output shape = input shape.
+/// Parameters (PyTorch's layouts and names): `se.fc1.weight` [H, C], `se.fc1.bias` [H],
+/// `se.fc2.weight` [C, H], `se.fc2.bias` [C].
+/// Workspace: per sample the pooled vector [C], the hidden pre-activation [H] and the scales [C].
+/// Cost: 2 ops per element plus 4CH per sample.
+#include <algorithm>
+#include <cmath>
+#include <string_view>
+#include <vector>
+
+#include "dvs/layers/layer.hpp"
+
+namespace dvs {
+
+template <ShapeType In, index_t Position, index_t R>
+struct SELayer : LayerBase<In, In> {
+  static_assert(R >= 1, "SE<r> needs r >= 1 (see the position in the instantiation of SELayer above)");
+  static constexpr index_t position = Position;
+  static constexpr index_t C = In::channels;
+  static constexpr index_t H = std::max<index_t>(1, C / std::max<index_t>(R, 1));
+  static constexpr index_t hidden = H;
+  static constexpr index_t w1 = 0, b1 = H * C, w2 = H * C + H, b2 = 2 * H * C + H;
+  static constexpr index_t num_params = 2 * H * C + H + C;
+  static constexpr index_t floats_per_sample = 2 * C + H;
+  static constexpr index_t workspace_per_sample = floats_per_sample * static_cast<index_t>(sizeof(float));
+  static constexpr std::string_view name = "se";
+
+  static void init(float* params, float*, Rng& rng) {
+    init_uniform_fan_in(params + w1, H * C, C, rng);
+    init_uniform_fan_in(params + b1, H, C, rng);
+    init_uniform_fan_in(params + w2, C * H, H, rng);
+    init_uniform_fan_in(params + b2, C, H, rng);
+  }
+
+  static void forward(const float* x, float* y, const float* params, float*, const LayerContext& ctx) {
+    for (index_t n = 0; n < ctx.batch; ++n) {
+      const float* xn = x + n * In::size;
+      float* yn = y + n * In::size;
+      float* pooled = reinterpret_cast<float*>(ctx.workspace) + n * floats_per_sample;
+      float* z = pooled + C;
+      float* s = z + H;
+      std::vector<double> sum(C, 0.0);
+      for (index_t v = 0; v < In::voxels; ++v)
+        for (index_t c = 0; c < C; ++c) sum[c] += xn[v * C + c];
+      for (index_t c = 0; c < C; ++c) pooled[c] = static_cast<float>(sum[c] / In::voxels);
+      for (index_t h = 0; h < H; ++h) {
+        double acc = params[b1 + h];
+        for (index_t c = 0; c < C; ++c) acc += static_cast<double>(params[w1 + h * C + c]) * pooled[c];
+        z[h] = static_cast<float>(acc);
+      }
+      for (index_t c = 0; c < C; ++c) {
+        double acc = params[b2 + c];
+        for (index_t h = 0; h < H; ++h) acc += static_cast<double>(params[w2 + c * H + h]) * std::max(z[h], 0.0f);
+        s[c] = static_cast<float>(1.0 / (1.0 + std::exp(-acc)));
+      }
+      for (index_t v = 0; v < In::voxels; ++v)
+        for (index_t c = 0; c < C; ++c) yn[v * C + c] = xn[v * C + c] * s[c];
+    }
+  }
+
+  static void backward(const float* x, const float*, const float* dy, float* dx, const float* params,
+                       float* dparams, const LayerContext& ctx) {
+    std::vector<double> grad(num_params, 0.0), ds(C), du(C), da(H), dz(H);
+    for (index_t n = 0; n < ctx.batch; ++n) {
+      const float* xn = x + n * In::size;
+      const float* dyn = dy + n * In::size;
+      const float* pooled = reinterpret_cast<const float*>(ctx.workspace) + n * floats_per_sample;
+      const float* z = pooled + C;
+      const float* s = z + H;
+      std::fill(ds.begin(), ds.end(), 0.0);
+      for (index_t v = 0; v < In::voxels; ++v)
+        for (index_t c = 0; c < C; ++c) ds[c] += static_cast<double>(dyn[v * C + c]) * xn[v * C + c];
+      for (index_t c = 0; c < C; ++c) du[c] = ds[c] * s[c] * (1.0 - s[c]);
+      std::fill(da.begin(), da.end(), 0.0);
+      for (index_t c = 0; c < C; ++c) {
+        grad[b2 + c] += du[c];
+        for (index_t h = 0; h < H; ++h) {
+          grad[w2 + c * H + h] += du[c] * std::max(z[h], 0.0f);
+          da[h] += du[c] * params[w2 + c * H + h];
+        }
+      }
+      for (index_t h = 0; h < H; ++h) {
+        dz[h] = z[h] > 0.0f ? da[h] : 0.0;
+        grad[b1 + h] += dz[h];
+        for (index_t c = 0; c < C; ++c) grad[w1 + h * C + c] += dz[h] * pooled[c];
+      }
+      if (dx == nullptr) continue;
+      float* dxn = dx + n * In::size;
+      std::vector<float> dpooled(C, 0.0f);
+      for (index_t c = 0; c < C; ++c) {
+        double acc = 0.0;
+        for (index_t h = 0; h < H; ++h) acc += dz[h] * params[w1 + h * C + c];
+        dpooled[c] = static_cast<float>(acc / In::voxels);
+      }
+      for (index_t v = 0; v < In::voxels; ++v)
+        for (index_t c = 0; c < C; ++c) dxn[v * C + c] += dyn[v * C + c] * s[c] + dpooled[c];
+    }
+    for (index_t i = 0; i < num_params; ++i) dparams[i] = static_cast<float>(grad[i]);
+  }
+
+  static void describe(TensorList& list) {
+    list.push_back({"fc1.weight", {H, C}, false, w1, H * C, nullptr});
+    list.push_back({"fc1.bias", {H}, false, b1, H, nullptr});
+    list.push_back({"fc2.weight", {C, H}, false, w2, C * H, nullptr});
+    list.push_back({"fc2.bias", {C}, false, b2, C, nullptr});
+  }
+};
+
+/// Spec: squeeze-and-excitation with reduction ratio R.
+template <index_t R = 16>
+struct SE {
+  template <ShapeType In, index_t Position, class Pools>
+  using bind = SELayer<In, Position, R>;
+};
+
+}  // namespace dvs

@@ -1,0 +1,21 @@
+#pragma once
+/// \file
+/// ModelInfo: what a checkpoint says about the model besides its tensors.
+#include <string>
+#include <vector>
+
+#include "dvs/core/index.hpp"
+
+namespace dvs {
+
+inline constexpr const char* version_string = "0.1.0";
+
+struct ModelInfo {
+  std::string model_type;                ///< "MS3_DVS", "MS1_DVS", "MSK_DVS", "VoxNet", or a user's name
+  std::vector<std::string> class_names;  ///< one per class (may be empty: then class_0, class_1, ...)
+  std::vector<double> voxel_sizes;       ///< metres, one per scale
+  index_t grid_size = 32;                ///< voxels per side
+  index_t input_channels = 1;            ///< occupancy only by default
+};
+
+}  // namespace dvs

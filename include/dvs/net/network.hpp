@@ -1,0 +1,146 @@
+#pragma once
+/// \file
+/// Network<Arch>: an architecture (Sequential or MultiScale) with its memory: parameters,
+/// gradients, non-trainable state and the activation arena, plus its ModelInfo.
+///
+/// Input: scale-major float grids `[num_scales][batch][in_shape::size]` (NDHWC per sample;
+/// for occupancy grids the voxel (ix, iy, iz) of an n^3 grid is at (ix * n + iy) * n + iz).
+/// forward() returns the logits `[batch][num_classes]`; predict() the class probabilities.
+/// Runs are deterministic for a fixed seed: initialisation and dropout draw from dvs::Rng.
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "dvs/core/aligned_buffer.hpp"
+#include "dvs/core/error.hpp"
+#include "dvs/layers/layer.hpp"
+#include "dvs/net/model_info.hpp"
+#include "dvs/net/sequential.hpp"
+
+namespace dvs {
+
+template <class A>
+concept Architecture = requires {
+  typename A::in_shape;
+  typename A::out_shape;
+  { A::num_scales } -> std::convertible_to<index_t>;
+  { A::num_params } -> std::convertible_to<index_t>;
+  { A::num_state } -> std::convertible_to<index_t>;
+};
+
+template <Architecture Arch>
+class Network {
+ public:
+  using arch = Arch;
+  static constexpr index_t num_scales = Arch::num_scales;
+  static constexpr index_t num_classes = Arch::out_shape::size;
+  static constexpr index_t sample_size = Arch::in_shape::size;  ///< floats per sample and scale
+  static constexpr index_t num_params = Arch::num_params;
+  static constexpr index_t num_state = Arch::num_state;
+
+  explicit Network(std::uint64_t seed = 1) : params_(num_params), grads_(num_params), state_(num_state) {
+    initialize(seed);
+    info_.grid_size = Arch::in_shape::depth;
+    info_.input_channels = Arch::in_shape::channels;
+    if constexpr (requires { Arch::model_type; }) info_.model_type = std::string(Arch::model_type);
+    if constexpr (requires { Arch::default_voxel_sizes; })
+      info_.voxel_sizes.assign(Arch::default_voxel_sizes.begin(), Arch::default_voxel_sizes.end());
+  }
+
+  /// Draws every parameter anew (PyTorch's default schemes) and resets the state.
+  void initialize(std::uint64_t seed) {
+    seed_ = seed;
+    step_ = 0;
+    Rng rng(seed);
+    Arch::init(params_.data(), state_.data(), rng);
+    grads_.zero();
+  }
+
+  /// Runs the network on `batch` samples; the logits stay valid until the next forward.
+  /// In training mode BatchNorm uses batch statistics and updates its running statistics.
+  const float* forward(const float* grids, index_t batch, Mode mode) {
+    if (batch < 1) fail("Network::forward", "batch size must be at least 1, got " + std::to_string(batch));
+    if (mode == Mode::train && batch < 2 && has_batch_norm())
+      fail("Network::forward", "training with BatchNorm needs a batch of at least 2 samples");
+    reserve(batch);
+    run_.batch = batch;
+    run_.mode = mode;
+    run_.params = params_.data();
+    run_.state = state_.data();
+    run_.arena = arena_.data();
+    run_.seed = seed_ ^ (0x9E3779B97F4A7C15ULL * ++step_);
+    last_input_ = grids;
+    return Arch::forward(grids, run_);
+  }
+
+  /// Gradients of every parameter for the last forward pass, given d loss / d logits.
+  void backward(const float* dlogits) {
+    if (last_input_ == nullptr) fail("Network::backward", "call forward before backward");
+    Arch::backward(last_input_, dlogits, nullptr, grads_.data(), run_);
+  }
+
+  /// Class probabilities `[batch][num_classes]` in evaluation mode.
+  std::vector<float> predict(const float* grids, index_t batch) {
+    const float* logits = forward(grids, batch, Mode::eval);
+    std::vector<float> probabilities(static_cast<std::size_t>(batch * num_classes));
+    for (index_t n = 0; n < batch; ++n) {
+      const float* z = logits + n * num_classes;
+      float top = z[0];
+      for (index_t c = 1; c < num_classes; ++c) top = std::max(top, z[c]);
+      double sum = 0.0;
+      for (index_t c = 0; c < num_classes; ++c) sum += std::exp(static_cast<double>(z[c] - top));
+      for (index_t c = 0; c < num_classes; ++c)
+        probabilities[static_cast<std::size_t>(n * num_classes + c)] =
+            static_cast<float>(std::exp(static_cast<double>(z[c] - top)) / sum);
+    }
+    return probabilities;
+  }
+
+  std::span<float> parameters() { return params_.span(); }
+  std::span<const float> parameters() const { return params_.span(); }
+  std::span<float> gradients() { return grads_.span(); }
+  std::span<const float> gradients() const { return grads_.span(); }
+  std::span<float> state() { return state_.span(); }
+  std::span<const float> state() const { return state_.span(); }
+
+  /// Every tensor with its PyTorch name, shape and place in parameters() or state().
+  static TensorList tensors() {
+    TensorList list;
+    Arch::describe("", list);
+    return list;
+  }
+
+  ModelInfo& info() { return info_; }
+  const ModelInfo& info() const { return info_; }
+  std::uint64_t seed() const { return seed_; }
+  /// Forward passes so far; with the seed it fixes the next dropout masks (saved for resuming).
+  std::uint64_t step() const { return step_; }
+  void set_step(std::uint64_t step) { step_ = step; }
+  void set_seed(std::uint64_t seed) { seed_ = seed; }
+  /// Bytes of activation memory a batch needs.
+  static constexpr index_t arena_bytes(index_t batch) { return Arch::arena_bytes(batch); }
+
+ private:
+  static bool has_batch_norm() {
+    for (const auto& t : tensors())
+      if (t.is_state) return true;
+    return false;
+  }
+  void reserve(index_t batch) {
+    if (batch != arena_batch_) {
+      arena_.resize(Arch::arena_bytes(batch));
+      arena_batch_ = batch;
+    }
+  }
+
+  AlignedBuffer<float> params_, grads_, state_;
+  AlignedBuffer<std::byte> arena_;
+  index_t arena_batch_ = 0;
+  Run run_;
+  const float* last_input_ = nullptr;
+  std::uint64_t seed_ = 1, step_ = 0;
+  ModelInfo info_;
+};
+
+}  // namespace dvs

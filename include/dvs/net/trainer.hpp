@@ -1,0 +1,58 @@
+#pragma once
+/// \file
+/// Trainer<Arch>: one optimisation step on a batch = forward (training mode) -> fused
+/// cross-entropy on the logits -> backward -> Adam. Deterministic for a fixed seed.
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "dvs/net/network.hpp"
+#include "dvs/train/adam.hpp"
+#include "dvs/train/cross_entropy.hpp"
+
+namespace dvs {
+
+template <class Arch>
+class Trainer {
+ public:
+  explicit Trainer(Network<Arch>& net, AdamConfig config = {}) : net_(net), adam_(Network<Arch>::num_params, config) {}
+
+  /// grids: scale-major `[num_scales][batch][sample]`; labels: class indices or ignore_label.
+  /// Returns the batch's mean loss (over non-ignored samples).
+  float train_step(const float* grids, const std::int32_t* labels, index_t batch) {
+    const float* logits = net_.forward(grids, batch, Mode::train);
+    constexpr index_t classes = Network<Arch>::num_classes;
+    dlogits_.resize(static_cast<std::size_t>(batch * classes));
+    const float loss = cross_entropy(logits, labels, batch, classes, dlogits_.data());
+    last_correct_ = 0;
+    last_counted_ = 0;
+    for (index_t n = 0; n < batch; ++n) {
+      if (labels[n] == ignore_label) continue;
+      ++last_counted_;
+      const float* z = logits + n * classes;
+      index_t best = 0;
+      for (index_t c = 1; c < classes; ++c)
+        if (z[c] > z[best]) best = c;
+      if (best == labels[n]) ++last_correct_;
+    }
+    net_.backward(dlogits_.data());
+    adam_.step(net_.parameters(), net_.gradients());
+    return loss;
+  }
+
+  /// Samples of the last batch that the network classified right before its update, and counted.
+  index_t last_correct() const { return last_correct_; }
+  index_t last_counted() const { return last_counted_; }
+
+  Adam& optimizer() { return adam_; }
+  const Adam& optimizer() const { return adam_; }
+  Network<Arch>& network() { return net_; }
+
+ private:
+  Network<Arch>& net_;
+  Adam adam_;
+  std::vector<float> dlogits_;
+  index_t last_correct_ = 0, last_counted_ = 0;
+};
+
+}  // namespace dvs
