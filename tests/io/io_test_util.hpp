@@ -47,6 +47,8 @@ class TempDir {
   std::string path_;
 };
 
+inline std::size_t file_count(const TempDir& dir) { return dir.files().size(); }
+
 inline void write_bytes(const std::string& path, const std::string& bytes) {
   std::ofstream out(path, std::ios::binary);
   out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
