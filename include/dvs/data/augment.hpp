@@ -1,0 +1,122 @@
+#pragma once
+/// \file
+/// Augment: the paper's training-time perturbations of one neighbourhood, given relative to its
+/// centre point (the centre is the origin, z is up). Each step is switchable and configurable;
+/// every draw comes from the caller's Rng, so (config, rng state, input) fixes the output.
+///
+/// Order (each step only if enabled): remove a uniform fraction in [0, max_remove] of the points;
+/// flip x, flip y (each with flip_probability); rotate about z by a uniform angle in [0, 2 pi);
+/// scale by a uniform factor in [scale_min, scale_max]; add Gaussian noise (sigma) to every
+/// coordinate; insert a uniform fraction in [0, max_insert] (of the input count) of points uniform
+/// in the cube of the given half-size. Insertion comes last so the added clutter is uniform in the
+/// final frame. Removal reorders the points (swap with the last); callers never rely on order.
+#include <cmath>
+#include <cstddef>
+#include <numbers>
+#include <string>
+#include <vector>
+
+#include "dvs/core/error.hpp"
+#include "dvs/core/random.hpp"
+
+namespace dvs {
+
+/// Switches and ranges of augment(); the defaults are the paper's.
+struct AugmentConfig {
+  bool flip = true;
+  double flip_probability = 0.5;
+  bool rotate = true;
+  bool scale = true;
+  double scale_min = 0.95;
+  double scale_max = 1.05;
+  bool remove = true;
+  double max_remove_fraction = 0.05;
+  bool insert = true;
+  double max_insert_fraction = 0.05;
+  bool noise = true;
+  double noise_sigma = 0.01;  ///< metres
+
+  /// Every step off (augment() then leaves the points untouched).
+  static AugmentConfig none() {
+    AugmentConfig c;
+    c.flip = c.rotate = c.scale = c.remove = c.insert = c.noise = false;
+    return c;
+  }
+
+  /// Throws dvs::error for ranges that make no sense (negative fractions, scale_min > scale_max ...).
+  void check() const {
+    const auto bad = [](const std::string& what) { fail("AugmentConfig", what); };
+    if (!(flip_probability >= 0.0 && flip_probability <= 1.0)) bad("flip_probability must lie in [0, 1]");
+    if (!(scale_min > 0.0 && scale_min <= scale_max)) bad("need 0 < scale_min <= scale_max");
+    if (!(max_remove_fraction >= 0.0 && max_remove_fraction <= 1.0)) bad("max_remove_fraction must lie in [0, 1]");
+    if (!(max_insert_fraction >= 0.0 && max_insert_fraction <= 1.0)) bad("max_insert_fraction must lie in [0, 1]");
+    if (!(noise_sigma >= 0.0)) bad("noise_sigma must be non-negative");
+  }
+};
+
+/// Augments interleaved positions x0 y0 z0 x1 ... (relative to the centre) in place.
+/// `half_size` is the half-size of the cube that inserted points fill.
+inline void augment(std::vector<float>& xyz, float half_size, const AugmentConfig& config, Rng& rng) {
+  config.check();
+  if (xyz.size() % 3 != 0) fail("augment", "positions must hold 3 floats per point");
+  const std::size_t input_count = xyz.size() / 3;
+  if (config.remove && input_count > 0) {
+    const double fraction = rng.uniform(0.0, config.max_remove_fraction);
+    const auto remove = static_cast<std::size_t>(std::llround(fraction * static_cast<double>(input_count)));
+    for (std::size_t n = input_count; n > input_count - remove; --n) {
+      const auto j = static_cast<std::size_t>(rng.below(n));  // replaced by the current last point
+      for (int a = 0; a < 3; ++a) xyz[3 * j + a] = xyz[3 * (n - 1) + a];
+    }
+    xyz.resize(3 * (input_count - remove));
+  }
+  const std::size_t n = xyz.size() / 3;
+  // Flip, rotation and scale compose into one 2x2 map of (x, y) and a factor on z.
+  double m00 = 1.0, m01 = 0.0, m10 = 0.0, m11 = 1.0, sz = 1.0;
+  if (config.flip) {
+    if (rng.bernoulli(config.flip_probability)) m00 = -m00;
+    if (rng.bernoulli(config.flip_probability)) m11 = -m11;
+  }
+  if (config.rotate) {
+    const double angle = rng.uniform(0.0, 2.0 * std::numbers::pi);
+    const double c = std::cos(angle), s = std::sin(angle);
+    const double r00 = c * m00 - s * m10, r01 = c * m01 - s * m11;
+    const double r10 = s * m00 + c * m10, r11 = s * m01 + c * m11;
+    m00 = r00, m01 = r01, m10 = r10, m11 = r11;
+  }
+  if (config.scale) {
+    const double f = rng.uniform(config.scale_min, config.scale_max);
+    m00 *= f, m01 *= f, m10 *= f, m11 *= f, sz = f;
+  }
+  if (config.flip || config.rotate || config.scale) {
+    const auto a00 = static_cast<float>(m00), a01 = static_cast<float>(m01);
+    const auto a10 = static_cast<float>(m10), a11 = static_cast<float>(m11), az = static_cast<float>(sz);
+    for (std::size_t i = 0; i < n; ++i) {
+      const float x = xyz[3 * i], y = xyz[3 * i + 1];
+      xyz[3 * i] = a00 * x + a01 * y;
+      xyz[3 * i + 1] = a10 * x + a11 * y;
+      xyz[3 * i + 2] *= az;
+    }
+  }
+  if (config.noise && config.noise_sigma > 0.0)
+    for (auto& v : xyz) v += static_cast<float>(rng.normal(0.0, config.noise_sigma));
+  if (config.insert) {
+    const double fraction = rng.uniform(0.0, config.max_insert_fraction);
+    const auto add = static_cast<std::size_t>(std::llround(fraction * static_cast<double>(input_count)));
+    xyz.reserve(xyz.size() + 3 * add);
+    for (std::size_t k = 0; k < 3 * add; ++k) xyz.push_back(static_cast<float>(rng.uniform(-half_size, half_size)));
+  }
+}
+
+/// The same on separate x, y, z arrays (same draws, so the same result as the interleaved form).
+inline void augment(std::vector<float>& x, std::vector<float>& y, std::vector<float>& z, float half_size,
+                    const AugmentConfig& config, Rng& rng) {
+  if (y.size() != x.size() || z.size() != x.size()) fail("augment", "x, y and z differ in length");
+  std::vector<float> xyz(3 * x.size());
+  for (std::size_t i = 0; i < x.size(); ++i) xyz[3 * i] = x[i], xyz[3 * i + 1] = y[i], xyz[3 * i + 2] = z[i];
+  augment(xyz, half_size, config, rng);
+  const std::size_t n = xyz.size() / 3;
+  x.resize(n), y.resize(n), z.resize(n);
+  for (std::size_t i = 0; i < n; ++i) x[i] = xyz[3 * i], y[i] = xyz[3 * i + 1], z[i] = xyz[3 * i + 2];
+}
+
+}  // namespace dvs
