@@ -1,0 +1,2 @@
+dvs_add_test(test_eval
+  test_confusion_matrix.cpp)
