@@ -3,4 +3,4 @@
 if(NOT TARGET xtl)
   add_library(xtl INTERFACE IMPORTED GLOBAL)
 endif()
-dvs_add_test(test_io test_npy.cpp test_ply.cpp test_las.cpp test_text.cpp test_formats.cpp)
+dvs_add_test(test_io test_npy.cpp test_ply.cpp test_las.cpp test_text.cpp test_formats.cpp test_real_data.cpp)
