@@ -165,7 +165,7 @@ class StreetBuilder {
   void furniture(double s, Rng rng) {
     static constexpr std::array<Item, 7> kinds{Item::light, Item::sign, Item::tree, Item::bollards,
                                                Item::trash, Item::barrier, Item::bush};
-    static constexpr std::array<double, 7> weights{2.0, 1.5, 5.0, 1.5, 1.5, 1.0, 2.0};
+    static constexpr std::array<double, 7> weights{2.5, 2.5, 5.0, 1.5, 2.5, 1.0, 2.0};
     // On the scanner's side the street opens with one of each kind, in random order, so that
     // even a short street holds every class.
     std::vector<Item> first;
