@@ -53,6 +53,22 @@ inline double max_relative_error(const std::vector<float>& a, const std::vector<
   return max_relative_error(a.data(), b);
 }
 
+/// ||a - b|| / ||b||: the relative error of a whole tensor. Used where float32 rounding through a
+/// deep network (BatchNorm over 4 samples cancels most of a gradient) makes single elements
+/// differ by more: PyTorch's own float32 run scores ~2e-3 max-relative there, ~5e-5 in norm.
+inline double norm_relative_error(const float* a, const std::vector<float>& b) {
+  double diff = 0.0, ref = 0.0;
+  for (std::size_t i = 0; i < b.size(); ++i) {
+    diff += (static_cast<double>(a[i]) - b[i]) * (static_cast<double>(a[i]) - b[i]);
+    ref += static_cast<double>(b[i]) * b[i];
+  }
+  return std::sqrt(diff / std::max(ref, 1e-300));
+}
+inline double norm_relative_error(const std::vector<float>& a, const std::vector<float>& b) {
+  REQUIRE(a.size() == b.size());
+  return norm_relative_error(a.data(), b);
+}
+
 /// Reference tolerance for comparisons with PyTorch.
 inline constexpr double torch_tolerance = 1e-4;
 

@@ -1,0 +1,67 @@
+// The full-size ready-made models: exact layer shapes, parameter counts and PyTorch names
+// (DESIGN.md section 2), and one evaluation pass of each.
+#include <doctest/doctest.h>
+
+#include "dvs/net/models.hpp"
+#include "dvs/net/network.hpp"
+
+using namespace dvs;
+
+namespace {
+// Per scale: 4 conv blocks + the FC(1024) block, each with BN (2C), PReLU (C), SE (2*C*C/16 + C/16 + C).
+constexpr index_t se_params(index_t c) { return 2 * c * (c / 16) + c / 16 + c; }
+constexpr index_t block(index_t weights, index_t c) { return weights + c + 2 * c + c + se_params(c); }
+constexpr index_t scale_params = block(27 * 1 * 32, 32) + block(27 * 32 * 32, 32) + block(27 * 32 * 64, 64) +
+                                 block(27 * 64 * 64, 64) + block(8000 * 1024, 1024);
+}  // namespace
+
+TEST_CASE("MS3_DVS has the paper's shapes, parameter count and PyTorch names") {
+  using Extractor = DVSExtractor<>;
+  static_assert(std::is_same_v<Extractor::layer<0>::out_shape, Shape<32, 30, 30, 30>>);
+  static_assert(std::is_same_v<Extractor::layer<4>::out_shape, Shape<32, 28, 28, 28>>);
+  static_assert(std::is_same_v<Extractor::layer<8>::out_shape, Shape<32, 14, 14, 14>>);
+  static_assert(std::is_same_v<Extractor::layer<13>::out_shape, Shape<64, 10, 10, 10>>);
+  static_assert(std::is_same_v<Extractor::layer<17>::out_shape, Shape<64, 5, 5, 5>>);
+  static_assert(std::is_same_v<Extractor::out_shape, Shape<1024, 1, 1, 1>>);
+  static_assert(MS3_DVS<9>::num_params == 3 * scale_params + 3 * 1024 * 9 + 9);
+  static_assert(MS1_DVS<9>::num_params == scale_params + 1024 * 9 + 9);
+
+  Network<MS3_DVS<9>> net;
+  CHECK(net.info().model_type == "MS3_DVS");
+  CHECK(net.info().voxel_sizes == std::vector<double>{0.05, 0.10, 0.15});
+  const auto tensors = net.tensors();
+  const auto find = [&](const std::string& name) {
+    for (const auto& t : tensors)
+      if (t.name == name) return t.torch_shape;
+    return std::vector<index_t>{};
+  };
+  CHECK(find("scale2.block5.fc.weight") == std::vector<index_t>{1024, 8000});
+  CHECK(find("scale0.block2.conv.weight") == std::vector<index_t>{32, 32, 3, 3, 3});
+  CHECK(find("scale1.block4.se.fc1.weight") == std::vector<index_t>{4, 64});
+  CHECK(find("scale1.block5.se.fc2.weight") == std::vector<index_t>{1024, 64});
+  CHECK(find("scale0.block3.prelu.weight") == std::vector<index_t>{64});
+  CHECK(find("classifier.weight") == std::vector<index_t>{9, 3072});
+  CHECK(tensors.size() == 3 * 5 * 11 + 2);
+
+  // One sample with a plane of occupied voxels per scale: probabilities sum to one.
+  std::vector<float> grids(3 * 32 * 32 * 32, 0.0f);
+  for (index_t k = 0; k < 3; ++k)
+    for (index_t i = 0; i < 32 * 32; ++i) grids[static_cast<std::size_t>(k * 32768 + i * 32 + 10 + k)] = 1.0f;
+  const auto p = net.predict(grids.data(), 1);
+  double sum = 0.0;
+  for (float v : p) sum += v;
+  CHECK(sum == doctest::Approx(1.0).epsilon(1e-5));
+}
+
+TEST_CASE("VoxNet has Maturana and Scherer's shapes") {
+  using V = VoxNet<9>;
+  static_assert(std::is_same_v<V::layer<0>::out_shape, Shape<32, 14, 14, 14>>);
+  static_assert(std::is_same_v<V::layer<4>::out_shape, Shape<32, 6, 6, 6>>);
+  static_assert(V::num_params == (125 * 32 + 32) + (27 * 32 * 32 + 32) + (6912 * 128 + 128) + (128 * 9 + 9));
+  Network<V> net;
+  std::vector<float> grids(32 * 32 * 32, 0.0f);
+  grids[100] = 1.0f;
+  const auto p = net.predict(grids.data(), 1);
+  CHECK(p.size() == 9);
+  CHECK(net.tensors().size() == 8);
+}
