@@ -12,6 +12,11 @@ option(DVS_NATIVE "Compile tests/examples/benches for this machine's CPU (-march
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(xsimd REQUIRED)
+# Debian 12's xsimd config names an `xtl` link dependency that libxsimd-dev does not install
+# (xsimd 8 needs no xtl code); an empty stand-in keeps every link line valid.
+if(NOT TARGET xtl)
+  add_library(xtl INTERFACE IMPORTED GLOBAL)
+endif()
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(Threads REQUIRED)
 

@@ -9,7 +9,7 @@ function(dvs_add_test name)
   add_test(NAME ${name} COMMAND ${name})
 endfunction()
 
-foreach(area core layers net train io data eval pipeline cli compile_fail consumer)
+foreach(area core layers net train io data eval synth pipeline cli compile_fail consumer)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

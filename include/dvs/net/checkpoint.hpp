@@ -111,8 +111,8 @@ void save_checkpoint(const Network<Arch>& net, const std::string& path) {
 
 /// Loads weights, state and model info; the network is untouched if anything does not match.
 template <class Arch>
-void load_checkpoint(Network<Arch>& net, const std::string& path) {
-  const SafetensorsFile file = SafetensorsFile::read(path);
+void load_checkpoint(Network<Arch>& net, const SafetensorsFile& file) {
+  const std::string& path = file.path();
   const ModelInfo info = read_model_info(file);
   if (!net.info().model_type.empty() && !info.model_type.empty() && info.model_type != net.info().model_type)
     fail(path, "holds a " + info.model_type + " model, expected " + net.info().model_type);
@@ -133,6 +133,11 @@ void load_checkpoint(Network<Arch>& net, const std::string& path) {
   const std::string type = net.info().model_type;
   net.info() = info;
   if (net.info().model_type.empty()) net.info().model_type = type;
+}
+
+template <class Arch>
+void load_checkpoint(Network<Arch>& net, const std::string& path) {
+  load_checkpoint(net, SafetensorsFile::read(path));
 }
 
 /// Adam's moments in PyTorch's names and layouts, plus its step count and learning rate.
