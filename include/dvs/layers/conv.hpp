@@ -12,6 +12,7 @@
 
 #include "dvs/kernels/conv3d_ref.hpp"
 #include "dvs/layers/layer.hpp"
+#include "dvs/layers/shape_error.hpp"
 
 namespace dvs {
 
@@ -35,8 +36,10 @@ struct ConvLayer
                 "instantiation of ConvLayer above)");
   static_assert(detail::conv_extent(In::depth, K, S, P) >= 1 && detail::conv_extent(In::height, K, S, P) >= 1 &&
                     detail::conv_extent(In::width, K, S, P) >= 1,
-                "Conv<Out,K,S,P> needs an input of at least K voxels per side after padding; the ConvLayer "
-                "instantiation above names the layer's position and its input shape");
+                "Conv<Out,K,S,P> needs an input of at least K voxels per side after padding");
+  static_assert(check_shape<(In::depth + 2 * P >= K && In::height + 2 * P >= K && In::width + 2 * P >= K),
+                            Conv_at_position<Position>, needs_an_input_side_of_at_least<K - 2 * P>,
+                            but_gets<std::min({In::depth, In::height, In::width})>>::value);
   using out_shape = detail::conv_out_shape<In, Out, K, S, P>;
   static constexpr index_t position = Position;
   static constexpr index_t in_channels = In::channels;

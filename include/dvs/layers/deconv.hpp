@@ -13,6 +13,7 @@
 
 #include "dvs/kernels/conv3d_ref.hpp"
 #include "dvs/layers/layer.hpp"
+#include "dvs/layers/shape_error.hpp"
 
 namespace dvs {
 

@@ -6,11 +6,13 @@
 /// No parameters. Workspace: the argmax (int32, flat index inside the sample) of every output
 /// element, kept in both modes because a matching MaxUnPool reads it.
 /// Cost: K^3 comparisons per output element.
+#include <algorithm>
 #include <cstdint>
 #include <limits>
 #include <string_view>
 
 #include "dvs/layers/layer.hpp"
+#include "dvs/layers/shape_error.hpp"
 
 namespace dvs {
 
@@ -20,8 +22,9 @@ struct MaxPoolLayer : LayerBase<In, Shape<In::channels, std::max<index_t>(1, In:
                                           std::max<index_t>(1, In::width / std::max<index_t>(K, 1))>> {
   static_assert(K >= 1, "MaxPool<K> needs K >= 1 (see the position in the instantiation of MaxPoolLayer above)");
   static_assert(In::depth >= K && In::height >= K && In::width >= K,
-                "MaxPool<K> needs an input of at least K voxels per side; the MaxPoolLayer instantiation above "
-                "names the layer's position and its input shape");
+                "MaxPool<K> needs an input of at least K voxels per side");
+  static_assert(check_shape<(In::depth >= K && In::height >= K && In::width >= K), MaxPool_at_position<Position>,
+                            needs_an_input_side_of_at_least<K>, but_gets<std::min({In::depth, In::height, In::width})>>::value);
   using out_shape = Shape<In::channels, std::max<index_t>(1, In::depth / std::max<index_t>(K, 1)),
                           std::max<index_t>(1, In::height / std::max<index_t>(K, 1)),
                           std::max<index_t>(1, In::width / std::max<index_t>(K, 1))>;

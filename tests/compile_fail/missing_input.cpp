@@ -1,0 +1,8 @@
+// Expected: Sequential must start with Input<C,D,H,W>.
+#include "dvs/dvs.hpp"
+#ifdef DVS_EXPECT_OK
+using Net = dvs::Sequential<dvs::Input<1, 8, 8, 8>, dvs::Conv<8, 3>>;
+#else
+using Net = dvs::Sequential<dvs::Conv<8, 3>, dvs::Conv<8, 3>>;
+#endif
+int main() { return static_cast<int>(Net::out_shape::size % 2); }

@@ -1,0 +1,8 @@
+// Expected: an argument that is not a layer spec.
+#include "dvs/dvs.hpp"
+#ifdef DVS_EXPECT_OK
+using Net = dvs::Sequential<dvs::Input<2, 4, 4, 4>, dvs::ReLU>;
+#else
+using Net = dvs::Sequential<dvs::Input<2, 4, 4, 4>, dvs::ReLU, int>;
+#endif
+int main() { return static_cast<int>(Net::out_shape::size % 2); }

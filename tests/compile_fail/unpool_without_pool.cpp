@@ -1,0 +1,8 @@
+// Expected: MaxUnPool<2> with no MaxPool before it.
+#include "dvs/dvs.hpp"
+#ifdef DVS_EXPECT_OK
+using Net = dvs::Sequential<dvs::Input<2, 4, 4, 4>, dvs::MaxPool<2>, dvs::ReLU, dvs::MaxUnPool<2>>;
+#else
+using Net = dvs::Sequential<dvs::Input<2, 4, 4, 4>, dvs::ReLU, dvs::MaxUnPool<2>>;
+#endif
+int main() { return static_cast<int>(Net::out_shape::size % 2); }
