@@ -40,6 +40,11 @@ install(FILES ${PROJECT_BINARY_DIR}/dvsConfig.cmake ${PROJECT_BINARY_DIR}/dvsCon
 # Flags for the project's own programs only; consumers of dvs::dvs choose their own.
 add_library(dvs_project_flags INTERFACE)
 target_compile_options(dvs_project_flags INTERFACE -Wall -Wextra -Wpedantic)
+# GCC 12 flags its own AVX-512 intrinsic headers (as inlined by Eigen) with false
+# maybe-uninitialized warnings under -march=native; they drown real ones.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  target_compile_options(dvs_project_flags INTERFACE -Wno-maybe-uninitialized)
+endif()
 if(DVS_NATIVE)
   target_compile_options(dvs_project_flags INTERFACE -march=native)
 endif()
