@@ -1,0 +1,54 @@
+// Whole networks, batch 16 and 64: evaluation forward (`*_infer`) and a training step
+// (`*_train`: forward, cross-entropy, backward, Adam), in samples per second, on grids voxelized
+// from the synthetic street (the `occupancy` counter says how full they are).
+#include <benchmark/benchmark.h>
+
+#include "dvs/net/models.hpp"
+#include "dvs/net/trainer.hpp"
+#include "net_grids.hpp"
+
+namespace {
+
+template <class Arch>
+std::vector<float> voxel_sizes() {
+  if constexpr (Arch::num_scales == 3)
+    return {0.05f, 0.10f, 0.15f};
+  else
+    return {0.10f};
+}
+
+template <class Arch>
+void infer(benchmark::State& state) {
+  const dvs::index_t batch = state.range(0);
+  const auto input = dvs::bench::street_grids(voxel_sizes<Arch>(), batch);
+  dvs::Network<Arch> net(1);
+  for (auto _ : state) benchmark::DoNotOptimize(net.forward(input.grids.data(), batch, dvs::Mode::eval));
+  state.counters["samples_per_s"] = benchmark::Counter(static_cast<double>(batch), benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["occupancy"] = input.occupancy;
+}
+
+template <class Arch>
+void train(benchmark::State& state) {
+  const dvs::index_t batch = state.range(0);
+  const auto input = dvs::bench::street_grids(voxel_sizes<Arch>(), batch);
+  std::vector<std::int32_t> labels(static_cast<std::size_t>(batch));
+  for (dvs::index_t n = 0; n < batch; ++n) labels[static_cast<std::size_t>(n)] = static_cast<std::int32_t>(n % 9);
+  dvs::Network<Arch> net(1);
+  dvs::Trainer<Arch> trainer(net);
+  for (auto _ : state) benchmark::DoNotOptimize(trainer.train_step(input.grids.data(), labels.data(), batch));
+  state.counters["samples_per_s"] = benchmark::Counter(static_cast<double>(batch), benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["occupancy"] = input.occupancy;
+}
+
+void MS1_infer(benchmark::State& s) { infer<dvs::MS1_DVS<9>>(s); }
+void MS1_train(benchmark::State& s) { train<dvs::MS1_DVS<9>>(s); }
+void MS3_infer(benchmark::State& s) { infer<dvs::MS3_DVS<9>>(s); }
+void MS3_train(benchmark::State& s) { train<dvs::MS3_DVS<9>>(s); }
+
+}  // namespace
+
+BENCHMARK(MS1_infer)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(MS1_train)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(MS3_infer)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(MS3_train)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_MAIN();
