@@ -209,3 +209,29 @@ TEST_CASE("ply: a failed write leaves nothing and keeps an existing file") {
   CHECK(dir.files() == std::vector<std::string>{"keep.ply"});
   CHECK(dvs::test::read_bytes(dir.file("keep.ply")) == before);
 }
+
+TEST_CASE("ply: the blocked column decoder matches the record-by-record walker") {
+  // The same points once as fixed-size records (blocked, column-wise fast path) and once with an
+  // empty list property appended to each record, which forces the bounds-checked record walker.
+  dvs::test::TempDir dir;
+  const auto cloud = dvs::test::utm_cloud(10000, 11);
+  for (auto enc : {dvs::PlyEncoding::binary_little_endian, dvs::PlyEncoding::binary_big_endian}) {
+    dvs::PlyWriteOptions o;
+    o.encoding = enc;
+    dvs::write_ply(dir.file("fast.ply"), cloud, o);
+    const std::string fast = dvs::test::read_bytes(dir.file("fast.ply"));
+    const auto body = fast.find("end_header\n") + 11;
+    const std::size_t record = 3 * 8 + 2 * 4 + 4;
+    REQUIRE(fast.size() - body == record * 10000);
+    std::string walked = fast.substr(0, body);
+    walked.insert(walked.find("end_header\n"), "property list uchar int extra\n");
+    for (std::size_t i = 0; i < 10000; ++i) {
+      walked += fast.substr(body + i * record, record);
+      walked += '\0';
+    }
+    const auto a = parse(fast);
+    const auto b = parse(walked);
+    dvs::test::check_same_cloud(a, b);
+    dvs::test::check_same_cloud(cloud, b);
+  }
+}
