@@ -1,7 +1,4 @@
 # I/O benchmarks: read and write speed of the point-file formats.
-if(NOT TARGET xtl)
-  add_library(xtl INTERFACE IMPORTED GLOBAL)  # see tests/io/CMakeLists.txt
-endif()
 find_package(benchmark REQUIRED)
 add_executable(dvs_bench_io ${CMAKE_CURRENT_LIST_DIR}/bench_io.cpp)
 target_link_libraries(dvs_bench_io PRIVATE dvs::dvs dvs_project_flags benchmark::benchmark)

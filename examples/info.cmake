@@ -1,7 +1,4 @@
 # dvs-info: prints what a point file holds (format, points, attributes, bbox, label histogram).
-if(NOT TARGET xtl)
-  add_library(xtl INTERFACE IMPORTED GLOBAL)  # see tests/io/CMakeLists.txt
-endif()
 find_package(CLI11 REQUIRED)
 add_executable(dvs-info ${CMAKE_CURRENT_LIST_DIR}/dvs_info.cpp)
 target_link_libraries(dvs-info PRIVATE dvs::dvs dvs_project_flags CLI11::CLI11)

@@ -1,6 +1,1 @@
-# Debian's xsimd package names an `xtl` link dependency that its libxsimd-dev does not install;
-# an empty stand-in keeps the link line valid where the real xtl target is missing.
-if(NOT TARGET xtl)
-  add_library(xtl INTERFACE IMPORTED GLOBAL)
-endif()
 dvs_add_test(test_io test_npy.cpp test_ply.cpp test_las.cpp test_text.cpp test_formats.cpp test_real_data.cpp)
