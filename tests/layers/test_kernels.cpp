@@ -37,3 +37,71 @@ TEST_CASE("matmul (Eigen) equals matmul_ref: forward, backward data, backward we
     CHECK(test::max_relative_error(db, db_ref) <= 1e-4);
   }
 }
+
+#include "dvs/kernels/conv3d.hpp"
+
+namespace {
+
+template <index_t In, index_t Out>
+void compare_conv(index_t batch, index_t d, index_t h, index_t w, index_t k, index_t s, index_t p, double zeros) {
+  CAPTURE(In);
+  CAPTURE(Out);
+  CAPTURE(k);
+  CAPTURE(s);
+  CAPTURE(p);
+  const auto extent = [&](index_t e) { return (e + 2 * p - k) / s + 1; };
+  const kernels::ConvGeometry g{In, Out, d, h, w, extent(d), extent(h), extent(w), k, s, p};
+  Rng rng(static_cast<std::uint64_t>(In * 131 + Out * 7 + k + s * 3 + p));
+  const auto random = [&](index_t n, double zero_fraction) {
+    std::vector<float> v(static_cast<std::size_t>(n));
+    for (auto& e : v) e = rng.bernoulli(zero_fraction) ? 0.0f : static_cast<float>(rng.normal());
+    return v;
+  };
+  const auto x = random(batch * g.in_size(), zeros), wt = random(k * k * k * In * Out, 0.0), b = random(Out, 0.0);
+  const auto dy = random(batch * g.out_size(), 0.0);
+  std::vector<float> y_ref(static_cast<std::size_t>(batch * g.out_size())), y(y_ref.size(), 9.0f);
+  kernels::conv3d_forward_ref(g, x.data(), wt.data(), b.data(), y_ref.data(), batch);
+  kernels::conv3d_forward<Out>(g, x.data(), wt.data(), b.data(), y.data(), batch);
+  CHECK(test::max_relative_error(y, y_ref) <= 1e-4);
+
+  std::vector<float> dx_ref(x.size(), 0.5f), dx(x.size(), 0.5f);  // both add into what is there
+  kernels::conv3d_backward_data_ref(g, dy.data(), wt.data(), dx_ref.data(), batch);
+  kernels::conv3d_backward_data<In, Out>(g, dy.data(), wt.data(), dx.data(), batch);
+  CHECK(test::max_relative_error(dx, dx_ref) <= 1e-4);
+
+  std::vector<float> dw_ref(wt.size()), dw(wt.size(), 3.0f), db_ref(b.size()), db(b.size(), 3.0f);
+  kernels::conv3d_backward_weights_ref(g, x.data(), dy.data(), dw_ref.data(), db_ref.data(), batch);
+  kernels::conv3d_backward_weights<In, Out>(g, x.data(), dy.data(), dw.data(), db.data(), batch);
+  // Weight gradients sum batch x positions products in another order: a few elements that
+  // cancel to almost nothing differ by more than 1e-4 of themselves; the tensor agrees to 1e-5.
+  CHECK(test::norm_relative_error(dw, dw_ref) <= 1e-5);
+  CHECK(test::max_relative_error(dw, dw_ref) <= 1e-3);
+  CHECK(test::max_relative_error(db, db_ref) <= 1e-4);
+}
+
+}  // namespace
+
+TEST_CASE("conv3d fast kernels equal the reference: paper shapes, strides, padding, odd sizes") {
+  compare_conv<1, 32>(3, 10, 9, 11, 3, 1, 0, 0.97);   // first layer: binary-like sparse input
+  compare_conv<32, 32>(2, 8, 7, 9, 3, 1, 0, 0.0);
+  compare_conv<32, 64>(2, 7, 6, 8, 3, 1, 0, 0.3);
+  compare_conv<64, 64>(2, 6, 6, 6, 3, 1, 0, 0.0);
+  compare_conv<16, 32>(2, 7, 8, 6, 3, 1, 1, 0.0);     // padded
+  compare_conv<1, 32>(2, 13, 12, 11, 5, 2, 0, 0.9);   // VoxNet's first layer
+  compare_conv<32, 16>(2, 9, 8, 9, 3, 2, 1, 0.0);     // strided and padded
+  compare_conv<3, 5>(2, 6, 5, 7, 3, 1, 0, 0.0);       // channel counts the fast path does not cover
+}
+
+TEST_CASE("conv3d weight gradients are reproducible run to run") {
+  const kernels::ConvGeometry g{32, 32, 8, 8, 8, 6, 6, 6, 3, 1, 0};
+  Rng rng(5);
+  std::vector<float> x(static_cast<std::size_t>(4 * g.in_size())), dy(static_cast<std::size_t>(4 * g.out_size()));
+  std::vector<float> wt(27 * 32 * 32);
+  for (auto* v : {&x, &dy, &wt})
+    for (auto& e : *v) e = static_cast<float>(rng.normal());
+  std::vector<float> dw1(wt.size()), db1(32), dw2(wt.size()), db2(32);
+  kernels::conv3d_backward_weights<32, 32>(g, x.data(), dy.data(), dw1.data(), db1.data(), 4);
+  kernels::conv3d_backward_weights<32, 32>(g, x.data(), dy.data(), dw2.data(), db2.data(), 4);
+  CHECK(dw1 == dw2);
+  CHECK(db1 == db2);
+}

@@ -6,11 +6,11 @@
 /// Output shape: Out x ((D + 2P - K) / S + 1) per spatial axis (floor).
 /// Parameters: weight [kd][kh][kw][in][out] (output channels innermost) then bias [out];
 ///   in PyTorch: `conv.weight` [Out, In, K, K, K] and `conv.bias` [Out].
-/// Cost: 2 * K^3 * In * Out multiply-adds per output voxel; zero inputs are skipped.
+/// Cost: 2 * K^3 * In * Out multiply-adds per output voxel (kernels/conv3d.hpp).
 #include <algorithm>
 #include <string_view>
 
-#include "dvs/kernels/conv3d_ref.hpp"
+#include "dvs/kernels/conv3d.hpp"
 #include "dvs/layers/layer.hpp"
 #include "dvs/layers/shape_error.hpp"
 
@@ -61,13 +61,13 @@ struct ConvLayer
   }
 
   static void forward(const float* x, float* y, const float* params, float*, const LayerContext& ctx) {
-    kernels::conv3d_forward_ref(geometry, x, params, params + weight_count, y, ctx.batch);
+    kernels::conv3d_forward<Out>(geometry, x, params, params + weight_count, y, ctx.batch);
   }
 
   static void backward(const float* x, const float*, const float* dy, float* dx, const float* params,
                        float* dparams, const LayerContext& ctx) {
-    kernels::conv3d_backward_weights_ref(geometry, x, dy, dparams, dparams + weight_count, ctx.batch);
-    if (dx != nullptr) kernels::conv3d_backward_data_ref(geometry, dy, params, dx, ctx.batch);
+    kernels::conv3d_backward_weights<In::channels, Out>(geometry, x, dy, dparams, dparams + weight_count, ctx.batch);
+    if (dx != nullptr) kernels::conv3d_backward_data<In::channels, Out>(geometry, dy, params, dx, ctx.batch);
   }
 
   /// PyTorch [o][i][kd][kh][kw] -> dvs [kd][kh][kw][i][o].

@@ -1,0 +1,148 @@
+#pragma once
+/// \file
+/// ThreadPool: a small fixed pool that runs `parallel_for` over [0, n) in static, contiguous
+/// chunks, one per thread, so which thread computes what (and so every floating-point sum) depends
+/// only on n and the thread count: a run is reproducible for a given thread count.
+///
+/// Why not OpenMP: dvs is header-only, and a pool of its own keeps consumers free of -fopenmp,
+/// composes with the sanitizers, and lets the thread count be set per process at run time.
+/// The count comes from set_num_threads(), else the DVS_THREADS environment variable, else the
+/// hardware's concurrency.
+#include <algorithm>
+#include <atomic>
+#include <condition_variable>
+#include <cstdlib>
+#include <exception>
+#include <functional>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "dvs/core/index.hpp"
+
+namespace dvs {
+
+class ThreadPool {
+ public:
+  explicit ThreadPool(int threads) { start(std::max(1, threads)); }
+  ThreadPool(const ThreadPool&) = delete;
+  ThreadPool& operator=(const ThreadPool&) = delete;
+  ~ThreadPool() { stop(); }
+
+  int size() const { return static_cast<int>(workers_.size()) + 1; }
+
+  /// Calls f(begin, end, thread) on contiguous chunks covering [0, n); thread 0 is the caller.
+  /// Chunk t is [n * t / T, n * (t + 1) / T) with T = min(size(), n). Exceptions propagate.
+  void parallel_for(index_t n, const std::function<void(index_t, index_t, int)>& f) {
+    if (n <= 0) return;
+    const int used = static_cast<int>(std::min<index_t>(size(), n));
+    if (used == 1 || busy_) {  // nested calls run inline
+      f(0, n, 0);
+      return;
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      job_ = &f;
+      job_n_ = n;
+      job_threads_ = used;
+      pending_ = used - 1;
+      error_ = nullptr;
+      ++generation_;
+      busy_ = true;
+    }
+    wake_.notify_all();
+    try {
+      f(0, n / used, 0);
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (!error_) error_ = std::current_exception();
+    }
+    std::unique_lock<std::mutex> lock(mutex_);
+    done_.wait(lock, [&] { return pending_ == 0; });
+    busy_ = false;
+    job_ = nullptr;
+    if (error_) std::rethrow_exception(error_);
+  }
+
+  /// The process-wide pool the kernels use.
+  static ThreadPool& global() {
+    static ThreadPool pool(default_threads());
+    return pool;
+  }
+
+  /// Resizes the global pool (call it when no kernel is running).
+  static void set_num_threads(int threads) {
+    ThreadPool& pool = global();
+    pool.stop();
+    pool.start(std::max(1, threads));
+  }
+
+  static int default_threads() {
+    if (const char* env = std::getenv("DVS_THREADS")) {
+      const int t = std::atoi(env);
+      if (t > 0) return t;
+    }
+    return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  }
+
+ private:
+  void start(int threads) {
+    quit_ = false;
+    for (int t = 1; t < threads; ++t) workers_.emplace_back([this, t] { work(t); });
+  }
+  void stop() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      quit_ = true;
+    }
+    wake_.notify_all();
+    for (auto& w : workers_) w.join();
+    workers_.clear();
+  }
+  void work(int thread) {
+    unsigned long seen = 0;
+    for (;;) {
+      const std::function<void(index_t, index_t, int)>* job = nullptr;
+      index_t n = 0;
+      int used = 0;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        wake_.wait(lock, [&] { return quit_ || generation_ != seen; });
+        if (quit_) return;
+        seen = generation_;
+        job = job_;
+        n = job_n_;
+        used = job_threads_;
+      }
+      if (thread < used) {
+        try {
+          (*job)(n * thread / used, n * (thread + 1) / used, thread);
+        } catch (...) {
+          std::lock_guard<std::mutex> lock(mutex_);
+          if (!error_) error_ = std::current_exception();
+        }
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (--pending_ == 0) done_.notify_one();
+      }
+    }
+  }
+
+  std::vector<std::thread> workers_;
+  std::mutex mutex_;
+  std::condition_variable wake_, done_;
+  const std::function<void(index_t, index_t, int)>* job_ = nullptr;
+  index_t job_n_ = 0;
+  int job_threads_ = 0;
+  int pending_ = 0;
+  unsigned long generation_ = 0;
+  bool quit_ = false;
+  std::atomic<bool> busy_{false};  // a call from inside a job runs inline
+  std::exception_ptr error_;
+};
+
+/// Shorthand for the global pool.
+inline void parallel_for(index_t n, const std::function<void(index_t, index_t, int)>& f) {
+  ThreadPool::global().parallel_for(n, f);
+}
+
+}  // namespace dvs

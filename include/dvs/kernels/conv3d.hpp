@@ -1,0 +1,227 @@
+#pragma once
+/// \file
+/// Fast 3D convolution kernels (xsimd, templated on the instruction set), NDHWC activations and
+/// [kd][kh][kw][in][out] weights as in conv3d_ref.hpp, which stays the ground truth.
+///
+/// Forward and backward-data block the output in registers: R output voxels along w times
+/// Out / lanes vectors of output channels, one broadcast input value feeding Out / lanes FMAs.
+/// Backward-data is the forward kernel on dy with the kernel flipped and transposed (stride 1).
+/// Backward-weights blocks input channels x output-channel vectors and walks the output rows.
+/// Work is split over output rows (forward, data) or samples (weights) by the global ThreadPool;
+/// per-thread weight gradients are summed in thread order, so results are reproducible for a
+/// given thread count. Shapes the fast path does not cover fall back to the reference loops.
+#include <algorithm>
+#include <array>
+#include <vector>
+
+#include <xsimd/xsimd.hpp>
+
+#include "dvs/core/aligned_buffer.hpp"
+#include "dvs/core/thread_pool.hpp"
+#include "dvs/kernels/conv3d_ref.hpp"
+
+namespace dvs::kernels {
+
+using simd_arch = xsimd::default_arch;
+
+namespace detail {
+
+constexpr index_t register_budget = 24;
+
+/// Output voxels per register block for NV vectors of output channels.
+constexpr index_t positions_per_block(index_t nv) { return std::clamp<index_t>(register_budget / nv, 1, 8); }
+
+/// y rows [row_begin, row_end) (row = (n * OD + od) * OH + oh); y = b + conv, or y += conv.
+template <class Arch, index_t Out>
+void conv_forward_rows(const ConvGeometry& g, const float* x, const float* w, const float* b, float* y,
+                       index_t row_begin, index_t row_end, bool accumulate) {
+  using V = xsimd::batch<float, Arch>;
+  constexpr index_t L = static_cast<index_t>(V::size);
+  constexpr index_t NV = Out / L;
+  constexpr index_t R = positions_per_block(NV);
+  static_assert(Out % L == 0);
+  const index_t ci_n = g.in_channels, k = g.kernel, s = g.stride, p = g.pad;
+  for (index_t row = row_begin; row < row_end; ++row) {
+    const index_t n = row / (g.out_d * g.out_h), od = (row / g.out_h) % g.out_d, oh = row % g.out_h;
+    float* yrow = y + row * g.out_w * Out;
+    for (index_t ow0 = 0; ow0 < g.out_w; ow0 += R) {
+      const index_t count = std::min(R, g.out_w - ow0);
+      V acc[R][NV];
+      for (index_t j = 0; j < R; ++j)
+        for (index_t v = 0; v < NV; ++v)
+          acc[j][v] = accumulate ? (j < count ? V::load_unaligned(yrow + (ow0 + j) * Out + v * L) : V(0.0f))
+                                 : V::load_unaligned(b + v * L);
+      for (index_t kd = 0; kd < k; ++kd) {
+        const index_t id = od * s - p + kd;
+        if (id < 0 || id >= g.in_d) continue;
+        for (index_t kh = 0; kh < k; ++kh) {
+          const index_t ih = oh * s - p + kh;
+          if (ih < 0 || ih >= g.in_h) continue;
+          const float* xrow = x + ((n * g.in_d + id) * g.in_h + ih) * g.in_w * ci_n;
+          for (index_t kw = 0; kw < k; ++kw) {
+            const float* wt = w + ((kd * k + kh) * k + kw) * ci_n * Out;
+            const index_t iw0 = ow0 * s - p + kw;
+            if (count == R && iw0 >= 0 && iw0 + (R - 1) * s < g.in_w) {
+              const float* xp = xrow + iw0 * ci_n;
+              const index_t step = s * ci_n;
+              for (index_t ci = 0; ci < ci_n; ++ci) {
+                V wv[NV];
+                for (index_t v = 0; v < NV; ++v) wv[v] = V::load_unaligned(wt + ci * Out + v * L);
+                for (index_t j = 0; j < R; ++j) {
+                  const V xb(xp[j * step + ci]);
+                  for (index_t v = 0; v < NV; ++v) acc[j][v] = xsimd::fma(xb, wv[v], acc[j][v]);
+                }
+              }
+            } else {
+              for (index_t j = 0; j < count; ++j) {
+                const index_t iw = iw0 + j * s;
+                if (iw < 0 || iw >= g.in_w) continue;
+                const float* xp = xrow + iw * ci_n;
+                for (index_t ci = 0; ci < ci_n; ++ci) {
+                  const V xb(xp[ci]);
+                  for (index_t v = 0; v < NV; ++v)
+                    acc[j][v] = xsimd::fma(xb, V::load_unaligned(wt + ci * Out + v * L), acc[j][v]);
+                }
+              }
+            }
+          }
+        }
+      }
+      for (index_t j = 0; j < count; ++j)
+        for (index_t v = 0; v < NV; ++v) acc[j][v].store_unaligned(yrow + (ow0 + j) * Out + v * L);
+    }
+  }
+}
+
+/// dw (+=) over samples [n_begin, n_end): dw[t][ci][o] += sum_p x[p*S - P + t][ci] * dy[p][o].
+template <class Arch, index_t Out, index_t CB>
+void conv_weight_grad_samples(const ConvGeometry& g, const float* x, const float* dy, float* dw, float* db,
+                              index_t n_begin, index_t n_end) {
+  using V = xsimd::batch<float, Arch>;
+  constexpr index_t L = static_cast<index_t>(V::size);
+  constexpr index_t NV = Out / L;
+  const index_t ci_n = g.in_channels, k = g.kernel, s = g.stride, p = g.pad;
+  for (index_t n = n_begin; n < n_end; ++n) {
+    for (index_t od = 0; od < g.out_d; ++od)
+      for (index_t oh = 0; oh < g.out_h; ++oh) {
+        const float* dyrow = dy + ((n * g.out_d + od) * g.out_h + oh) * g.out_w * Out;
+        for (index_t ow = 0; ow < g.out_w; ++ow)
+          for (index_t v = 0; v < NV; ++v)
+            (V::load_unaligned(db + v * L) + V::load_unaligned(dyrow + ow * Out + v * L)).store_unaligned(db + v * L);
+        for (index_t kd = 0; kd < k; ++kd) {
+          const index_t id = od * s - p + kd;
+          if (id < 0 || id >= g.in_d) continue;
+          for (index_t kh = 0; kh < k; ++kh) {
+            const index_t ih = oh * s - p + kh;
+            if (ih < 0 || ih >= g.in_h) continue;
+            const float* xrow = x + ((n * g.in_d + id) * g.in_h + ih) * g.in_w * ci_n;
+            for (index_t kw = 0; kw < k; ++kw) {
+              // Output positions whose input iw = ow * s - p + kw lies inside the row.
+              const index_t ow_lo = std::max<index_t>(0, (p - kw + s - 1) / s);
+              const index_t ow_hi = std::min<index_t>(g.out_w, (g.in_w - 1 + p - kw) / s + 1);
+              if (ow_lo >= ow_hi) continue;
+              float* dwt = dw + ((kd * k + kh) * k + kw) * ci_n * Out;
+              for (index_t ci0 = 0; ci0 < ci_n; ci0 += CB) {
+                V acc[CB][NV];
+                for (index_t c = 0; c < CB; ++c)
+                  for (index_t v = 0; v < NV; ++v) acc[c][v] = V::load_unaligned(dwt + (ci0 + c) * Out + v * L);
+                for (index_t ow = ow_lo; ow < ow_hi; ++ow) {
+                  const float* xp = xrow + (ow * s - p + kw) * ci_n + ci0;
+                  if constexpr (CB == 1) {
+                    if (xp[0] == 0.0f) continue;  // sparse inputs: skipping a zero term is exact
+                  }
+                  V dyv[NV];
+                  for (index_t v = 0; v < NV; ++v) dyv[v] = V::load_unaligned(dyrow + ow * Out + v * L);
+                  for (index_t c = 0; c < CB; ++c) {
+                    const V xb(xp[c]);
+                    for (index_t v = 0; v < NV; ++v) acc[c][v] = xsimd::fma(xb, dyv[v], acc[c][v]);
+                  }
+                }
+                for (index_t c = 0; c < CB; ++c)
+                  for (index_t v = 0; v < NV; ++v) acc[c][v].store_unaligned(dwt + (ci0 + c) * Out + v * L);
+              }
+            }
+          }
+        }
+      }
+  }
+}
+
+template <index_t NV>
+constexpr index_t input_block(index_t in_channels) {
+  for (index_t cb : {8, 4, 2, 1})
+    if (in_channels % cb == 0 && cb * NV <= register_budget) return cb;
+  return 1;
+}
+
+}  // namespace detail
+
+/// True when the fast kernels handle this many output channels (a multiple of the SIMD width).
+template <class Arch = simd_arch>
+constexpr bool conv_fast_channels(index_t out_channels) {
+  constexpr auto lanes = static_cast<index_t>(xsimd::batch<float, Arch>::size);
+  return out_channels % lanes == 0 && out_channels / lanes <= detail::register_budget;
+}
+
+/// y = conv(x, w) + b, as conv3d_forward_ref. Out is the layer's output channel count.
+template <index_t Out, class Arch = simd_arch>
+void conv3d_forward(const ConvGeometry& g, const float* x, const float* w, const float* b, float* y, index_t batch) {
+  if constexpr (!conv_fast_channels<Arch>(Out)) {
+    conv3d_forward_ref(g, x, w, b, y, batch);
+  } else {
+    parallel_for(batch * g.out_d * g.out_h, [&](index_t begin, index_t end, int) {
+      detail::conv_forward_rows<Arch, Out>(g, x, w, b, y, begin, end, false);
+    });
+  }
+}
+
+/// dx += conv^T(dy, w), as conv3d_backward_data_ref. In is the layer's input channel count.
+template <index_t In, index_t Out, class Arch = simd_arch>
+void conv3d_backward_data(const ConvGeometry& g, const float* dy, const float* w, float* dx, index_t batch) {
+  if constexpr (!conv_fast_channels<Arch>(In)) {
+    conv3d_backward_data_ref(g, dy, w, dx, batch);
+  } else {
+    if (g.stride != 1 || g.pad > g.kernel - 1) {
+      conv3d_backward_data_ref(g, dy, w, dx, batch);
+      return;
+    }
+    // dx = correlation of dy (padded by K - 1 - P) with the flipped, transposed kernel.
+    const index_t k = g.kernel, taps = k * k * k;
+    std::vector<float> flipped(static_cast<std::size_t>(taps * In * Out));
+    for (index_t t = 0; t < taps; ++t)
+      for (index_t i = 0; i < In; ++i)
+        for (index_t o = 0; o < Out; ++o) flipped[((taps - 1 - t) * Out + o) * In + i] = w[(t * In + i) * Out + o];
+    const ConvGeometry back{Out, In, g.out_d, g.out_h, g.out_w, g.in_d, g.in_h, g.in_w, k, 1, k - 1 - g.pad};
+    parallel_for(batch * back.out_d * back.out_h, [&](index_t begin, index_t end, int) {
+      detail::conv_forward_rows<Arch, In>(back, dy, flipped.data(), nullptr, dx, begin, end, true);
+    });
+  }
+}
+
+/// dw, db = weight and bias gradients (overwritten), as conv3d_backward_weights_ref.
+template <index_t In, index_t Out, class Arch = simd_arch>
+void conv3d_backward_weights(const ConvGeometry& g, const float* x, const float* dy, float* dw, float* db,
+                             index_t batch) {
+  if constexpr (!conv_fast_channels<Arch>(Out)) {
+    conv3d_backward_weights_ref(g, x, dy, dw, db, batch);
+  } else {
+    constexpr index_t NV = Out / static_cast<index_t>(xsimd::batch<float, Arch>::size);
+    constexpr index_t CB = detail::input_block<NV>(In);
+    const index_t count = g.kernel * g.kernel * g.kernel * In * Out;
+    const int threads = static_cast<int>(std::min<index_t>(ThreadPool::global().size(), batch));
+    std::vector<AlignedBuffer<float>> partial(static_cast<std::size_t>(threads));
+    for (auto& buffer : partial) buffer.resize(count + Out);
+    parallel_for(batch, [&](index_t begin, index_t end, int thread) {
+      float* mine = partial[static_cast<std::size_t>(thread)].data();
+      detail::conv_weight_grad_samples<Arch, Out, CB>(g, x, dy, mine, mine + count, begin, end);
+    });
+    std::copy(partial[0].begin(), partial[0].begin() + count, dw);
+    std::copy(partial[0].begin() + count, partial[0].end(), db);
+    for (std::size_t t = 1; t < partial.size(); ++t) {
+      for (index_t i = 0; i < count; ++i) dw[i] += partial[t][i];
+      for (index_t o = 0; o < Out; ++o) db[o] += partial[t][count + o];
+    }
+  }
+}
+
+}  // namespace dvs::kernels
