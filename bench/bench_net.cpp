@@ -22,6 +22,7 @@ void infer(benchmark::State& state) {
   const dvs::index_t batch = state.range(0);
   const auto input = dvs::bench::street_grids(voxel_sizes<Arch>(), batch);
   dvs::Network<Arch> net(1);
+  net.forward(input.grids.data(), batch, dvs::Mode::eval);  // first touch of the arena is not the kernels' cost
   for (auto _ : state) benchmark::DoNotOptimize(net.forward(input.grids.data(), batch, dvs::Mode::eval));
   state.counters["samples_per_s"] = benchmark::Counter(static_cast<double>(batch), benchmark::Counter::kIsIterationInvariantRate);
   state.counters["occupancy"] = input.occupancy;
@@ -35,6 +36,7 @@ void train(benchmark::State& state) {
   for (dvs::index_t n = 0; n < batch; ++n) labels[static_cast<std::size_t>(n)] = static_cast<std::int32_t>(n % 9);
   dvs::Network<Arch> net(1);
   dvs::Trainer<Arch> trainer(net);
+  trainer.train_step(input.grids.data(), labels.data(), batch);
   for (auto _ : state) benchmark::DoNotOptimize(trainer.train_step(input.grids.data(), labels.data(), batch));
   state.counters["samples_per_s"] = benchmark::Counter(static_cast<double>(batch), benchmark::Counter::kIsIterationInvariantRate);
   state.counters["occupancy"] = input.occupancy;

@@ -29,67 +29,107 @@ namespace detail {
 constexpr index_t register_budget = 24;
 
 /// Output voxels per register block for NV vectors of output channels.
-constexpr index_t positions_per_block(index_t nv) { return std::clamp<index_t>(register_budget / nv, 1, 8); }
+constexpr index_t wide_block(index_t nv) { return std::clamp<index_t>(register_budget / nv, 1, 12); }
+
+/// R consecutive output voxels of one row, all of whose inputs lie inside the input row (no
+/// bounds checks, accumulators stay in registers across every tap).
+template <class Arch, index_t Out, index_t R>
+inline void conv_block_interior(const ConvGeometry& g, const float* x, const float* w, const float* b, float* yout,
+                                index_t n, index_t od, index_t oh, index_t ow0, bool accumulate) {
+  using V = xsimd::batch<float, Arch>;
+  constexpr index_t L = static_cast<index_t>(V::size);
+  constexpr index_t NV = Out / L;
+  const index_t ci_n = g.in_channels, k = g.kernel, s = g.stride, p = g.pad;
+  const index_t step = s * ci_n;
+  V acc[R][NV];
+  for (index_t j = 0; j < R; ++j)
+    for (index_t v = 0; v < NV; ++v)
+      acc[j][v] = accumulate ? V::load_unaligned(yout + j * Out + v * L) : V::load_unaligned(b + v * L);
+  for (index_t kd = 0; kd < k; ++kd) {
+    const index_t id = od * s - p + kd;
+    if (id < 0 || id >= g.in_d) continue;
+    for (index_t kh = 0; kh < k; ++kh) {
+      const index_t ih = oh * s - p + kh;
+      if (ih < 0 || ih >= g.in_h) continue;
+      const float* xrow = x + (((n * g.in_d + id) * g.in_h + ih) * g.in_w + ow0 * s - p) * ci_n;
+      const float* wrow = w + (kd * k + kh) * k * ci_n * Out;
+      for (index_t kw = 0; kw < k; ++kw) {
+        const float* xp = xrow + kw * ci_n;
+        const float* wt = wrow + kw * ci_n * Out;
+        for (index_t ci = 0; ci < ci_n; ++ci) {
+          V wv[NV];
+          for (index_t v = 0; v < NV; ++v) wv[v] = V::load_unaligned(wt + ci * Out + v * L);
+          for (index_t j = 0; j < R; ++j) {
+            const V xb(xp[j * step + ci]);
+            for (index_t v = 0; v < NV; ++v) acc[j][v] = xsimd::fma(xb, wv[v], acc[j][v]);
+          }
+        }
+      }
+    }
+  }
+  for (index_t j = 0; j < R; ++j)
+    for (index_t v = 0; v < NV; ++v) acc[j][v].store_unaligned(yout + j * Out + v * L);
+}
+
+/// One output voxel with bounds checks on every tap (the edges of padded convolutions).
+template <class Arch, index_t Out>
+inline void conv_voxel_checked(const ConvGeometry& g, const float* x, const float* w, const float* b, float* yout,
+                               index_t n, index_t od, index_t oh, index_t ow, bool accumulate) {
+  using V = xsimd::batch<float, Arch>;
+  constexpr index_t L = static_cast<index_t>(V::size);
+  constexpr index_t NV = Out / L;
+  const index_t ci_n = g.in_channels, k = g.kernel, s = g.stride, p = g.pad;
+  V acc[NV];
+  for (index_t v = 0; v < NV; ++v) acc[v] = accumulate ? V::load_unaligned(yout + v * L) : V::load_unaligned(b + v * L);
+  for (index_t kd = 0; kd < k; ++kd) {
+    const index_t id = od * s - p + kd;
+    if (id < 0 || id >= g.in_d) continue;
+    for (index_t kh = 0; kh < k; ++kh) {
+      const index_t ih = oh * s - p + kh;
+      if (ih < 0 || ih >= g.in_h) continue;
+      for (index_t kw = 0; kw < k; ++kw) {
+        const index_t iw = ow * s - p + kw;
+        if (iw < 0 || iw >= g.in_w) continue;
+        const float* xp = x + (((n * g.in_d + id) * g.in_h + ih) * g.in_w + iw) * ci_n;
+        const float* wt = w + ((kd * k + kh) * k + kw) * ci_n * Out;
+        for (index_t ci = 0; ci < ci_n; ++ci) {
+          const V xb(xp[ci]);
+          for (index_t v = 0; v < NV; ++v) acc[v] = xsimd::fma(xb, V::load_unaligned(wt + ci * Out + v * L), acc[v]);
+        }
+      }
+    }
+  }
+  for (index_t v = 0; v < NV; ++v) acc[v].store_unaligned(yout + v * L);
+}
+
+/// Interior voxels [lo, hi) of a row in blocks of R, the rest in halving block sizes.
+template <class Arch, index_t Out, index_t R>
+inline void conv_interior_span(const ConvGeometry& g, const float* x, const float* w, const float* b, float* yrow,
+                               index_t n, index_t od, index_t oh, index_t lo, index_t hi, bool accumulate) {
+  index_t ow = lo;
+  for (; ow + R <= hi; ow += R)
+    conv_block_interior<Arch, Out, R>(g, x, w, b, yrow + ow * Out, n, od, oh, ow, accumulate);
+  if constexpr (R > 1) conv_interior_span<Arch, Out, R / 2>(g, x, w, b, yrow, n, od, oh, ow, hi, accumulate);
+}
 
 /// y rows [row_begin, row_end) (row = (n * OD + od) * OH + oh); y = b + conv, or y += conv.
 template <class Arch, index_t Out>
 void conv_forward_rows(const ConvGeometry& g, const float* x, const float* w, const float* b, float* y,
                        index_t row_begin, index_t row_end, bool accumulate) {
-  using V = xsimd::batch<float, Arch>;
-  constexpr index_t L = static_cast<index_t>(V::size);
-  constexpr index_t NV = Out / L;
-  constexpr index_t R = positions_per_block(NV);
+  constexpr index_t L = static_cast<index_t>(xsimd::batch<float, Arch>::size);
   static_assert(Out % L == 0);
-  const index_t ci_n = g.in_channels, k = g.kernel, s = g.stride, p = g.pad;
+  constexpr index_t R = wide_block(Out / L);
+  // Output voxels whose taps all fall inside the row: ow * s - p >= 0 and ow * s - p + k - 1 < in_w.
+  const index_t lo = std::min(g.out_w, (g.pad + g.stride - 1) / g.stride);
+  const index_t hi = std::max(lo, std::min(g.out_w, (g.in_w - g.kernel + g.pad) / g.stride + 1));
   for (index_t row = row_begin; row < row_end; ++row) {
     const index_t n = row / (g.out_d * g.out_h), od = (row / g.out_h) % g.out_d, oh = row % g.out_h;
     float* yrow = y + row * g.out_w * Out;
-    for (index_t ow0 = 0; ow0 < g.out_w; ow0 += R) {
-      const index_t count = std::min(R, g.out_w - ow0);
-      V acc[R][NV];
-      for (index_t j = 0; j < R; ++j)
-        for (index_t v = 0; v < NV; ++v)
-          acc[j][v] = accumulate ? (j < count ? V::load_unaligned(yrow + (ow0 + j) * Out + v * L) : V(0.0f))
-                                 : V::load_unaligned(b + v * L);
-      for (index_t kd = 0; kd < k; ++kd) {
-        const index_t id = od * s - p + kd;
-        if (id < 0 || id >= g.in_d) continue;
-        for (index_t kh = 0; kh < k; ++kh) {
-          const index_t ih = oh * s - p + kh;
-          if (ih < 0 || ih >= g.in_h) continue;
-          const float* xrow = x + ((n * g.in_d + id) * g.in_h + ih) * g.in_w * ci_n;
-          for (index_t kw = 0; kw < k; ++kw) {
-            const float* wt = w + ((kd * k + kh) * k + kw) * ci_n * Out;
-            const index_t iw0 = ow0 * s - p + kw;
-            if (count == R && iw0 >= 0 && iw0 + (R - 1) * s < g.in_w) {
-              const float* xp = xrow + iw0 * ci_n;
-              const index_t step = s * ci_n;
-              for (index_t ci = 0; ci < ci_n; ++ci) {
-                V wv[NV];
-                for (index_t v = 0; v < NV; ++v) wv[v] = V::load_unaligned(wt + ci * Out + v * L);
-                for (index_t j = 0; j < R; ++j) {
-                  const V xb(xp[j * step + ci]);
-                  for (index_t v = 0; v < NV; ++v) acc[j][v] = xsimd::fma(xb, wv[v], acc[j][v]);
-                }
-              }
-            } else {
-              for (index_t j = 0; j < count; ++j) {
-                const index_t iw = iw0 + j * s;
-                if (iw < 0 || iw >= g.in_w) continue;
-                const float* xp = xrow + iw * ci_n;
-                for (index_t ci = 0; ci < ci_n; ++ci) {
-                  const V xb(xp[ci]);
-                  for (index_t v = 0; v < NV; ++v)
-                    acc[j][v] = xsimd::fma(xb, V::load_unaligned(wt + ci * Out + v * L), acc[j][v]);
-                }
-              }
-            }
-          }
-        }
-      }
-      for (index_t j = 0; j < count; ++j)
-        for (index_t v = 0; v < NV; ++v) acc[j][v].store_unaligned(yrow + (ow0 + j) * Out + v * L);
-    }
+    for (index_t ow = 0; ow < lo; ++ow)
+      conv_voxel_checked<Arch, Out>(g, x, w, b, yrow + ow * Out, n, od, oh, ow, accumulate);
+    conv_interior_span<Arch, Out, R>(g, x, w, b, yrow, n, od, oh, lo, hi, accumulate);
+    for (index_t ow = hi; ow < g.out_w; ++ow)
+      conv_voxel_checked<Arch, Out>(g, x, w, b, yrow + ow * Out, n, od, oh, ow, accumulate);
   }
 }
 
