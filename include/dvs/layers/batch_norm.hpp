@@ -15,6 +15,7 @@
 #include <string_view>
 #include <vector>
 
+#include "dvs/kernels/channel_ops.hpp"
 #include "dvs/layers/layer.hpp"
 
 namespace dvs {
@@ -42,15 +43,13 @@ struct BatchNormLayer : LayerBase<In, In> {
     float* inv_std = mean + C;
     const index_t count = ctx.batch * In::voxels;
     if (ctx.mode == Mode::train) {
-      std::vector<double> sum(C, 0.0), sum_sq(C, 0.0);
-      for (index_t v = 0; v < count; ++v)
-        for (index_t c = 0; c < C; ++c) sum[c] += x[v * C + c];
+      double sum[C], sum_sq[C];
+      kernels::channel_reduce(count, C, sum, [&](index_t v, index_t c) { return static_cast<double>(x[v * C + c]); });
       for (index_t c = 0; c < C; ++c) sum[c] /= static_cast<double>(count);
-      for (index_t v = 0; v < count; ++v)
-        for (index_t c = 0; c < C; ++c) {
-          const double d = x[v * C + c] - sum[c];
-          sum_sq[c] += d * d;
-        }
+      kernels::channel_reduce(count, C, sum_sq, [&](index_t v, index_t c) {
+        const double d = x[v * C + c] - sum[c];
+        return d * d;
+      });
       for (index_t c = 0; c < C; ++c) {
         const double var = sum_sq[c] / static_cast<double>(count);
         mean[c] = static_cast<float>(sum[c]);
@@ -65,10 +64,15 @@ struct BatchNormLayer : LayerBase<In, In> {
         inv_std[c] = static_cast<float>(1.0 / std::sqrt(static_cast<double>(state[C + c]) + eps));
       }
     }
+    // y = (x - mean) * inv_std * gamma + beta = x * scale + shift
     const float* gamma = params;
     const float* beta = params + C;
-    for (index_t v = 0; v < count; ++v)
-      for (index_t c = 0; c < C; ++c) y[v * C + c] = (x[v * C + c] - mean[c]) * inv_std[c] * gamma[c] + beta[c];
+    float scale[C], shift[C];
+    for (index_t c = 0; c < C; ++c) {
+      scale[c] = inv_std[c] * gamma[c];
+      shift[c] = beta[c] - mean[c] * scale[c];
+    }
+    kernels::channel_affine(x, y, count, C, scale, shift);
   }
 
   static void backward(const float* x, const float*, const float* dy, float* dx, const float* params,
@@ -76,31 +80,32 @@ struct BatchNormLayer : LayerBase<In, In> {
     const float* mean = reinterpret_cast<const float*>(ctx.workspace);
     const float* inv_std = mean + C;
     const index_t count = ctx.batch * In::voxels;
-    std::vector<double> dgamma(C, 0.0), dbeta(C, 0.0);
-    for (index_t v = 0; v < count; ++v)
-      for (index_t c = 0; c < C; ++c) {
-        const double x_hat = (x[v * C + c] - mean[c]) * static_cast<double>(inv_std[c]);
-        dgamma[c] += dy[v * C + c] * x_hat;
-        dbeta[c] += dy[v * C + c];
-      }
+    double dgamma[C], dbeta[C];
+    kernels::channel_reduce(count, C, dbeta, [&](index_t v, index_t c) { return static_cast<double>(dy[v * C + c]); });
+    kernels::channel_reduce(count, C, dgamma, [&](index_t v, index_t c) {
+      return static_cast<double>(dy[v * C + c]) * ((x[v * C + c] - mean[c]) * static_cast<double>(inv_std[c]));
+    });
     for (index_t c = 0; c < C; ++c) {
       dparams[c] = static_cast<float>(dgamma[c]);
       dparams[C + c] = static_cast<float>(dbeta[c]);
     }
     if (dx == nullptr) return;
     const float* gamma = params;
-    if (ctx.mode == Mode::train) {
-      // dx = gamma * inv_std * (dy - mean(dy) - x_hat * mean(dy * x_hat))
-      for (index_t v = 0; v < count; ++v)
-        for (index_t c = 0; c < C; ++c) {
-          const double x_hat = (x[v * C + c] - mean[c]) * static_cast<double>(inv_std[c]);
-          const double centred = dy[v * C + c] - dbeta[c] / count - x_hat * dgamma[c] / count;
-          dx[v * C + c] += static_cast<float>(gamma[c] * inv_std[c] * centred);
-        }
-    } else {
-      for (index_t v = 0; v < count; ++v)
-        for (index_t c = 0; c < C; ++c) dx[v * C + c] += gamma[c] * inv_std[c] * dy[v * C + c];
+    // train: dx += gamma * inv_std * (dy - mean(dy) - x_hat * mean(dy * x_hat)), which is
+    // a[c] * dy + b[c] * x + d[c]; eval: dx += gamma * inv_std * dy.
+    float a[C], b[C], d[C];
+    for (index_t c = 0; c < C; ++c) {
+      const double k = static_cast<double>(gamma[c]) * inv_std[c];
+      const double mean_dy = dbeta[c] / count, mean_dy_xhat = dgamma[c] / count;
+      const bool train = ctx.mode == Mode::train;
+      a[c] = static_cast<float>(k);
+      b[c] = train ? static_cast<float>(-k * mean_dy_xhat * inv_std[c]) : 0.0f;
+      d[c] = train ? static_cast<float>(-k * mean_dy + k * mean_dy_xhat * inv_std[c] * mean[c]) : 0.0f;
     }
+    kernels::for_voxels(count, [&](index_t begin, index_t end, int) {
+      for (index_t v = begin; v < end; ++v)
+        for (index_t c = 0; c < C; ++c) dx[v * C + c] += a[c] * dy[v * C + c] + b[c] * x[v * C + c] + d[c];
+    });
   }
 
   static void describe(TensorList& list) {

@@ -11,6 +11,7 @@
 #include <limits>
 #include <string_view>
 
+#include "dvs/core/thread_pool.hpp"
 #include "dvs/layers/layer.hpp"
 #include "dvs/layers/shape_error.hpp"
 
@@ -36,30 +37,37 @@ struct MaxPoolLayer : LayerBase<In, Shape<In::channels, std::max<index_t>(1, In:
   static void forward(const float* x, float* y, const float*, float*, const LayerContext& ctx) {
     constexpr index_t C = In::channels;
     auto* argmax = reinterpret_cast<std::int32_t*>(ctx.workspace);
-    for (index_t n = 0; n < ctx.batch; ++n) {
-      const float* xn = x + n * In::size;
-      float* yn = y + n * out_shape::size;
-      std::int32_t* an = argmax + n * out_shape::size;
-      for (index_t od = 0; od < out_shape::depth; ++od)
-        for (index_t oh = 0; oh < out_shape::height; ++oh)
-          for (index_t ow = 0; ow < out_shape::width; ++ow)
-            for (index_t c = 0; c < C; ++c) {
-              float best = -std::numeric_limits<float>::infinity();
-              index_t best_at = In::offset(od * K, oh * K, ow * K, c);
+    parallel_for(ctx.batch, [&](index_t first, index_t last, int) {
+      for (index_t n = first; n < last; ++n) {
+        const float* xn = x + n * In::size;
+        float* yn = y + n * out_shape::size;
+        std::int32_t* an = argmax + n * out_shape::size;
+        for (index_t od = 0; od < out_shape::depth; ++od)
+          for (index_t oh = 0; oh < out_shape::height; ++oh)
+            for (index_t ow = 0; ow < out_shape::width; ++ow) {
+              // Channels innermost: the window scan vectorises over them. Strict > keeps the
+              // first maximum in scan order, as PyTorch does.
+              float* best = yn + out_shape::offset(od, oh, ow, 0);
+              std::int32_t* best_at = an + out_shape::offset(od, oh, ow, 0);
+              for (index_t c = 0; c < C; ++c) {
+                best[c] = -std::numeric_limits<float>::infinity();
+                best_at[c] = static_cast<std::int32_t>(In::offset(od * K, oh * K, ow * K, c));
+              }
               for (index_t a = 0; a < K; ++a)
                 for (index_t b = 0; b < K; ++b)
                   for (index_t e = 0; e < K; ++e) {
-                    const index_t at = In::offset(od * K + a, oh * K + b, ow * K + e, c);
-                    if (xn[at] > best) {
-                      best = xn[at];
-                      best_at = at;
+                    const auto at = static_cast<std::int32_t>(In::offset(od * K + a, oh * K + b, ow * K + e, 0));
+                    const float* xv = xn + at;
+                    for (index_t c = 0; c < C; ++c) {
+                      const bool better = xv[c] > best[c];
+                      best[c] = better ? xv[c] : best[c];
+                      best_at[c] = better ? at + static_cast<std::int32_t>(c) : best_at[c];
                     }
                   }
-              const index_t out_at = out_shape::offset(od, oh, ow, c);
-              yn[out_at] = xn[best_at];
-              an[out_at] = static_cast<std::int32_t>(best_at);
+              for (index_t c = 0; c < C; ++c) best[c] = xn[best_at[c]];  // NaN-only windows keep a real input
             }
-    }
+      }
+    });
   }
 
   static void backward(const float*, const float*, const float* dy, float* dx, const float*, float*,

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <string_view>
 
+#include "dvs/kernels/channel_ops.hpp"
 #include "dvs/layers/layer.hpp"
 
 namespace dvs {
@@ -22,28 +23,33 @@ struct PReLULayer : LayerBase<In, In> {
 
   static void forward(const float* x, float* y, const float* params, float*, const LayerContext& ctx) {
     constexpr index_t C = In::channels;
-    for (index_t v = 0; v < ctx.batch * In::voxels; ++v)
-      for (index_t c = 0; c < C; ++c) {
-        const float xv = x[v * C + c];
-        y[v * C + c] = xv > 0.0f ? xv : params[c] * xv;
-      }
+    kernels::for_voxels(ctx.batch * In::voxels, [&](index_t begin, index_t end, int) {
+      for (index_t v = begin; v < end; ++v)
+        for (index_t c = 0; c < C; ++c) {
+          const float xv = x[v * C + c];
+          y[v * C + c] = xv > 0.0f ? xv : params[c] * xv;
+        }
+    });
   }
 
   static void backward(const float* x, const float*, const float* dy, float* dx, const float* params,
                        float* dparams, const LayerContext& ctx) {
     constexpr index_t C = In::channels;
-    double slope_grad[C] = {};
-    for (index_t v = 0; v < ctx.batch * In::voxels; ++v)
-      for (index_t c = 0; c < C; ++c) {
-        const index_t i = v * C + c;
-        if (x[i] > 0.0f) {
-          if (dx != nullptr) dx[i] += dy[i];
-        } else {
-          slope_grad[c] += static_cast<double>(dy[i]) * x[i];
-          if (dx != nullptr) dx[i] += params[c] * dy[i];
-        }
-      }
+    const index_t count = ctx.batch * In::voxels;
+    double slope_grad[C];
+    kernels::channel_reduce(count, C, slope_grad, [&](index_t v, index_t c) {
+      const index_t i = v * C + c;
+      return x[i] > 0.0f ? 0.0 : static_cast<double>(dy[i]) * x[i];
+    });
     for (index_t c = 0; c < C; ++c) dparams[c] = static_cast<float>(slope_grad[c]);
+    if (dx == nullptr) return;
+    kernels::for_voxels(count, [&](index_t begin, index_t end, int) {
+      for (index_t v = begin; v < end; ++v)
+        for (index_t c = 0; c < C; ++c) {
+          const index_t i = v * C + c;
+          dx[i] += x[i] > 0.0f ? dy[i] : params[c] * dy[i];
+        }
+    });
   }
 
   static void describe(TensorList& list) { list.push_back({"weight", {In::channels}, false, 0, In::channels, nullptr}); }

@@ -14,6 +14,7 @@
 #include <string_view>
 #include <vector>
 
+#include "dvs/core/thread_pool.hpp"
 #include "dvs/layers/layer.hpp"
 
 namespace dvs {
@@ -39,7 +40,13 @@ struct SELayer : LayerBase<In, In> {
   }
 
   static void forward(const float* x, float* y, const float* params, float*, const LayerContext& ctx) {
-    for (index_t n = 0; n < ctx.batch; ++n) {
+    parallel_for(ctx.batch, [&](index_t first, index_t last, int) {
+      for (index_t n = first; n < last; ++n) forward_sample(x, y, params, ctx, n);
+    });
+  }
+
+  static void forward_sample(const float* x, float* y, const float* params, const LayerContext& ctx, index_t n) {
+    {
       const float* xn = x + n * In::size;
       float* yn = y + n * In::size;
       float* pooled = reinterpret_cast<float*>(ctx.workspace) + n * floats_per_sample;
@@ -66,8 +73,24 @@ struct SELayer : LayerBase<In, In> {
 
   static void backward(const float* x, const float*, const float* dy, float* dx, const float* params,
                        float* dparams, const LayerContext& ctx) {
-    std::vector<double> grad(num_params, 0.0), ds(C), du(C), da(H), dz(H);
-    for (index_t n = 0; n < ctx.batch; ++n) {
+    // Per-thread parameter gradients, summed in thread order: reproducible for a thread count.
+    const int threads = static_cast<int>(std::min<index_t>(ThreadPool::global().size(), ctx.batch));
+    std::vector<std::vector<double>> partial(static_cast<std::size_t>(threads), std::vector<double>(num_params, 0.0));
+    parallel_for(ctx.batch, [&](index_t first, index_t last, int thread) {
+      for (index_t n = first; n < last; ++n)
+        backward_sample(x, dy, dx, params, partial[static_cast<std::size_t>(thread)], ctx, n);
+    });
+    for (index_t i = 0; i < num_params; ++i) {
+      double total = 0.0;
+      for (const auto& p : partial) total += p[static_cast<std::size_t>(i)];
+      dparams[i] = static_cast<float>(total);
+    }
+  }
+
+  static void backward_sample(const float* x, const float* dy, float* dx, const float* params, std::vector<double>& grad,
+                              const LayerContext& ctx, index_t n) {
+    std::vector<double> ds(C), du(C), da(H), dz(H);
+    {
       const float* xn = x + n * In::size;
       const float* dyn = dy + n * In::size;
       const float* pooled = reinterpret_cast<const float*>(ctx.workspace) + n * floats_per_sample;
@@ -90,7 +113,7 @@ struct SELayer : LayerBase<In, In> {
         grad[b1 + h] += dz[h];
         for (index_t c = 0; c < C; ++c) grad[w1 + h * C + c] += dz[h] * pooled[c];
       }
-      if (dx == nullptr) continue;
+      if (dx == nullptr) return;
       float* dxn = dx + n * In::size;
       std::vector<float> dpooled(C, 0.0f);
       for (index_t c = 0; c < C; ++c) {
@@ -101,7 +124,6 @@ struct SELayer : LayerBase<In, In> {
       for (index_t v = 0; v < In::voxels; ++v)
         for (index_t c = 0; c < C; ++c) dxn[v * C + c] += dyn[v * C + c] * s[c] + dpooled[c];
     }
-    for (index_t i = 0; i < num_params; ++i) dparams[i] = static_cast<float>(grad[i]);
   }
 
   static void describe(TensorList& list) {

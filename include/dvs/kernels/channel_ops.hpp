@@ -1,0 +1,68 @@
+#pragma once
+/// \file
+/// Per-channel reductions and element-wise passes over NDHWC activations (count voxels x C
+/// channels), split over voxel ranges by the global ThreadPool. Reductions accumulate in double
+/// per thread and are combined in thread order, so results are reproducible for a thread count.
+/// The inner loops run over contiguous channels and vectorise.
+#include <algorithm>
+#include <vector>
+
+#include "dvs/core/thread_pool.hpp"
+
+namespace dvs::kernels {
+
+/// Voxels per chunk below which a pass stays on one thread (thread start-up would dominate).
+inline constexpr index_t parallel_grain = 4096;
+
+inline int chunks_for(index_t count) {
+  return static_cast<int>(std::clamp<index_t>(count / parallel_grain, 1, ThreadPool::global().size()));
+}
+
+/// Runs f(v_begin, v_end, thread) over [0, count) in at most chunks_for(count) pieces.
+template <class F>
+void for_voxels(index_t count, F&& f) {
+  const int chunks = chunks_for(count);
+  if (chunks == 1) {
+    f(index_t{0}, count, 0);
+    return;
+  }
+  parallel_for(chunks, [&](index_t begin, index_t end, int thread) {
+    for (index_t c = begin; c < end; ++c) f(count * c / chunks, count * (c + 1) / chunks, thread);
+  });
+}
+
+/// out[c] = sum over voxels of term(v, c), with term computed in double. out has C entries.
+template <class Term>
+void channel_reduce(index_t count, index_t channels, double* out, Term&& term) {
+  const int chunks = chunks_for(count);
+  std::vector<double> partial(static_cast<std::size_t>(chunks * channels), 0.0);
+  const auto work = [&](index_t begin, index_t end, index_t chunk) {
+    double* acc = partial.data() + chunk * channels;
+    for (index_t v = begin; v < end; ++v)
+      for (index_t c = 0; c < channels; ++c) acc[c] += term(v, c);
+  };
+  if (chunks == 1) {
+    work(0, count, 0);
+  } else {
+    parallel_for(chunks, [&](index_t begin, index_t end, int) {
+      for (index_t chunk = begin; chunk < end; ++chunk) work(count * chunk / chunks, count * (chunk + 1) / chunks, chunk);
+    });
+  }
+  std::fill(out, out + channels, 0.0);
+  for (int chunk = 0; chunk < chunks; ++chunk)
+    for (index_t c = 0; c < channels; ++c) out[c] += partial[static_cast<std::size_t>(chunk * channels + c)];
+}
+
+/// y[v][c] = x[v][c] * scale[c] + shift[c].
+inline void channel_affine(const float* x, float* y, index_t count, index_t channels, const float* scale,
+                           const float* shift) {
+  for_voxels(count, [&](index_t begin, index_t end, int) {
+    for (index_t v = begin; v < end; ++v) {
+      const float* xv = x + v * channels;
+      float* yv = y + v * channels;
+      for (index_t c = 0; c < channels; ++c) yv[c] = xv[c] * scale[c] + shift[c];
+    }
+  });
+}
+
+}  // namespace dvs::kernels
