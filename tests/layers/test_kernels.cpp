@@ -76,7 +76,8 @@ void compare_conv(index_t batch, index_t d, index_t h, index_t w, index_t k, ind
   // cancel to almost nothing differ by more than 1e-4 of themselves; the tensor agrees to 1e-5.
   CHECK(test::norm_relative_error(dw, dw_ref) <= 1e-5);
   CHECK(test::max_relative_error(dw, dw_ref) <= 1e-3);
-  CHECK(test::max_relative_error(db, db_ref) <= 1e-4);
+  CHECK(test::norm_relative_error(db, db_ref) <= 1e-5);
+  CHECK(test::max_relative_error(db, db_ref) <= 1e-3);
 }
 
 }  // namespace
@@ -104,4 +105,47 @@ TEST_CASE("conv3d weight gradients are reproducible run to run") {
   kernels::conv3d_backward_weights<32, 32>(g, x.data(), dy.data(), dw2.data(), db2.data(), 4);
   CHECK(dw1 == dw2);
   CHECK(db1 == db2);
+}
+
+TEST_CASE("masked conv3d (activity masks) equals the reference on inputs with a constant background") {
+  for (index_t pad : {0, 1}) {
+    CAPTURE(pad);
+    const index_t side = 12, out_side = side + 2 * pad - 2, batch = 3;
+    const kernels::ConvGeometry g{16, 32, side, side, side, out_side, out_side, out_side, 3, 1, pad};
+    Rng rng(17);
+    std::vector<float> x(static_cast<std::size_t>(batch * g.in_size())), wt(27 * 16 * 32), b(32);
+    std::vector<kernels::mask_t> in_mask(static_cast<std::size_t>(batch * side * side * side)),
+        out_mask(static_cast<std::size_t>(batch * out_side * out_side * out_side));
+    for (auto* v : {&wt, &b})
+      for (auto& e : *v) e = static_cast<float>(rng.normal());
+    for (index_t n = 0; n < batch; ++n) {
+      std::vector<float> background(16);
+      for (auto& e : background) e = static_cast<float>(rng.normal());
+      for (index_t v = 0; v < side * side * side; ++v) {
+        // Sample 2 is fully active; the others hold a slab of activity in a constant background.
+        const bool active = n == 2 || (v / (side * side) >= 4 && v / (side * side) < 6);
+        in_mask[static_cast<std::size_t>(n * side * side * side + v)] = active;
+        for (index_t c = 0; c < 16; ++c)
+          x[static_cast<std::size_t>((n * side * side * side + v) * 16 + c)] =
+              active ? static_cast<float>(rng.normal()) : background[static_cast<std::size_t>(c)];
+      }
+      kernels::conv_activity(in_mask.data() + n * side * side * side, side, side, side, 3, 1, pad,
+                             out_mask.data() + n * out_side * out_side * out_side, out_side, out_side, out_side);
+    }
+    std::vector<float> y_ref(static_cast<std::size_t>(batch * g.out_size())), y(y_ref.size(), 5.0f);
+    kernels::conv3d_forward_ref(g, x.data(), wt.data(), b.data(), y_ref.data(), batch);
+    kernels::conv3d_forward_masked<32>(g, x.data(), wt.data(), b.data(), y.data(), batch, in_mask.data(), out_mask.data());
+    CHECK(test::max_relative_error(y, y_ref) <= 1e-4);
+    index_t inactive = 0;
+    for (auto m : out_mask) inactive += m == 0;
+    CHECK(inactive > 0);  // the masked path really skipped something
+
+    std::vector<float> dy(y.size());
+    for (auto& e : dy) e = static_cast<float>(rng.normal());
+    std::vector<float> dw_ref(wt.size()), dw(wt.size()), db_ref(32), db(32);
+    kernels::conv3d_backward_weights_ref(g, x.data(), dy.data(), dw_ref.data(), db_ref.data(), batch);
+    kernels::conv3d_backward_weights<16, 32>(g, x.data(), dy.data(), dw.data(), db.data(), batch, in_mask.data());
+    CHECK(test::norm_relative_error(dw, dw_ref) <= 1e-5);
+    CHECK(test::norm_relative_error(db, db_ref) <= 1e-5);
+  }
 }

@@ -18,6 +18,7 @@
 
 #include "dvs/core/aligned_buffer.hpp"
 #include "dvs/core/thread_pool.hpp"
+#include "dvs/kernels/activity.hpp"
 #include "dvs/kernels/conv3d_ref.hpp"
 
 namespace dvs::kernels {
@@ -133,15 +134,75 @@ void conv_forward_rows(const ConvGeometry& g, const float* x, const float* w, co
   }
 }
 
+/// As conv_forward_rows, but output voxels the mask marks inactive get the background output
+/// `background_out[n][o]` without computing their windows.
+template <class Arch, index_t Out>
+void conv_forward_rows_masked(const ConvGeometry& g, const float* x, const float* w, const float* b, float* y,
+                              index_t row_begin, index_t row_end, const mask_t* out_mask,
+                              const std::vector<float>& background_out, const std::vector<char>& has_background) {
+  constexpr index_t L = static_cast<index_t>(xsimd::batch<float, Arch>::size);
+  constexpr index_t R = wide_block(Out / L);
+  const index_t lo = std::min(g.out_w, (g.pad + g.stride - 1) / g.stride);
+  const index_t hi = std::max(lo, std::min(g.out_w, (g.in_w - g.kernel + g.pad) / g.stride + 1));
+  for (index_t row = row_begin; row < row_end; ++row) {
+    const index_t n = row / (g.out_d * g.out_h), od = (row / g.out_h) % g.out_d, oh = row % g.out_h;
+    if (!has_background[static_cast<std::size_t>(n)]) {
+      conv_forward_rows<Arch, Out>(g, x, w, b, y, row, row + 1, false);
+      continue;
+    }
+    float* yrow = y + row * g.out_w * Out;
+    const mask_t* mrow = out_mask + row * g.out_w;
+    const float* bg = background_out.data() + n * Out;
+    index_t ow = 0;
+    while (ow < g.out_w) {
+      index_t end = ow;
+      const mask_t state = mrow[ow];
+      while (end < g.out_w && mrow[end] == state) ++end;
+      if (state == 0) {
+        for (index_t v = ow; v < end; ++v) std::copy_n(bg, Out, yrow + v * Out);
+      } else {
+        const index_t a = std::max(ow, lo), z = std::min(end, hi);
+        for (index_t v = ow; v < std::min(end, a); ++v)
+          conv_voxel_checked<Arch, Out>(g, x, w, b, yrow + v * Out, n, od, oh, v, false);
+        if (a < z) conv_interior_span<Arch, Out, R>(g, x, w, b, yrow, n, od, oh, a, z, false);
+        for (index_t v = std::max(a, z); v < end; ++v)
+          conv_voxel_checked<Arch, Out>(g, x, w, b, yrow + v * Out, n, od, oh, v, false);
+      }
+      ow = end;
+    }
+  }
+}
+
 /// dw (+=) over samples [n_begin, n_end): dw[t][ci][o] += sum_p x[p*S - P + t][ci] * dy[p][o].
+/// With a mask (padding 0 only): only active inputs contribute, as x - background, and the
+/// background term background[ci] * sum_p dy[p][o] is added for every tap.
 template <class Arch, index_t Out, index_t CB>
 void conv_weight_grad_samples(const ConvGeometry& g, const float* x, const float* dy, float* dw, float* db,
-                              index_t n_begin, index_t n_end) {
+                              index_t n_begin, index_t n_end, const mask_t* in_mask = nullptr) {
   using V = xsimd::batch<float, Arch>;
   constexpr index_t L = static_cast<index_t>(V::size);
   constexpr index_t NV = Out / L;
   const index_t ci_n = g.in_channels, k = g.kernel, s = g.stride, p = g.pad;
+  const index_t in_voxels = g.in_d * g.in_h * g.in_w;
+  std::vector<float> background(static_cast<std::size_t>(ci_n), 0.0f);
+  std::vector<float> dy_sum(static_cast<std::size_t>(Out), 0.0f);
   for (index_t n = n_begin; n < n_end; ++n) {
+    const mask_t* mask = nullptr;
+    if (in_mask != nullptr) {
+      const index_t q = first_inactive(in_mask + n * in_voxels, in_voxels);
+      if (q >= 0) {
+        mask = in_mask + n * in_voxels;
+        std::copy_n(x + (n * in_voxels + q) * ci_n, ci_n, background.begin());
+        std::fill(dy_sum.begin(), dy_sum.end(), 0.0f);
+        const float* dyn = dy + n * g.out_size();
+        for (index_t v = 0; v < g.out_d * g.out_h * g.out_w; ++v)
+          for (index_t o = 0; o < Out; ++o) dy_sum[static_cast<std::size_t>(o)] += dyn[v * Out + o];
+        for (index_t t = 0; t < k * k * k; ++t)
+          for (index_t ci = 0; ci < ci_n; ++ci)
+            for (index_t o = 0; o < Out; ++o)
+              dw[(t * ci_n + ci) * Out + o] += background[static_cast<std::size_t>(ci)] * dy_sum[static_cast<std::size_t>(o)];
+      }
+    }
     for (index_t od = 0; od < g.out_d; ++od)
       for (index_t oh = 0; oh < g.out_h; ++oh) {
         const float* dyrow = dy + ((n * g.out_d + od) * g.out_h + oh) * g.out_w * Out;
@@ -155,6 +216,7 @@ void conv_weight_grad_samples(const ConvGeometry& g, const float* x, const float
             const index_t ih = oh * s - p + kh;
             if (ih < 0 || ih >= g.in_h) continue;
             const float* xrow = x + ((n * g.in_d + id) * g.in_h + ih) * g.in_w * ci_n;
+            const mask_t* mrow = mask != nullptr ? mask + (id * g.in_h + ih) * g.in_w : nullptr;
             for (index_t kw = 0; kw < k; ++kw) {
               // Output positions whose input iw = ow * s - p + kw lies inside the row.
               const index_t ow_lo = std::max<index_t>(0, (p - kw + s - 1) / s);
@@ -166,14 +228,16 @@ void conv_weight_grad_samples(const ConvGeometry& g, const float* x, const float
                 for (index_t c = 0; c < CB; ++c)
                   for (index_t v = 0; v < NV; ++v) acc[c][v] = V::load_unaligned(dwt + (ci0 + c) * Out + v * L);
                 for (index_t ow = ow_lo; ow < ow_hi; ++ow) {
-                  const float* xp = xrow + (ow * s - p + kw) * ci_n + ci0;
+                  const index_t iw = ow * s - p + kw;
+                  const float* xp = xrow + iw * ci_n + ci0;
+                  if (mrow != nullptr && mrow[iw] == 0) continue;  // x - background is 0 there
                   if constexpr (CB == 1) {
-                    if (xp[0] == 0.0f) continue;  // sparse inputs: skipping a zero term is exact
+                    if (mrow == nullptr && xp[0] == 0.0f) continue;  // sparse inputs: skipping a zero term is exact
                   }
                   V dyv[NV];
                   for (index_t v = 0; v < NV; ++v) dyv[v] = V::load_unaligned(dyrow + ow * Out + v * L);
                   for (index_t c = 0; c < CB; ++c) {
-                    const V xb(xp[c]);
+                    const V xb(mrow != nullptr ? xp[c] - background[static_cast<std::size_t>(ci0 + c)] : xp[c]);
                     for (index_t v = 0; v < NV; ++v) acc[c][v] = xsimd::fma(xb, dyv[v], acc[c][v]);
                   }
                 }
@@ -215,6 +279,40 @@ void conv3d_forward(const ConvGeometry& g, const float* x, const float* w, const
   }
 }
 
+
+/// y = conv(x, w) + b using activity masks (activity.hpp): in_mask / out_mask hold one byte per
+/// input / output voxel and sample. Inactive outputs get b + sum over taps and input channels of
+/// background * w, the background being the value of the sample's inactive input voxels.
+template <index_t Out, class Arch = simd_arch>
+void conv3d_forward_masked(const ConvGeometry& g, const float* x, const float* w, const float* b, float* y,
+                           index_t batch, const mask_t* in_mask, const mask_t* out_mask) {
+  if constexpr (!conv_fast_channels<Arch>(Out)) {
+    conv3d_forward_ref(g, x, w, b, y, batch);
+  } else {
+    const index_t ci_n = g.in_channels, taps = g.kernel * g.kernel * g.kernel;
+    const index_t in_voxels = g.in_d * g.in_h * g.in_w;
+    std::vector<double> tap_sum(static_cast<std::size_t>(ci_n * Out), 0.0);
+    for (index_t t = 0; t < taps; ++t)
+      for (index_t i = 0; i < ci_n * Out; ++i) tap_sum[static_cast<std::size_t>(i)] += w[t * ci_n * Out + i];
+    std::vector<float> background_out(static_cast<std::size_t>(batch * Out));
+    std::vector<char> has_background(static_cast<std::size_t>(batch), 0);
+    for (index_t n = 0; n < batch; ++n) {
+      const index_t q = first_inactive(in_mask + n * in_voxels, in_voxels);
+      if (q < 0) continue;
+      has_background[static_cast<std::size_t>(n)] = 1;
+      const float* bg = x + (n * in_voxels + q) * ci_n;
+      for (index_t o = 0; o < Out; ++o) {
+        double acc = b[o];
+        for (index_t ci = 0; ci < ci_n; ++ci) acc += static_cast<double>(bg[ci]) * tap_sum[static_cast<std::size_t>(ci * Out + o)];
+        background_out[static_cast<std::size_t>(n * Out + o)] = static_cast<float>(acc);
+      }
+    }
+    parallel_for(batch * g.out_d * g.out_h, [&](index_t begin, index_t end, int) {
+      detail::conv_forward_rows_masked<Arch, Out>(g, x, w, b, y, begin, end, out_mask, background_out, has_background);
+    });
+  }
+}
+
 /// dx += conv^T(dy, w), as conv3d_backward_data_ref. In is the layer's input channel count.
 template <index_t In, index_t Out, class Arch = simd_arch>
 void conv3d_backward_data(const ConvGeometry& g, const float* dy, const float* w, float* dx, index_t batch) {
@@ -239,9 +337,10 @@ void conv3d_backward_data(const ConvGeometry& g, const float* dy, const float* w
 }
 
 /// dw, db = weight and bias gradients (overwritten), as conv3d_backward_weights_ref.
+/// With in_mask (padding 0 only; ignored otherwise) only the active inputs are visited.
 template <index_t In, index_t Out, class Arch = simd_arch>
 void conv3d_backward_weights(const ConvGeometry& g, const float* x, const float* dy, float* dw, float* db,
-                             index_t batch) {
+                             index_t batch, const mask_t* in_mask = nullptr) {
   if constexpr (!conv_fast_channels<Arch>(Out)) {
     conv3d_backward_weights_ref(g, x, dy, dw, db, batch);
   } else {
@@ -253,7 +352,8 @@ void conv3d_backward_weights(const ConvGeometry& g, const float* x, const float*
     for (auto& buffer : partial) buffer.resize(count + Out);
     parallel_for(batch, [&](index_t begin, index_t end, int thread) {
       float* mine = partial[static_cast<std::size_t>(thread)].data();
-      detail::conv_weight_grad_samples<Arch, Out, CB>(g, x, dy, mine, mine + count, begin, end);
+      detail::conv_weight_grad_samples<Arch, Out, CB>(g, x, dy, mine, mine + count, begin, end,
+                                                      g.pad == 0 ? in_mask : nullptr);
     });
     std::copy(partial[0].begin(), partial[0].begin() + count, dw);
     std::copy(partial[0].begin() + count, partial[0].end(), db);

@@ -28,6 +28,7 @@ struct BatchNormLayer : LayerBase<In, In> {
   static constexpr index_t num_state = 2 * C;
   static constexpr index_t workspace_fixed = 2 * C * static_cast<index_t>(sizeof(float));
   static constexpr std::string_view name = "bn";
+  static constexpr Activity activity = Activity::keeps;
   static constexpr double eps = 1e-5;
   static constexpr double momentum = 0.1;
 

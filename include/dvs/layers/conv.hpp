@@ -49,6 +49,7 @@ struct ConvLayer
   static constexpr index_t num_params = weight_count + Out;
   static constexpr std::string_view name = "conv";
   static constexpr bool opens_block = true;
+  static constexpr Activity activity = Activity::conv;
 
   static constexpr kernels::ConvGeometry geometry{In::channels, Out, In::depth, In::height, In::width,
                                                   out_shape::depth, out_shape::height, out_shape::width,
@@ -61,12 +62,17 @@ struct ConvLayer
   }
 
   static void forward(const float* x, float* y, const float* params, float*, const LayerContext& ctx) {
-    kernels::conv3d_forward<Out>(geometry, x, params, params + weight_count, y, ctx.batch);
+    if (ctx.in_mask != nullptr && ctx.out_mask != nullptr)
+      kernels::conv3d_forward_masked<Out>(geometry, x, params, params + weight_count, y, ctx.batch, ctx.in_mask,
+                                          ctx.out_mask);
+    else
+      kernels::conv3d_forward<Out>(geometry, x, params, params + weight_count, y, ctx.batch);
   }
 
   static void backward(const float* x, const float*, const float* dy, float* dx, const float* params,
                        float* dparams, const LayerContext& ctx) {
-    kernels::conv3d_backward_weights<In::channels, Out>(geometry, x, dy, dparams, dparams + weight_count, ctx.batch);
+    kernels::conv3d_backward_weights<In::channels, Out>(geometry, x, dy, dparams, dparams + weight_count, ctx.batch,
+                                                        ctx.in_mask);
     if (dx != nullptr) kernels::conv3d_backward_data<In::channels, Out>(geometry, dy, params, dx, ctx.batch);
   }
 

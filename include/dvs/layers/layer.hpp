@@ -38,6 +38,14 @@ namespace dvs {
 
 enum class Mode { train, eval };
 
+/// How a layer's output activity mask follows from its input's (kernels/activity.hpp).
+enum class Activity {
+  dense,  ///< the output has no background structure (no mask)
+  keeps,  ///< per-voxel layer: a constant background stays constant, the mask is the input's
+  conv,   ///< active where the window touches an active input or the padding
+  pool,   ///< active where the pooling window holds an active voxel
+};
+
 /// What a bound layer gets besides its tensors.
 struct LayerContext {
   index_t batch = 1;
@@ -45,6 +53,10 @@ struct LayerContext {
   std::byte* workspace = nullptr;                ///< this layer's bytes, kept from forward to backward
   const std::byte* partner_workspace = nullptr;  ///< MaxUnPool: the workspace of its MaxPool
   std::uint64_t seed = 0;                        ///< DropOut: differs per step and per layer
+  /// Activity masks (one byte per voxel and sample; null = dense): of the input, and of the output
+  /// as computed by Sequential before the call (for Activity::conv and pool layers).
+  const std::uint8_t* in_mask = nullptr;
+  const std::uint8_t* out_mask = nullptr;
 };
 
 /// One named tensor of a layer, as PyTorch sees it.
@@ -102,6 +114,7 @@ struct LayerBase {
   static constexpr index_t workspace_per_sample = 0;
   static constexpr index_t workspace_fixed = 0;
   static constexpr bool opens_block = false;
+  static constexpr Activity activity = Activity::dense;
   static void init(float*, float*, Rng&) {}
   static void describe(TensorList&) {}
 };

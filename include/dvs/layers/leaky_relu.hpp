@@ -13,6 +13,7 @@ struct LeakyReLULayer : LayerBase<In, In> {
   static constexpr index_t position = Position;
   static constexpr float slope = Slope;
   static constexpr std::string_view name = "leaky_relu";
+  static constexpr Activity activity = Activity::keeps;
 
   static void forward(const float* x, float* y, const float*, float*, const LayerContext& ctx) {
     for (index_t i = 0; i < ctx.batch * In::size; ++i) y[i] = x[i] > 0.0f ? x[i] : Slope * x[i];

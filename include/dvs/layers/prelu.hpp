@@ -17,6 +17,7 @@ struct PReLULayer : LayerBase<In, In> {
   static constexpr index_t position = Position;
   static constexpr index_t num_params = In::channels;
   static constexpr std::string_view name = "prelu";
+  static constexpr Activity activity = Activity::keeps;
   static constexpr float initial_slope = 0.25f;
 
   static void init(float* params, float*, Rng&) { std::fill(params, params + In::channels, initial_slope); }

@@ -11,6 +11,7 @@ template <ShapeType In, index_t Position>
 struct ReLULayer : LayerBase<In, In> {
   static constexpr index_t position = Position;
   static constexpr std::string_view name = "relu";
+  static constexpr Activity activity = Activity::keeps;
 
   static void forward(const float* x, float* y, const float*, float*, const LayerContext& ctx) {
     for (index_t i = 0; i < ctx.batch * In::size; ++i) y[i] = x[i] > 0.0f ? x[i] : 0.0f;

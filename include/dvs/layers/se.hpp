@@ -31,6 +31,7 @@ struct SELayer : LayerBase<In, In> {
   static constexpr index_t floats_per_sample = 2 * C + H;
   static constexpr index_t workspace_per_sample = floats_per_sample * static_cast<index_t>(sizeof(float));
   static constexpr std::string_view name = "se";
+  static constexpr Activity activity = Activity::keeps;
 
   static void init(float* params, float*, Rng& rng) {
     init_uniform_fan_in(params + w1, H * C, C, rng);

@@ -17,6 +17,7 @@ template <ShapeType In, index_t Position>
 struct SoftMaxLayer : LayerBase<In, In> {
   static constexpr index_t position = Position;
   static constexpr std::string_view name = "softmax";
+  static constexpr Activity activity = Activity::keeps;
 
   static void forward(const float* x, float* y, const float*, float*, const LayerContext& ctx) {
     constexpr index_t C = In::channels;

@@ -70,6 +70,7 @@ class Network {
     run_.state = state_.data();
     run_.arena = arena_.data();
     run_.seed = seed_ ^ (0x9E3779B97F4A7C15ULL * ++step_);
+    run_.sparse = sparse_;
     last_input_ = grids;
     return Arch::forward(grids, run_);
   }
@@ -118,6 +119,10 @@ class Network {
   std::uint64_t step() const { return step_; }
   void set_step(std::uint64_t step) { step_ = step; }
   void set_seed(std::uint64_t seed) { seed_ = seed; }
+  /// Skip the empty parts of sparse grids (on by default; off runs every layer densely, for
+  /// comparison: both give the same numbers to float rounding).
+  void set_sparse(bool on) { sparse_ = on; }
+  bool sparse() const { return sparse_; }
   /// Bytes of activation memory a batch needs.
   static constexpr index_t arena_bytes(index_t batch) { return Arch::arena_bytes(batch); }
 
@@ -140,6 +145,7 @@ class Network {
   Run run_;
   const float* last_input_ = nullptr;
   std::uint64_t seed_ = 1, step_ = 0;
+  bool sparse_ = true;
   ModelInfo info_;
 };
 

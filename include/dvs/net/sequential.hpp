@@ -28,6 +28,7 @@
 #include "dvs/core/assert.hpp"
 #include "dvs/core/index.hpp"
 #include "dvs/core/shape.hpp"
+#include "dvs/kernels/activity.hpp"
 #include "dvs/layers/layer.hpp"
 #include "dvs/layers/max_pool.hpp"
 #include "dvs/layers/max_unpool.hpp"
@@ -45,6 +46,9 @@ struct Run {
   float* state = nullptr;
   std::byte* arena = nullptr;
   std::uint64_t seed = 0;
+  /// Use activity masks (kernels/activity.hpp) to skip the empty parts of sparse grids; the
+  /// results are the dense path's to float rounding.
+  bool sparse = true;
 };
 
 namespace detail {
@@ -115,6 +119,26 @@ constexpr auto per_layer(F f) {
   }(std::make_index_sequence<std::tuple_size_v<Layers>>{});
 }
 
+inline constexpr index_t no_mask = -2;     ///< the activation is dense
+inline constexpr index_t input_mask = -1;  ///< the activation uses the network input's mask
+
+/// For each layer, which mask describes its output: no_mask, input_mask, or its own index.
+template <std::size_t N>
+constexpr std::array<index_t, N> mask_sources(const std::array<index_t, N>& activity) {
+  std::array<index_t, N> out{};
+  for (std::size_t i = 0; i < N; ++i) {
+    const index_t in = i == 0 ? input_mask : out[i - 1];
+    const auto a = static_cast<Activity>(activity[i]);
+    if (a == Activity::keeps)
+      out[i] = in;
+    else if ((a == Activity::conv || a == Activity::pool) && in != no_mask)
+      out[i] = static_cast<index_t>(i);
+    else
+      out[i] = no_mask;
+  }
+  return out;
+}
+
 template <std::size_t N>
 constexpr std::array<index_t, N + 1> prefix_sums(const std::array<index_t, N>& v) {
   std::array<index_t, N + 1> out{};
@@ -150,6 +174,15 @@ class Sequential {
   static constexpr auto workspace_per_sample = detail::per_layer<layers>([]<class L>() { return L::workspace_per_sample; });
   static constexpr auto workspace_fixed = detail::per_layer<layers>([]<class L>() { return L::workspace_fixed; });
   static constexpr auto partners = detail::per_layer<layers>([]<class L>() { return detail::partner_of<L>(); });
+  static constexpr auto activities =
+      detail::per_layer<layers>([]<class L>() { return static_cast<index_t>(L::activity); });
+  static constexpr auto out_masks = detail::mask_sources(activities);
+  static constexpr auto out_voxels = detail::per_layer<layers>([]<class L>() { return L::out_shape::voxels; });
+  static constexpr bool uses_masks = [] {
+    for (std::size_t i = 0; i < out_masks.size(); ++i)
+      if (out_masks[i] == static_cast<index_t>(i)) return true;
+    return false;
+  }();
   static constexpr index_t num_params = param_offsets.back();
   static constexpr index_t num_state = state_offsets.back();
   static constexpr index_t max_size = std::max(*std::max_element(out_sizes.begin(), out_sizes.end()), in_shape::size);
@@ -159,6 +192,8 @@ class Sequential {
     std::array<index_t, sizeof...(Specs)> output{};
     std::array<index_t, sizeof...(Specs)> workspace{};
     std::array<index_t, 2> gradient{};
+    std::array<index_t, sizeof...(Specs)> mask{};  ///< own masks (conv and pool layers fed by a mask)
+    index_t input_mask = 0;
     index_t total = 0;
   };
   static constexpr ArenaPlan arena_plan(index_t batch) {
@@ -176,6 +211,15 @@ class Sequential {
       g = at;
       at += detail::align_bytes(batch * max_size * static_cast<index_t>(sizeof(float)));
     }
+    if (uses_masks) {
+      plan.input_mask = at;
+      at += detail::align_bytes(batch * in_shape::voxels);
+      for (std::size_t i = 0; i < out_masks.size(); ++i)
+        if (out_masks[i] == static_cast<index_t>(i)) {
+          plan.mask[i] = at;
+          at += detail::align_bytes(batch * out_voxels[i]);
+        }
+    }
     plan.total = at;
     return plan;
   }
@@ -190,6 +234,14 @@ class Sequential {
   /// Runs every layer; returns the output, which lives in the arena.
   static const float* forward(const float* input, const Run& run) {
     const ArenaPlan plan = arena_plan(run.batch);
+    if constexpr (uses_masks) {
+      if (run.sparse) {
+        auto* mask = reinterpret_cast<kernels::mask_t*>(at(run, plan.input_mask));
+        for (index_t n = 0; n < run.batch; ++n)
+          kernels::input_activity(input + n * in_shape::size, in_shape::voxels, in_shape::channels,
+                                  mask + n * in_shape::voxels);
+      }
+    }
     const float* x = input;
     [&]<std::size_t... I>(std::index_sequence<I...>) {
       ((x = forward_one<I>(x, plan, run)), ...);
@@ -226,13 +278,49 @@ class Sequential {
     ctx.workspace = at(run, plan.workspace[I]);
     if constexpr (partners[I] >= 1) ctx.partner_workspace = at(run, plan.workspace[partners[I] - 1]);
     ctx.seed = run.seed ^ (0xD6E8FEB86659FD93ULL * (I + 1));
+    if (run.sparse) {
+      ctx.in_mask = mask_of<(I == 0 ? detail::input_mask : out_masks[I == 0 ? 0 : I - 1])>(plan, run);
+      if constexpr (out_masks[I] == static_cast<index_t>(I)) ctx.out_mask = mask_of<static_cast<index_t>(I)>(plan, run);
+    }
     return ctx;
+  }
+
+  template <index_t Source>
+  static const kernels::mask_t* mask_of(const ArenaPlan& plan, const Run& run) {
+    if constexpr (Source == detail::no_mask || !uses_masks)
+      return nullptr;
+    else if constexpr (Source == detail::input_mask)
+      return reinterpret_cast<const kernels::mask_t*>(at(run, plan.input_mask));
+    else
+      return reinterpret_cast<const kernels::mask_t*>(at(run, plan.mask[static_cast<std::size_t>(Source)]));
+  }
+
+  /// Computes layer I's own output mask from its input's (conv and pool layers).
+  template <std::size_t I>
+  static void compute_mask(const ArenaPlan& plan, const Run& run, const LayerContext& ctx) {
+    using L = layer<I>;
+    using In = typename L::in_shape;
+    using Out = typename L::out_shape;
+    auto* out = reinterpret_cast<kernels::mask_t*>(at(run, plan.mask[I]));
+    for (index_t n = 0; n < run.batch; ++n) {
+      const kernels::mask_t* in = ctx.in_mask + n * In::voxels;
+      kernels::mask_t* o = out + n * Out::voxels;
+      if constexpr (L::activity == Activity::conv)
+        kernels::conv_activity(in, In::depth, In::height, In::width, L::kernel, L::stride, L::pad, o, Out::depth,
+                               Out::height, Out::width);
+      else
+        kernels::pool_activity(in, In::depth, In::height, In::width, L::window, o, Out::depth, Out::height, Out::width);
+    }
   }
 
   template <std::size_t I>
   static const float* forward_one(const float* x, const ArenaPlan& plan, const Run& run) {
     auto* y = reinterpret_cast<float*>(at(run, plan.output[I]));
-    layer<I>::forward(x, y, run.params + param_offsets[I], run.state + state_offsets[I], context<I>(plan, run));
+    const LayerContext ctx = context<I>(plan, run);
+    if constexpr (out_masks[I] == static_cast<index_t>(I)) {
+      if (run.sparse) compute_mask<I>(plan, run, ctx);
+    }
+    layer<I>::forward(x, y, run.params + param_offsets[I], run.state + state_offsets[I], ctx);
     return y;
   }
 

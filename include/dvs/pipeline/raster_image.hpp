@@ -1,0 +1,154 @@
+#pragma once
+/// \file
+/// RasterImage: an 8-bit RGB picture, and the three pictures the tools draw: a top view of a
+/// classified cloud, a confusion matrix, and a curve of values per epoch. Encoding to PNG is the
+/// caller's (the `dvs` program uses libpng), so the library itself needs no image dependency.
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <span>
+#include <vector>
+
+#include "dvs/core/error.hpp"
+#include "dvs/core/index.hpp"
+#include "dvs/data/point_cloud.hpp"
+#include "dvs/eval/confusion_matrix.hpp"
+
+namespace dvs {
+
+using Rgb = std::array<std::uint8_t, 3>;
+
+class RasterImage {
+ public:
+  RasterImage(index_t width, index_t height, Rgb background = {255, 255, 255}) : width_(width), height_(height) {
+    if (width < 1 || height < 1 || width > 1 << 15 || height > 1 << 15)
+      fail("RasterImage", "size " + std::to_string(width) + " x " + std::to_string(height) + " out of range");
+    pixels_.resize(static_cast<std::size_t>(3 * width * height));
+    for (std::size_t i = 0; i < pixels_.size(); i += 3) std::copy(background.begin(), background.end(), pixels_.begin() + i);
+  }
+  index_t width() const { return width_; }
+  index_t height() const { return height_; }
+  /// Row-major RGB bytes, row 0 at the top.
+  std::span<const std::uint8_t> pixels() const { return pixels_; }
+  Rgb at(index_t x, index_t y) const {
+    const auto k = static_cast<std::size_t>(3 * (y * width_ + x));
+    return {pixels_[k], pixels_[k + 1], pixels_[k + 2]};
+  }
+  /// Sets a pixel; coordinates outside the picture are ignored (clipping).
+  void set(index_t x, index_t y, Rgb c) {
+    if (x < 0 || y < 0 || x >= width_ || y >= height_) return;
+    const auto k = static_cast<std::size_t>(3 * (y * width_ + x));
+    pixels_[k] = c[0];
+    pixels_[k + 1] = c[1];
+    pixels_[k + 2] = c[2];
+  }
+  void fill_rect(index_t x0, index_t y0, index_t x1, index_t y1, Rgb c) {
+    for (index_t y = y0; y < y1; ++y)
+      for (index_t x = x0; x < x1; ++x) set(x, y, c);
+  }
+  /// A line of width 1 (DDA), clipped.
+  void line(double xa, double ya, double xb, double yb, Rgb c) {
+    const double steps = std::max({std::abs(xb - xa), std::abs(yb - ya), 1.0});
+    for (double s = 0.0; s <= steps; s += 1.0) {
+      const double t = s / steps;
+      set(static_cast<index_t>(std::lround(xa + t * (xb - xa))), static_cast<index_t>(std::lround(ya + t * (yb - ya))), c);
+    }
+  }
+
+ private:
+  index_t width_, height_;
+  std::vector<std::uint8_t> pixels_;
+};
+
+/// Top view (looking down z, north up) of a cloud coloured by class: each pixel shows the colour of
+/// its highest point, brightened with height over the cloud's z range so roofs, tree crowns and the
+/// ground read apart. The longer side spans `max_side` pixels; pixels without a point stay white.
+inline RasterImage render_top_view(const PointCloud& cloud, std::span<const std::int32_t> classes,
+                                   std::span<const Rgb> colours, index_t max_side = 1600) {
+  if (cloud.empty()) fail("render_top_view", "the cloud has no point");
+  if (static_cast<index_t>(classes.size()) != cloud.size())
+    fail("render_top_view", std::to_string(classes.size()) + " classes for " + std::to_string(cloud.size()) + " points");
+  double x0 = cloud.x[0], x1 = x0, y0 = cloud.y[0], y1 = y0, z0 = cloud.z[0], z1 = z0;
+  for (index_t i = 0; i < cloud.size(); ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    x0 = std::min(x0, cloud.x[k]), x1 = std::max(x1, cloud.x[k]);
+    y0 = std::min(y0, cloud.y[k]), y1 = std::max(y1, cloud.y[k]);
+    z0 = std::min(z0, cloud.z[k]), z1 = std::max(z1, cloud.z[k]);
+  }
+  const double extent = std::max({x1 - x0, y1 - y0, 1e-6});
+  const double pixel = extent / static_cast<double>(max_side - 1);
+  const auto w = static_cast<index_t>(std::floor((x1 - x0) / pixel)) + 1;
+  const auto h = static_cast<index_t>(std::floor((y1 - y0) / pixel)) + 1;
+  RasterImage image(w, h);
+  std::vector<double> top(static_cast<std::size_t>(w * h), -std::numeric_limits<double>::infinity());
+  std::vector<index_t> owner(static_cast<std::size_t>(w * h), -1);
+  for (index_t i = 0; i < cloud.size(); ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    const auto px = static_cast<index_t>((cloud.x[k] - x0) / pixel);
+    const auto py = h - 1 - static_cast<index_t>((cloud.y[k] - y0) / pixel);  // north up
+    const auto p = static_cast<std::size_t>(py * w + px);
+    if (cloud.z[k] > top[p]) top[p] = cloud.z[k], owner[p] = i;
+  }
+  const double zr = std::max(z1 - z0, 1e-6);
+  for (index_t p = 0; p < w * h; ++p) {
+    const index_t i = owner[static_cast<std::size_t>(p)];
+    if (i < 0) continue;
+    const std::int32_t c = classes[static_cast<std::size_t>(i)];
+    Rgb colour = c >= 0 && static_cast<std::size_t>(c) < colours.size() ? colours[static_cast<std::size_t>(c)] : Rgb{0, 0, 0};
+    const double shade = 0.6 + 0.4 * (top[static_cast<std::size_t>(p)] - z0) / zr;  // higher = brighter
+    for (auto& v : colour) v = static_cast<std::uint8_t>(std::min(255.0, v * shade));
+    image.set(p % w, p / w, colour);
+  }
+  return image;
+}
+
+/// The row-normalised confusion matrix as a heat map (white 0 -> dark blue 1), one square of
+/// `cell` pixels per (true row, predicted column), with a strip of each class colour on the left
+/// and top edges so rows and columns can be told apart without text.
+inline RasterImage render_confusion(const ConfusionMatrix& cm, std::span<const Rgb> colours, index_t cell = 40) {
+  const index_t n = cm.num_classes();
+  const index_t strip = cell / 4;
+  RasterImage image(strip + n * cell + 1, strip + n * cell + 1);
+  for (index_t t = 0; t < n; ++t) {
+    const double support = static_cast<double>(cm.support(t));
+    const Rgb c = static_cast<std::size_t>(t) < colours.size() ? colours[static_cast<std::size_t>(t)] : Rgb{0, 0, 0};
+    image.fill_rect(0, strip + t * cell, strip, strip + (t + 1) * cell, c);
+    image.fill_rect(strip + t * cell, 0, strip + (t + 1) * cell, strip, c);
+    for (index_t p = 0; p < n; ++p) {
+      const double f = support > 0 ? static_cast<double>(cm.count(t, p)) / support : 0.0;
+      const Rgb v{static_cast<std::uint8_t>(255 - f * 230), static_cast<std::uint8_t>(255 - f * 200),
+                  static_cast<std::uint8_t>(255 - f * 100)};
+      image.fill_rect(strip + p * cell + 1, strip + t * cell + 1, strip + (p + 1) * cell, strip + (t + 1) * cell, v);
+    }
+  }
+  return image;
+}
+
+/// A line chart of `values` (NaN: gap) against 1..N on a [0, 1] vertical axis with grid lines at
+/// tenths; for validation mIoU per epoch.
+inline RasterImage render_curve(std::span<const double> values, index_t width = 640, index_t height = 400) {
+  if (values.empty()) fail("render_curve", "no value to plot");
+  RasterImage image(width, height);
+  const index_t left = 40, right = 20, top = 20, bottom = 30;
+  const double pw = static_cast<double>(width - left - right), ph = static_cast<double>(height - top - bottom);
+  for (int g = 0; g <= 10; ++g) {
+    const double y = static_cast<double>(top) + ph * (1.0 - g / 10.0);
+    image.line(static_cast<double>(left), y, static_cast<double>(width - right), y, g == 0 ? Rgb{0, 0, 0} : Rgb{225, 225, 225});
+  }
+  image.line(static_cast<double>(left), static_cast<double>(top), static_cast<double>(left), static_cast<double>(top) + ph, {0, 0, 0});
+  const auto n = static_cast<double>(values.size());
+  const auto px = [&](std::size_t i) { return static_cast<double>(left) + (n > 1 ? pw * static_cast<double>(i) / (n - 1) : pw / 2); };
+  const auto py = [&](double v) { return static_cast<double>(top) + ph * (1.0 - std::clamp(v, 0.0, 1.0)); };
+  const Rgb blue{31, 119, 180};
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    if (std::isnan(values[i])) continue;
+    if (i > 0 && !std::isnan(values[i - 1])) image.line(px(i - 1), py(values[i - 1]), px(i), py(values[i]), blue);
+    const auto cx = static_cast<index_t>(std::lround(px(i))), cy = static_cast<index_t>(std::lround(py(values[i])));
+    image.fill_rect(cx - 2, cy - 2, cx + 3, cy + 3, blue);
+  }
+  return image;
+}
+
+}  // namespace dvs

@@ -1,0 +1,370 @@
+#pragma once
+/// \file
+/// train_network() / resume_training(): the paper's training loop, writing a run folder.
+///
+/// Per epoch e: the ClassBalancedSampler draws N centres per class (a pure function of seed and
+/// e); batches of `batch_size` go through the Voxelizer (augmented; sample s of epoch e uses the
+/// stream Rng(seed).split(e * epoch_length + s)) and Trainer::train_step (Adam); then the learning
+/// rate decays, each validation cloud is classified with classify_cloud() and scored against its
+/// labels (every original point), and the run folder is updated:
+///
+///     RUN/config.json                 the resolved TrainConfig
+///     RUN/class_map.csv               the class map used (names, colours)
+///     RUN/last.safetensors            network after the latest epoch (+ last.optimizer.safetensors)
+///     RUN/best.safetensors            network of the best epoch (val mIoU; without validation: loss)
+///     RUN/metrics.csv                 one row per epoch
+///     RUN/state.json                  epochs done, network seed/step, Adam step, best, history
+///
+/// Every file is written atomically, state.json last. Resuming reads state.json and the `last`
+/// files and continues at the next epoch, so a run stopped or killed at any moment continues from
+/// its last finished epoch and ends with the same weights and metrics as an uninterrupted run of
+/// the same seed and thread count (resume granularity: one epoch; the partial epoch is redone).
+/// A kill between the checkpoint and state.json renames is detected (Adam's step count differs)
+/// and reported, never silently mixed.
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <filesystem>
+#include <functional>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "dvs/core/error.hpp"
+#include "dvs/data/class_balanced_sampler.hpp"
+#include "dvs/data/spatial_index.hpp"
+#include "dvs/data/voxelizer.hpp"
+#include "dvs/eval/confusion_matrix.hpp"
+#include "dvs/io/atomic_file.hpp"
+#include "dvs/net/checkpoint.hpp"
+#include "dvs/net/network.hpp"
+#include "dvs/net/trainer.hpp"
+#include "dvs/pipeline/classify_cloud.hpp"
+#include "dvs/pipeline/train_config.hpp"
+#include "dvs/pipeline/training_set.hpp"
+
+namespace dvs {
+
+/// One row of metrics.csv.
+struct EpochRecord {
+  index_t epoch = 0;  ///< 1-based
+  double loss = 0.0;  ///< mean training loss over the epoch's samples
+  double train_accuracy = 0.0;
+  double val_oa = std::numeric_limits<double>::quiet_NaN();    ///< NaN without validation
+  double val_miou = std::numeric_limits<double>::quiet_NaN();
+  std::vector<double> val_iou;  ///< per class (NaN: absent)
+  double seconds = 0.0;         ///< wall time of the epoch, validation included
+  double samples_per_second = 0.0;  ///< training samples over the training part of the epoch
+  double learning_rate = 0.0;       ///< the rate this epoch trained with
+};
+
+/// Where training stands, after each batch.
+struct TrainProgress {
+  index_t epoch = 0, epochs = 0;          ///< 1-based epoch, and the last one
+  index_t samples_done = 0, samples = 0;  ///< in this epoch
+  double loss = 0.0;                      ///< running mean over this epoch
+  double samples_per_second = 0.0;
+};
+
+/// Optional callbacks of a training run.
+struct TrainHooks {
+  std::function<void(const TrainProgress&)> on_batch;
+  std::function<void(const EpochRecord&)> on_epoch;
+  /// Phase messages ("validating ...").
+  std::function<void(const std::string&)> on_message;
+  /// Asked after each saved epoch; true stops the run there (as a kill would, minus the partial epoch).
+  std::function<bool(index_t epoch)> stop_after_epoch;
+  /// Progress of validation classification (centres done, total).
+  ClassifyProgress on_validation;
+};
+
+struct TrainResult {
+  index_t epochs_done = 0;
+  bool finished = false;  ///< false when stop_after_epoch stopped it
+  index_t best_epoch = 0;
+  std::vector<EpochRecord> history;
+};
+
+/// CSV header of metrics.csv for these class names.
+inline std::string metrics_csv_header(const std::vector<std::string>& names) {
+  std::string h = "epoch,loss,train_accuracy,val_oa,val_miou";
+  for (const auto& n : names) h += ",iou_" + n;
+  return h + ",seconds,samples_per_s,learning_rate\n";
+}
+
+inline std::string metrics_csv_row(const EpochRecord& r) {
+  const auto num = [](double v) {
+    if (std::isnan(v)) return std::string();
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.6g", v);
+    return std::string(buf);
+  };
+  std::string row = std::to_string(r.epoch) + "," + num(r.loss) + "," + num(r.train_accuracy) + "," + num(r.val_oa) +
+                    "," + num(r.val_miou);
+  for (double v : r.val_iou) row += "," + num(v);
+  return row + "," + num(r.seconds) + "," + num(r.samples_per_second) + "," + num(r.learning_rate) + "\n";
+}
+
+namespace detail {
+
+inline nlohmann::json number_or_null(double v) { return std::isnan(v) ? nlohmann::json() : nlohmann::json(v); }
+inline double number_from(const nlohmann::json& j) {
+  return j.is_null() ? std::numeric_limits<double>::quiet_NaN() : j.get<double>();
+}
+
+inline nlohmann::json to_json(const EpochRecord& r) {
+  nlohmann::json iou = nlohmann::json::array();
+  for (double v : r.val_iou) iou.push_back(number_or_null(v));
+  return {{"epoch", r.epoch},
+          {"loss", number_or_null(r.loss)},
+          {"train_accuracy", number_or_null(r.train_accuracy)},
+          {"val_oa", number_or_null(r.val_oa)},
+          {"val_miou", number_or_null(r.val_miou)},
+          {"val_iou", iou},
+          {"seconds", r.seconds},
+          {"samples_per_s", r.samples_per_second},
+          {"learning_rate", r.learning_rate}};
+}
+
+inline EpochRecord epoch_from_json(const nlohmann::json& j) {
+  EpochRecord r;
+  r.epoch = j.at("epoch").get<index_t>();
+  r.loss = number_from(j.at("loss"));
+  r.train_accuracy = number_from(j.at("train_accuracy"));
+  r.val_oa = number_from(j.at("val_oa"));
+  r.val_miou = number_from(j.at("val_miou"));
+  for (const auto& v : j.at("val_iou")) r.val_iou.push_back(number_from(v));
+  r.seconds = j.at("seconds").get<double>();
+  r.samples_per_second = j.at("samples_per_s").get<double>();
+  r.learning_rate = j.at("learning_rate").get<double>();
+  return r;
+}
+
+inline void write_text_atomically(const std::string& path, const std::string& text) {
+  AtomicFile file(path);
+  file.write(text);
+  file.commit();
+}
+
+/// A labelled validation cloud and its training classes.
+struct ValidationCloud {
+  std::string path;
+  PointCloud cloud;
+  std::vector<std::int32_t> truth;
+};
+
+template <class Arch>
+TrainResult run_training(const TrainConfig& config, const std::string& run_dir, const TrainHooks& hooks, bool resume) {
+  namespace fs = std::filesystem;
+  using Clock = std::chrono::steady_clock;
+  config.check();
+  const ClassMap map = resolve_class_map(config.class_map);
+  if (map.num_classes() != Network<Arch>::num_classes)
+    fail("train_network", "class map '" + config.class_map + "' has " + std::to_string(map.num_classes()) +
+                              " classes, the model " + std::to_string(Network<Arch>::num_classes));
+
+  Network<Arch> net(config.seed);
+  if (!config.model.empty() && !net.info().model_type.empty() && config.model != net.info().model_type)
+    fail("train_network", "config names model '" + config.model + "' but the network is " + net.info().model_type);
+  net.info().class_names = map.names();
+  if (!config.voxel_sizes.empty()) {
+    if (static_cast<index_t>(config.voxel_sizes.size()) != Network<Arch>::num_scales)
+      fail("train_network", std::to_string(config.voxel_sizes.size()) + " voxel sizes for a model of " +
+                                std::to_string(Network<Arch>::num_scales) + " scales");
+    net.info().voxel_sizes = config.voxel_sizes;
+  }
+  if (static_cast<index_t>(net.info().voxel_sizes.size()) != Network<Arch>::num_scales)
+    fail("train_network", "the model has no default voxel sizes; set voxel_sizes");
+
+  AdamConfig adam;
+  adam.learning_rate = config.learning_rate;
+  adam.decay = config.lr_decay;
+  Trainer<Arch> trainer(net, adam);
+
+  const std::string state_path = run_dir + "/state.json";
+  const std::string last_path = run_dir + "/last.safetensors", last_opt_path = run_dir + "/last.optimizer.safetensors";
+  const std::string best_path = run_dir + "/best.safetensors";
+  TrainResult result;
+  double best_score = -std::numeric_limits<double>::infinity();
+  if (resume) {
+    const nlohmann::json state = read_json_file(state_path);
+    try {
+      result.epochs_done = state.at("epochs_done").get<index_t>();
+      result.best_epoch = state.at("best_epoch").get<index_t>();
+      best_score = state.at("best_score").is_null() ? best_score : state.at("best_score").get<double>();
+      for (const auto& r : state.at("history")) result.history.push_back(epoch_from_json(r));
+      load_checkpoint(net, last_path);
+      load_optimizer(net, trainer.optimizer(), last_opt_path);
+      net.set_seed(state.at("network_seed").get<std::uint64_t>());
+      net.set_step(state.at("network_step").get<std::uint64_t>());
+      if (trainer.optimizer().steps() != state.at("adam_steps").get<index_t>())
+        fail(state_path, "does not match " + last_opt_path + " (the run was stopped while saving); "
+                         "delete the run folder's last epoch files or start again");
+    } catch (const nlohmann::json::exception& e) {
+      fail(state_path, std::string("malformed run state: ") + e.what());
+    }
+  } else {
+    if (fs::exists(state_path))
+      fail(run_dir, "already holds a training run; resume it or choose another folder");
+    std::error_code ec;
+    fs::create_directories(run_dir, ec);
+    if (ec) fail(run_dir, "cannot create the run folder: " + ec.message());
+    write_text_atomically(run_dir + "/config.json", to_json(config).dump(2) + "\n");
+    write_text_atomically(run_dir + "/class_map.csv", map.to_csv());
+  }
+  if (result.epochs_done >= config.epochs) {
+    result.finished = true;
+    return result;
+  }
+
+  const auto message = [&](const std::string& m) {
+    if (hooks.on_message) hooks.on_message(m);
+  };
+  ReadOptions read_options;
+  read_options.label_field = config.label_field;
+  read_options.columns = config.columns;
+  message("reading " + std::to_string(config.train_files.size()) + " training file(s)");
+  const TrainingSet set = TrainingSet::load(config.train_files, map, read_options, config.subsample_cell);
+  std::vector<ValidationCloud> validation;
+  for (const auto& path : config.val_files) {
+    ValidationCloud v{path, read_cloud(path, read_options), {}};
+    if (!v.cloud.has_labels()) fail(path, "has no labels to validate against");
+    v.truth = map.apply(v.cloud.labels);
+    validation.push_back(std::move(v));
+  }
+
+  const ClassBalancedSampler sampler(set.classes, map.num_classes(), config.points_per_class, config.seed);
+  for (const index_t c : sampler.empty_classes())
+    message("class " + map.names()[static_cast<std::size_t>(c)] + " has no training point; it is skipped");
+  const std::vector<double>& sizes = net.info().voxel_sizes;
+  VoxelizerConfig vc;
+  vc.voxel_sizes.assign(sizes.begin(), sizes.end());
+  vc.grid = net.info().grid_size;
+  vc.augment = config.augment;
+  vc.augmentation = config.augmentation;
+  vc.seed = config.seed ^ 0xA5A5F00DULL;
+  vc.threads = config.threads;
+  const SpatialIndex index(set.positions, static_cast<float>(classify_margin(sizes, vc.grid, 0.0) / 2.0));
+  const Voxelizer voxelizer(index, vc);
+
+  ClassifyConfig cc;
+  cc.cell = config.val_cell;
+  cc.input_cell = config.subsample_cell;
+  cc.threads = config.threads;
+  cc.batch_size = config.batch_size;
+
+  std::vector<float> grids;
+  std::vector<std::int32_t> labels;
+  for (index_t e = result.epochs_done; e < config.epochs; ++e) {
+    const auto start = Clock::now();
+    EpochRecord record;
+    record.epoch = e + 1;
+    record.learning_rate = trainer.optimizer().learning_rate();
+    const std::vector<index_t> ids = sampler.epoch(static_cast<std::uint64_t>(e));
+    const auto length = static_cast<index_t>(ids.size());
+    double loss_sum = 0.0;
+    index_t correct = 0, counted = 0;
+    for (index_t b = 0; b < length; b += config.batch_size) {
+      const index_t batch = std::min(config.batch_size, length - b);
+      if (batch < 2) break;  // BatchNorm needs two samples; the leftover one waits for the next epoch's draw
+      const std::span<const index_t> centres(ids.data() + b, static_cast<std::size_t>(batch));
+      grids.resize(static_cast<std::size_t>(voxelizer.output_size(batch)));
+      voxelizer.voxelize(centres, std::span<float>(grids), static_cast<std::uint64_t>(e * length + b));
+      labels.resize(static_cast<std::size_t>(batch));
+      for (index_t n = 0; n < batch; ++n) labels[static_cast<std::size_t>(n)] = set.classes[static_cast<std::size_t>(centres[n])];
+      const float loss = trainer.train_step(grids.data(), labels.data(), batch);
+      loss_sum += static_cast<double>(loss) * static_cast<double>(trainer.last_counted());
+      correct += trainer.last_correct();
+      counted += trainer.last_counted();
+      if (hooks.on_batch) {
+        const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
+        hooks.on_batch({e + 1, config.epochs, b + batch, length, loss_sum / static_cast<double>(std::max<index_t>(counted, 1)),
+                        static_cast<double>(b + batch) / std::max(seconds, 1e-9)});
+      }
+    }
+    const double train_seconds = std::chrono::duration<double>(Clock::now() - start).count();
+    record.loss = loss_sum / static_cast<double>(std::max<index_t>(counted, 1));
+    record.train_accuracy = static_cast<double>(correct) / static_cast<double>(std::max<index_t>(counted, 1));
+    record.samples_per_second = static_cast<double>(counted) / std::max(train_seconds, 1e-9);
+    trainer.optimizer().decay_learning_rate();
+
+    if (!validation.empty()) {
+      ConfusionMatrix cm(map.num_classes());
+      for (const auto& v : validation) {
+        message("validating on " + v.path);
+        const Classification c = classify_cloud(net, v.cloud, cc, hooks.on_validation);
+        cm.add(v.truth, c.classes);
+      }
+      record.val_oa = cm.overall_accuracy();
+      record.val_miou = cm.mean_iou();
+      for (index_t c = 0; c < map.num_classes(); ++c) record.val_iou.push_back(cm.present(c) ? cm.iou(c) : std::nan(""));
+    } else {
+      record.val_iou.assign(static_cast<std::size_t>(map.num_classes()), std::nan(""));
+    }
+    record.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+    result.history.push_back(record);
+    result.epochs_done = e + 1;
+
+    const double score = validation.empty() ? -record.loss : (std::isnan(record.val_miou) ? -1.0 : record.val_miou);
+    save_checkpoint(net, last_path);
+    save_optimizer(net, trainer.optimizer(), last_opt_path);
+    if (score > best_score) {
+      best_score = score;
+      result.best_epoch = e + 1;
+      save_checkpoint(net, best_path);
+    }
+    std::string csv = metrics_csv_header(map.names());
+    nlohmann::json history = nlohmann::json::array();
+    for (const auto& r : result.history) {
+      csv += metrics_csv_row(r);
+      history.push_back(to_json(r));
+    }
+    write_text_atomically(run_dir + "/metrics.csv", csv);
+    const nlohmann::json state = {{"epochs_done", result.epochs_done},
+                                  {"network_seed", net.seed()},
+                                  {"network_step", net.step()},
+                                  {"adam_steps", trainer.optimizer().steps()},
+                                  {"learning_rate", trainer.optimizer().learning_rate()},
+                                  {"best_epoch", result.best_epoch},
+                                  {"best_score", best_score},
+                                  {"history", history}};
+    write_text_atomically(state_path, state.dump(1) + "\n");
+    if (hooks.on_epoch) hooks.on_epoch(record);
+    if (e + 1 < config.epochs && hooks.stop_after_epoch && hooks.stop_after_epoch(e + 1)) return result;
+  }
+  result.finished = true;
+  return result;
+}
+
+}  // namespace detail
+
+/// Trains a new Network<Arch> as `config` says, writing the run folder `run_dir` (created; it must
+/// not already hold a run). Returns when all epochs are done or stop_after_epoch says so.
+template <class Arch>
+TrainResult train_network(const TrainConfig& config, const std::string& run_dir, const TrainHooks& hooks = {}) {
+  return detail::run_training<Arch>(config, run_dir, hooks, false);
+}
+
+/// The config a run folder recorded.
+inline TrainConfig read_run_config(const std::string& run_dir) {
+  TrainConfig config;
+  update_from_json_file(config, run_dir + "/config.json");
+  return config;
+}
+
+/// Continues the run in `run_dir` from its last finished epoch, up to `epochs` in total
+/// (0: the number its config.json says; a larger number extends the run).
+template <class Arch>
+TrainResult resume_training(const std::string& run_dir, const TrainHooks& hooks = {}, index_t epochs = 0) {
+  TrainConfig config = read_run_config(run_dir);
+  if (epochs > 0 && epochs != config.epochs) {
+    config.epochs = epochs;
+    detail::write_text_atomically(run_dir + "/config.json", to_json(config).dump(2) + "\n");
+  }
+  return detail::run_training<Arch>(config, run_dir, hooks, true);
+}
+
+}  // namespace dvs
