@@ -1,0 +1,3 @@
+dvs_add_test(test_pipeline
+  test_classify_cloud.cpp
+  test_train_network.cpp)

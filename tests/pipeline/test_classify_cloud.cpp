@@ -1,0 +1,67 @@
+#include <doctest/doctest.h>
+
+#include <cmath>
+
+#include "dvs/pipeline/classify_cloud.hpp"
+#include "tiny_street.hpp"
+
+using dvs_test::TinyStreetNet;
+
+namespace {
+
+dvs::Network<TinyStreetNet> tiny_network() {
+  dvs::Network<TinyStreetNet> net(7);
+  net.info().voxel_sizes = {0.1, 0.25};  // reach 8 * 0.25 = 2 m
+  return net;
+}
+
+}  // namespace
+
+TEST_CASE("classify_cloud labels every point, and small tiles give exactly the single-pass labels") {
+  const dvs::PointCloud cloud = dvs_test::tiny_street(3, 10.0);
+  auto net = tiny_network();
+  dvs::ClassifyConfig config;
+  config.cell = 0.5;
+  config.input_cell = 0.05;
+  config.tile_size = 0.0;
+  const dvs::Classification single = dvs::classify_cloud(net, cloud, config);
+  REQUIRE(single.classes.size() == static_cast<std::size_t>(cloud.size()));
+  REQUIRE(single.confidence.size() == single.classes.size());
+  CHECK(single.tiles == 1);
+  CHECK(single.centres > 100);
+  for (std::size_t i = 0; i < single.classes.size(); ++i) {
+    REQUIRE(single.classes[i] >= 0);
+    REQUIRE(single.classes[i] < 9);
+    REQUIRE(single.confidence[i] >= 1.0f / 9.0f - 1e-6f);
+    REQUIRE(single.confidence[i] <= 1.0f + 1e-6f);
+  }
+
+  config.tile_size = 1.5;  // smaller than the 2 m reach: every grid crosses tile borders
+  dvs::index_t last_done = 0, calls = 0;
+  const dvs::Classification tiled = dvs::classify_cloud(net, cloud, config, [&](dvs::index_t done, dvs::index_t total) {
+    CHECK(done > last_done);
+    CHECK(total == single.centres);
+    last_done = done;
+    ++calls;
+  });
+  CHECK(tiled.tiles > 20);
+  CHECK(last_done == single.centres);
+  CHECK(calls >= tiled.tiles);
+  CHECK(tiled.classes == single.classes);
+  float worst = 0.0f;
+  for (std::size_t i = 0; i < tiled.confidence.size(); ++i)
+    worst = std::max(worst, std::abs(tiled.confidence[i] - single.confidence[i]));
+  CHECK(worst <= 1e-5f);
+}
+
+TEST_CASE("classify_cloud: the margin is the network's reach plus one input cell") {
+  CHECK(dvs::classify_margin({0.05, 0.10, 0.15}, 32, 0.02) == doctest::Approx(16 * 0.15 + 0.02).epsilon(1e-3));
+}
+
+TEST_CASE("classify_cloud rejects an empty cloud and a network without voxel sizes") {
+  auto net = tiny_network();
+  CHECK_THROWS_WITH_AS(dvs::classify_cloud(net, dvs::PointCloud{}), doctest::Contains("no point"), dvs::error);
+  net.info().voxel_sizes = {0.1};
+  const dvs::PointCloud cloud = dvs_test::tiny_street(3, 10.0);
+  CHECK_THROWS_WITH_AS(dvs::classify_cloud(net, cloud), doctest::Contains("voxel sizes"), dvs::error);
+}

@@ -1,0 +1,181 @@
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "dvs/io/write_cloud.hpp"
+#include "dvs/pipeline/train_network.hpp"
+#include "tiny_street.hpp"
+
+using dvs_test::TinyStreetNet;
+
+namespace {
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+/// Two tiny streets written once as PLY files, and a config with a tiny budget.
+dvs::TrainConfig tiny_config() {
+  static const std::string folder = [] {
+    const std::string f = dvs_test::fresh_folder("streets");
+    dvs::write_cloud(f + "/train.ply", dvs_test::tiny_street(11, 10.0));
+    dvs::write_cloud(f + "/val.ply", dvs_test::tiny_street(12, 10.0));
+    return f;
+  }();
+  dvs::TrainConfig c;
+  c.model = "MSK_DVS";
+  c.train_files = {folder + "/train.ply"};
+  c.val_files = {folder + "/val.ply"};
+  c.epochs = 3;
+  c.points_per_class = 6;
+  c.batch_size = 8;
+  c.voxel_sizes = {0.1, 0.25};
+  c.val_cell = 1.0;
+  c.subsample_cell = 0.05;
+  c.lr_decay = 0.9;
+  c.seed = 5;
+  c.threads = 2;
+  return c;
+}
+
+}  // namespace
+
+TEST_CASE("train_network writes a complete run folder and its metrics") {
+  const std::string run = dvs_test::fresh_folder("run_full");
+  const dvs::TrainConfig config = tiny_config();
+  dvs::index_t batches = 0, epochs_seen = 0;
+  dvs::TrainHooks hooks;
+  hooks.on_batch = [&](const dvs::TrainProgress& p) {
+    ++batches;
+    CHECK(p.samples_done <= p.samples);
+    CHECK(p.epochs == 3);
+  };
+  hooks.on_epoch = [&](const dvs::EpochRecord& r) { CHECK(r.epoch == ++epochs_seen); };
+  const dvs::TrainResult result = dvs::train_network<TinyStreetNet>(config, run, hooks);
+  CHECK(result.finished);
+  CHECK(result.epochs_done == 3);
+  CHECK(epochs_seen == 3);
+  CHECK(batches >= 3 * 2);  // a 10 m street lacks some classes, so epochs are short
+  CHECK(batches % 3 == 0);
+  for (const char* f : {"config.json", "class_map.csv", "last.safetensors", "last.optimizer.safetensors",
+                        "best.safetensors", "metrics.csv", "state.json"})
+    CHECK_MESSAGE(std::filesystem::exists(run + "/" + f), f);
+  const auto& h = result.history;
+  REQUIRE(h.size() == 3);
+  CHECK(h[0].learning_rate == doctest::Approx(1e-3));
+  CHECK(h[2].learning_rate == doctest::Approx(1e-3 * 0.81));
+  for (const auto& r : h) {
+    CHECK(std::isfinite(r.loss));
+    CHECK(r.val_miou >= 0.0);
+    CHECK(r.val_miou <= 1.0);
+    CHECK(r.val_iou.size() == 9);
+  }
+  const std::string csv = slurp(run + "/metrics.csv");
+  CHECK(csv.rfind("epoch,loss,train_accuracy,val_oa,val_miou,iou_ground,", 0) == 0);
+  CHECK(std::count(csv.begin(), csv.end(), '\n') == 4);
+  // The recorded config reads back as the one given.
+  CHECK(dvs::to_json(dvs::read_run_config(run)) == dvs::to_json(config));
+  // A second fresh run into the same folder is refused.
+  CHECK_THROWS_WITH_AS(dvs::train_network<TinyStreetNet>(config, run), doctest::Contains("already holds"), dvs::error);
+}
+
+TEST_CASE("a run stopped after epoch 1 and resumed ends exactly like the uninterrupted run") {
+  const dvs::TrainConfig config = tiny_config();
+  const std::string full = dvs_test::fresh_folder("run_uninterrupted");
+  const dvs::TrainResult a = dvs::train_network<TinyStreetNet>(config, full);
+
+  const std::string cut = dvs_test::fresh_folder("run_resumed");
+  dvs::TrainHooks stop;
+  stop.stop_after_epoch = [](dvs::index_t epoch) { return epoch == 1; };
+  const dvs::TrainResult first = dvs::train_network<TinyStreetNet>(config, cut, stop);
+  CHECK_FALSE(first.finished);
+  CHECK(first.epochs_done == 1);
+  const dvs::TrainResult b = dvs::resume_training<TinyStreetNet>(cut);
+  CHECK(b.finished);
+  REQUIRE(b.history.size() == a.history.size());
+  for (std::size_t e = 0; e < a.history.size(); ++e) {
+    CHECK(b.history[e].loss == a.history[e].loss);
+    CHECK(b.history[e].train_accuracy == a.history[e].train_accuracy);
+    CHECK(b.history[e].val_miou == a.history[e].val_miou);
+  }
+  CHECK(b.best_epoch == a.best_epoch);
+  CHECK(slurp(cut + "/last.safetensors") == slurp(full + "/last.safetensors"));
+  CHECK(slurp(cut + "/last.optimizer.safetensors") == slurp(full + "/last.optimizer.safetensors"));
+  CHECK(slurp(cut + "/best.safetensors") == slurp(full + "/best.safetensors"));
+
+  // Resuming a finished run does nothing; asking for more epochs extends it.
+  CHECK(dvs::resume_training<TinyStreetNet>(cut).history.size() == 3);
+  CHECK(dvs::resume_training<TinyStreetNet>(cut, {}, 4).epochs_done == 4);
+}
+
+TEST_CASE("resume detects a run folder torn between its checkpoint and its state") {
+  dvs::TrainConfig config = tiny_config();
+  config.val_files.clear();
+  config.epochs = 2;
+  const std::string run = dvs_test::fresh_folder("run_torn");
+  dvs::TrainHooks stop;
+  stop.stop_after_epoch = [](dvs::index_t) { return true; };
+  dvs::train_network<TinyStreetNet>(config, run, stop);
+  // Pretend epoch 2 had saved its optimizer but not its state: the saved step counts disagree.
+  const std::string state_path = run + "/state.json";
+  auto state = dvs::read_json_file(state_path);
+  state["adam_steps"] = state["adam_steps"].get<long long>() + 1;
+  std::ofstream(state_path) << state.dump();
+  CHECK_THROWS_WITH_AS(dvs::resume_training<TinyStreetNet>(run), doctest::Contains("stopped while saving"), dvs::error);
+}
+
+TEST_CASE("TrainConfig: JSON round trip, partial files, unknown keys and bad values") {
+  dvs::TrainConfig c;
+  c.train_files = {"a.ply"};
+  c.epochs = 7;
+  c.augmentation.noise_sigma = 0.02;
+  dvs::TrainConfig d;
+  dvs::update_from_json(d, dvs::to_json(c), "test");
+  CHECK(dvs::to_json(d) == dvs::to_json(c));
+  dvs::TrainConfig e;
+  dvs::update_from_json(e, nlohmann::json{{"batch_size", 32}, {"augmentation", {{"rotate", false}}}}, "test");
+  CHECK(e.batch_size == 32);
+  CHECK_FALSE(e.augmentation.rotate);
+  CHECK(e.points_per_class == 1000);  // the paper's default is kept
+  CHECK_THROWS_WITH_AS(dvs::update_from_json(e, nlohmann::json{{"epoch", 3}}, "cfg.json"),
+                       doctest::Contains("cfg.json: unknown setting 'epoch'"), dvs::error);
+  CHECK_THROWS_WITH_AS(dvs::update_from_json(e, nlohmann::json{{"augmentation", {{"flipp", true}}}}, "cfg.json"),
+                       doctest::Contains("augmentation.flipp"), dvs::error);
+  CHECK_THROWS_WITH_AS(dvs::update_from_json(e, nlohmann::json{{"epochs", "many"}}, "cfg.json"),
+                       doctest::Contains("'epochs' has the wrong type"), dvs::error);
+  e.train_files = {"x.ply"};
+  e.batch_size = 1;
+  CHECK_THROWS_WITH_AS(e.check(), doctest::Contains("batch_size"), dvs::error);
+}
+
+TEST_CASE("TrainingSet lays files side by side and counts classes") {
+  const dvs::ClassMap map = dvs::ClassMap::builtin("synthetic_street");
+  const dvs::PointCloud street = dvs_test::tiny_street(4, 10.0);
+  dvs::TrainingSet set;
+  set.add(street, "a", map, 0.05);
+  set.add(street, "b", map, 0.05);
+  REQUIRE(set.file_points.size() == 2);
+  CHECK(set.file_points[0] == set.file_points[1]);
+  CHECK(set.file_points[0] < street.size());
+  float max_first = -1e9f, min_second = 1e9f;
+  for (dvs::index_t i = 0; i < set.size(); ++i) {
+    const float x = set.positions[static_cast<std::size_t>(3 * i)];
+    if (i < set.file_points[0]) max_first = std::max(max_first, x);
+    else min_second = std::min(min_second, x);
+  }
+  CHECK(min_second - max_first >= 99.0f);
+  dvs::index_t total = 0;
+  for (auto n : set.class_counts) total += n;
+  CHECK(total > 0);
+  CHECK(total <= set.size());
+  dvs::PointCloud unlabelled = street;
+  unlabelled.labels.clear();
+  CHECK_THROWS_WITH_AS(set.add(unlabelled, "u.ply", map, 0.05), doctest::Contains("u.ply: has no labels"), dvs::error);
+}
