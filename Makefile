@@ -24,7 +24,8 @@ asan: deps
 	@cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDVS_BUILD_BENCH=OFF -DDVS_NATIVE=OFF \
 	  -DCMAKE_CXX_FLAGS="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all" > /dev/null
 	@cmake --build build-asan -j $(JOBS)
-	@cd build-asan && ctest --output-on-failure -j $(JOBS)
+	@# Compile-fail and install tests run no code of ours; the Release run covers them.
+	@cd build-asan && ctest --output-on-failure -j $(JOBS) -E 'compile_fail|consumer'
 
 bench: build
 	@$(BUILD)/bench/dvs_bench_net --benchmark_min_time=1

@@ -1,5 +1,9 @@
 // Expected: Sequential must start with Input<C,D,H,W>.
-#include "dvs/dvs.hpp"
+#include "dvs/layers/conv.hpp"
+#include "dvs/layers/max_pool.hpp"
+#include "dvs/layers/max_unpool.hpp"
+#include "dvs/layers/relu.hpp"
+#include "dvs/net/sequential.hpp"
 #ifdef DVS_EXPECT_OK
 using Net = dvs::Sequential<dvs::Input<1, 8, 8, 8>, dvs::Conv<8, 3>>;
 #else

@@ -1,5 +1,9 @@
 // Expected: MaxPool<2> at position 2 gets a 1-voxel input.
-#include "dvs/dvs.hpp"
+#include "dvs/layers/conv.hpp"
+#include "dvs/layers/max_pool.hpp"
+#include "dvs/layers/max_unpool.hpp"
+#include "dvs/layers/relu.hpp"
+#include "dvs/net/sequential.hpp"
 #ifdef DVS_EXPECT_OK
 using Net = dvs::Sequential<dvs::Input<4, 6, 6, 6>, dvs::MaxPool<2>, dvs::MaxPool<2>>;
 #else

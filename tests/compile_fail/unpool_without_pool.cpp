@@ -1,5 +1,9 @@
 // Expected: MaxUnPool<2> with no MaxPool before it.
-#include "dvs/dvs.hpp"
+#include "dvs/layers/conv.hpp"
+#include "dvs/layers/max_pool.hpp"
+#include "dvs/layers/max_unpool.hpp"
+#include "dvs/layers/relu.hpp"
+#include "dvs/net/sequential.hpp"
 #ifdef DVS_EXPECT_OK
 using Net = dvs::Sequential<dvs::Input<2, 4, 4, 4>, dvs::MaxPool<2>, dvs::ReLU, dvs::MaxUnPool<2>>;
 #else

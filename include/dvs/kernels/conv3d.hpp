@@ -26,6 +26,37 @@ namespace dvs::kernels {
 using simd_arch = xsimd::default_arch;
 
 namespace detail {
+template <class A>
+inline constexpr index_t lanes_of = static_cast<index_t>(xsimd::batch<float, A>::size);
+
+// The widest instruction set whose vector width divides the channel count, so small layers
+// (4 or 8 channels) still run vectorised on a machine whose widest vectors hold 16 floats.
+template <index_t Channels>
+constexpr auto pick_arch() {
+  if constexpr (Channels % lanes_of<simd_arch> == 0) {
+    return simd_arch{};
+#if XSIMD_WITH_FMA3_AVX2
+  } else if constexpr (Channels % 8 == 0) {
+    return xsimd::fma3<xsimd::avx2>{};
+#endif
+#if XSIMD_WITH_FMA3_SSE
+  } else if constexpr (Channels % 4 == 0) {
+    return xsimd::fma3<xsimd::sse4_2>{};
+#elif XSIMD_WITH_SSE2
+  } else if constexpr (Channels % 4 == 0) {
+    return xsimd::sse2{};
+#endif
+  } else {
+    return simd_arch{};
+  }
+}
+}  // namespace detail
+
+/// The instruction set the kernels use for a given channel count (see detail::pick_arch).
+template <index_t Channels>
+using arch_for = decltype(detail::pick_arch<Channels>());
+
+namespace detail {
 
 constexpr index_t register_budget = 24;
 
@@ -268,7 +299,7 @@ constexpr bool conv_fast_channels(index_t out_channels) {
 }
 
 /// y = conv(x, w) + b, as conv3d_forward_ref. Out is the layer's output channel count.
-template <index_t Out, class Arch = simd_arch>
+template <index_t Out, class Arch = arch_for<Out>>
 void conv3d_forward(const ConvGeometry& g, const float* x, const float* w, const float* b, float* y, index_t batch) {
   if constexpr (!conv_fast_channels<Arch>(Out)) {
     conv3d_forward_ref(g, x, w, b, y, batch);
@@ -283,7 +314,7 @@ void conv3d_forward(const ConvGeometry& g, const float* x, const float* w, const
 /// y = conv(x, w) + b using activity masks (activity.hpp): in_mask / out_mask hold one byte per
 /// input / output voxel and sample. Inactive outputs get b + sum over taps and input channels of
 /// background * w, the background being the value of the sample's inactive input voxels.
-template <index_t Out, class Arch = simd_arch>
+template <index_t Out, class Arch = arch_for<Out>>
 void conv3d_forward_masked(const ConvGeometry& g, const float* x, const float* w, const float* b, float* y,
                            index_t batch, const mask_t* in_mask, const mask_t* out_mask) {
   if constexpr (!conv_fast_channels<Arch>(Out)) {
@@ -314,7 +345,7 @@ void conv3d_forward_masked(const ConvGeometry& g, const float* x, const float* w
 }
 
 /// dx += conv^T(dy, w), as conv3d_backward_data_ref. In is the layer's input channel count.
-template <index_t In, index_t Out, class Arch = simd_arch>
+template <index_t In, index_t Out, class Arch = arch_for<In>>
 void conv3d_backward_data(const ConvGeometry& g, const float* dy, const float* w, float* dx, index_t batch) {
   if constexpr (!conv_fast_channels<Arch>(In)) {
     conv3d_backward_data_ref(g, dy, w, dx, batch);
@@ -338,7 +369,7 @@ void conv3d_backward_data(const ConvGeometry& g, const float* dy, const float* w
 
 /// dw, db = weight and bias gradients (overwritten), as conv3d_backward_weights_ref.
 /// With in_mask (padding 0 only; ignored otherwise) only the active inputs are visited.
-template <index_t In, index_t Out, class Arch = simd_arch>
+template <index_t In, index_t Out, class Arch = arch_for<Out>>
 void conv3d_backward_weights(const ConvGeometry& g, const float* x, const float* dy, float* dw, float* db,
                              index_t batch, const mask_t* in_mask = nullptr) {
   if constexpr (!conv_fast_channels<Arch>(Out)) {
