@@ -1,0 +1,38 @@
+#pragma once
+// The subcommands of the `dvs` program. Each returns the exit status and throws dvs::error (or
+// std::exception) on failure; main() turns those into one line on stderr and exit status 1.
+// train and classify are in model_commands.cpp, the one file that instantiates every ready-made
+// model (with_model); the rest are in main.cpp.
+#include <string>
+#include <vector>
+
+#include "dvs/io/read_cloud.hpp"
+#include "dvs/pipeline/classify_cloud.hpp"
+#include "dvs/pipeline/train_config.hpp"
+
+namespace dvs_cli {
+
+struct TrainCommand {
+  dvs::TrainConfig config;
+  std::string out_dir;
+  std::string resume_dir;  ///< non-empty: resume this run (config from its config.json)
+  dvs::index_t resume_epochs = 0;  ///< with resume: new total of epochs (0: keep)
+  dvs::index_t stop_after = 0;     ///< stop after this epoch (as an interruption would); 0: never
+};
+
+struct ClassifyCommand {
+  std::string checkpoint, input, output;
+  std::string png;        ///< top view, empty: none
+  bool colour = false;    ///< add red/green/blue per class
+  std::string class_map;  ///< colours (and a check of the class names); empty: from the checkpoint's classes
+  dvs::ClassifyConfig config;
+  dvs::ReadOptions read;
+};
+
+int run_train(const TrainCommand& command);
+int run_classify(const ClassifyCommand& command);
+
+/// "ms3" -> "MS3_DVS", "ms1" -> "MS1_DVS", "voxnet" -> "VoxNet" (full names pass through).
+std::string model_type_from_name(const std::string& name);
+
+}  // namespace dvs_cli

@@ -1,0 +1,327 @@
+// dvs: train, classify, evaluate and inspect from the command line (see docs/cli.md).
+// A thin shell over the library: every step is a dvs:: function; this file parses arguments,
+// prints, and turns errors into one line on stderr with exit status 1.
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "class_colours.hpp"
+#include "commands.hpp"
+#include "dvs/eval/confusion_matrix.hpp"
+#include "dvs/io/atomic_file.hpp"
+#include "dvs/io/safetensors.hpp"
+#include "dvs/io/write_cloud.hpp"
+#include "dvs/net/checkpoint.hpp"
+#include "dvs/pipeline/cloud_summary.hpp"
+#include "dvs/pipeline/raster_image.hpp"
+#include "dvs/synth/synthesize_street.hpp"
+#include "png_file.hpp"
+
+namespace dvs_cli {
+namespace {
+
+bool ends_with(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+void write_text(const std::string& path, const std::string& text) {
+  dvs::AtomicFile f(path);
+  f.write(text);
+  f.commit();
+}
+
+struct EvalCommand {
+  std::string pred, truth, class_map, csv, json, png;
+  std::string pred_field = "class";
+  dvs::ReadOptions truth_read;
+};
+
+int run_eval(const EvalCommand& c) {
+  dvs::ReadOptions pred_read;
+  pred_read.label_field = c.pred_field;
+  const dvs::PointCloud pred = dvs::read_cloud(c.pred, pred_read);
+  const dvs::PointCloud truth = dvs::read_cloud(c.truth, c.truth_read);
+  if (!pred.has_labels()) dvs::fail(c.pred, "has no '" + c.pred_field + "' field with predicted classes");
+  if (!truth.has_labels()) dvs::fail(c.truth, "has no labels");
+  if (pred.size() != truth.size())
+    dvs::fail(c.pred, "has " + std::to_string(pred.size()) + " points, " + c.truth + " " + std::to_string(truth.size()));
+  std::vector<std::string> names;
+  std::vector<std::int32_t> truth_classes;
+  dvs::index_t classes = 0;
+  if (!c.class_map.empty()) {
+    const dvs::ClassMap map = dvs::resolve_class_map(c.class_map);
+    names = map.names();
+    classes = map.num_classes();
+    truth_classes = map.apply(truth.labels);
+  } else {  // without a map, the truth must already hold class indices
+    truth_classes = truth.labels;
+    for (auto v : truth_classes) classes = std::max<dvs::index_t>(classes, v + 1);
+  }
+  for (auto v : pred.labels) {
+    if (v < 0 || (!c.class_map.empty() && v >= classes))
+      dvs::fail(c.pred, "predicted class " + std::to_string(v) + " outside 0.." + std::to_string(classes - 1));
+    classes = std::max<dvs::index_t>(classes, v + 1);
+  }
+  for (auto v : truth_classes)
+    if (v < -1) dvs::fail(c.truth, "negative label " + std::to_string(v) + " (give --class-map to map raw ids)");
+  dvs::ConfusionMatrix cm(std::max<dvs::index_t>(classes, 1));
+  cm.add(truth_classes, pred.labels);
+  std::printf("%s", cm.table(names).c_str());
+  if (!c.csv.empty()) write_text(c.csv, cm.to_csv(names));
+  if (!c.json.empty()) write_text(c.json, cm.to_json(names).dump(2) + "\n");
+  if (!c.png.empty()) write_png(c.png, dvs::render_confusion(cm, class_colours(names, cm.num_classes(), c.class_map)));
+  return 0;
+}
+
+int info_checkpoint(const std::string& path) {
+  const dvs::SafetensorsFile file = dvs::SafetensorsFile::read(path);
+  const dvs::ModelInfo info = dvs::read_model_info(file);
+  long long parameters = 0, state = 0;
+  for (const auto& [name, e] : file.entries()) {
+    long long n = 1;
+    for (auto d : e.shape) n *= d;
+    const bool is_state = ends_with(name, "running_mean") || ends_with(name, "running_var") || ends_with(name, "num_batches_tracked");
+    (is_state ? state : parameters) += n;
+  }
+  std::printf("file:        %s\n", path.c_str());
+  std::printf("format:      dvs checkpoint (safetensors)\n");
+  std::printf("model:       %s\n", info.model_type.c_str());
+  std::printf("classes:     %lld\n", static_cast<long long>(dvs::read_num_classes(file)));
+  for (std::size_t c = 0; c < info.class_names.size(); ++c) std::printf("  %2zu %s\n", c, info.class_names[c].c_str());
+  std::printf("voxel sizes:");
+  for (double d : info.voxel_sizes) std::printf(" %g", d);
+  std::printf(" m\ngrid:        %lld^3, %lld input channel(s)\n", static_cast<long long>(info.grid_size),
+              static_cast<long long>(info.input_channels));
+  std::printf("parameters:  %lld (+ %lld BatchNorm statistics)\n", parameters, state);
+  std::printf("tensors:     %zu\n", file.entries().size());
+  std::printf("dvs version: %s\n", file.meta("dvs_version", "unknown").c_str());
+  return 0;
+}
+
+int run_info(const std::string& path, const dvs::ReadOptions& read) {
+  if (ends_with(path, ".safetensors")) return info_checkpoint(path);
+  std::printf("%s", dvs::describe_cloud(dvs::read_cloud(path, read), path).c_str());
+  return 0;
+}
+
+int run_synth(std::uint64_t seed, bool small, double length, const std::string& out) {
+  dvs::StreetConfig config = small ? dvs::StreetConfig::small() : dvs::StreetConfig{};
+  config.seed = seed;
+  if (length > 0.0) config.length = length;
+  const dvs::PointCloud cloud = dvs::synthesize_street(config);
+  dvs::write_cloud(out, cloud);
+  std::printf("wrote %s: %lld points, street of %g m, seed %llu\n", out.c_str(), static_cast<long long>(cloud.size()),
+              config.length, static_cast<unsigned long long>(seed));
+  return 0;
+}
+
+int run_plot(const std::string& csv_path, const std::string& column, const std::string& out) {
+  std::ifstream in(csv_path);
+  if (!in) dvs::fail(csv_path, "cannot open");
+  std::string line;
+  if (!std::getline(in, line)) dvs::fail(csv_path, "is empty");
+  std::vector<std::string> header;
+  std::stringstream hs(line);
+  for (std::string cell; std::getline(hs, cell, ',');) header.push_back(cell);
+  std::size_t col = header.size();
+  for (std::size_t k = 0; k < header.size(); ++k)
+    if (header[k] == column) col = k;
+  if (col == header.size()) dvs::fail(csv_path, "has no column '" + column + "'");
+  std::vector<double> values;
+  for (long long number = 2; std::getline(in, line); ++number) {
+    std::vector<std::string> cells;
+    std::stringstream ls(line);
+    for (std::string cell; std::getline(ls, cell, ',');) cells.push_back(cell);
+    if (col < cells.size() && !cells[col].empty()) {
+      char* end = nullptr;
+      const double v = std::strtod(cells[col].c_str(), &end);
+      if (end == cells[col].c_str()) dvs::fail_at_line(csv_path, number, "'" + cells[col] + "' is not a number");
+      values.push_back(v);
+    } else {
+      values.push_back(std::nan(""));
+    }
+  }
+  if (values.empty()) dvs::fail(csv_path, "has no epoch rows");
+  write_png(out, dvs::render_curve(values));
+  std::printf("wrote %s (%zu epochs of %s)\n", out.c_str(), values.size(), column.c_str());
+  return 0;
+}
+
+/// The one-line message of an error, with newlines folded (a message is always one line).
+std::string one_line(std::string s) {
+  for (auto& ch : s)
+    if (ch == '\n' || ch == '\r') ch = ' ';
+  return s;
+}
+
+}  // namespace
+}  // namespace dvs_cli
+
+int main(int argc, char** argv) {
+  using namespace dvs_cli;
+  CLI::App app{"dvs: point-cloud semantic segmentation with the multi-scale voxel CNN MS3_DeepVoxScene"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", std::string("dvs ") + dvs::version_string);
+
+  // train
+  TrainCommand train;
+  dvs::TrainConfig& tc = train.config;
+  std::string train_model = "ms3", config_file;
+  std::vector<double> voxel_sizes;
+  bool no_augment = false;
+  auto* t = app.add_subcommand("train", "train a model; writes a run folder (config, checkpoints, metrics.csv)");
+  auto* o_model = t->add_option("--model", train_model, "ms3, ms1 or voxnet (default ms3)");
+  auto* o_map = t->add_option("--class-map", tc.class_map, "built-in class map name or CSV file (default synthetic_street)");
+  auto* o_train = t->add_option("--train", tc.train_files, "labelled training files");
+  auto* o_val = t->add_option("--val", tc.val_files, "labelled validation files (classified after every epoch)");
+  t->add_option("--out", train.out_dir, "run folder to create");
+  t->add_option("--resume", train.resume_dir, "continue the run in this folder (its config.json is used)");
+  t->add_option("--config", config_file, "JSON file of settings (keys as in RUN/config.json); flags override it");
+  auto* o_epochs = t->add_option("--epochs", tc.epochs, "epochs (default 20; with --resume: new total)");
+  auto* o_ppc = t->add_option("--points-per-class", tc.points_per_class, "training centres per class and epoch (default 1000)");
+  auto* o_batch = t->add_option("--batch-size", tc.batch_size, "batch size (default 16)");
+  auto* o_lr = t->add_option("--lr", tc.learning_rate, "Adam learning rate (default 1e-3)");
+  auto* o_decay = t->add_option("--lr-decay", tc.lr_decay, "learning rate factor per epoch (default 1: none)");
+  auto* o_noaug = t->add_flag("--no-augment", no_augment, "switch the six augmentations off");
+  auto* o_cell = t->add_option("--subsample", tc.subsample_cell, "training subsampling cell in metres (default 0.02)");
+  auto* o_vs = t->add_option("--voxel-sizes", voxel_sizes, "voxel size per scale in metres (default: the model's)");
+  auto* o_valcell = t->add_option("--val-cell", tc.val_cell, "validation: one classified point per cell of this size (default: finest voxel size)");
+  auto* o_seed = t->add_option("--seed", tc.seed, "random seed (default 1)");
+  auto* o_threads = t->add_option("--threads", tc.threads, "voxelizer threads (default 0: all)");
+  auto* o_field = t->add_option("--label-field", tc.label_field, "label field of the input files");
+  auto* o_cols = t->add_option("--columns", tc.columns, "column spec of text input files, e.g. x,y,z,label");
+  t->add_option("--stop-after", train.stop_after, "stop after this epoch, resumable later (default: never)");
+
+  // classify
+  ClassifyCommand classify;
+  auto* c = app.add_subcommand("classify", "label every point of a cloud; writes it with `class` and `confidence`");
+  c->add_option("--model", classify.checkpoint, "checkpoint (.safetensors, e.g. RUN/best.safetensors)")->required();
+  c->add_option("input", classify.input, "point file to classify")->required();
+  c->add_option("-o,--out", classify.output, "output point file (.ply .las .csv .txt .xyz .pts .bin)")->required();
+  c->add_flag("--colour,--color", classify.colour, "add red/green/blue per class");
+  c->add_option("--class-map", classify.class_map, "class map for the colours (default: from the checkpoint's classes)");
+  c->add_option("--png", classify.png, "write a top view coloured by class");
+  c->add_option("--cell", classify.config.cell, "one classified point per cell of this size, metres (default: finest voxel size)");
+  c->add_option("--input-cell", classify.config.input_cell, "subsampling of the network's input, metres (default 0.02, as training)");
+  c->add_option("--tile", classify.config.tile_size, "tile edge in metres; bounds memory (default 40; 0: one tile)");
+  c->add_option("--batch-size", classify.config.batch_size, "centres per network call (default 16)");
+  c->add_option("--threads", classify.config.threads, "voxelizer threads (default 0: all)");
+  c->add_option("--label-field", classify.read.label_field, "label field of the input");
+  c->add_option("--columns", classify.read.columns, "column spec of a text input");
+
+  // eval
+  EvalCommand eval;
+  auto* e = app.add_subcommand("eval", "compare predicted classes with ground truth: per-class IoU, OA, mIoU");
+  e->add_option("--pred", eval.pred, "classified file (from dvs classify)")->required();
+  e->add_option("--truth", eval.truth, "labelled file with the same points in the same order")->required();
+  e->add_option("--class-map", eval.class_map, "maps the truth's raw labels to classes (default: truth holds class indices)");
+  e->add_option("--pred-field", eval.pred_field, "field of the predicted classes (default class)");
+  e->add_option("--truth-field", eval.truth_read.label_field, "label field of the truth");
+  e->add_option("--columns", eval.truth_read.columns, "column spec of a text truth file");
+  e->add_option("--csv", eval.csv, "write the metrics as CSV");
+  e->add_option("--json", eval.json, "write the metrics and the confusion matrix as JSON");
+  e->add_option("--png", eval.png, "write the row-normalised confusion matrix as a picture");
+
+  // info
+  std::string info_path;
+  dvs::ReadOptions info_read;
+  auto* i = app.add_subcommand("info", "describe a point file or a checkpoint");
+  i->add_option("file", info_path, "point file or .safetensors checkpoint")->required();
+  i->add_option("--label-field", info_read.label_field, "label field");
+  i->add_option("--columns", info_read.columns, "column spec of a text file");
+
+  // synth
+  std::uint64_t synth_seed = 1;
+  bool synth_small = false;
+  double synth_length = 0.0;
+  std::string synth_out;
+  auto* s = app.add_subcommand("synth", "generate a labelled synthetic street (raw ids 1..9, map synthetic_street)");
+  s->add_option("--seed", synth_seed, "scene seed (default 1)");
+  s->add_flag("--small", synth_small, "60 m street, coarser scanner (~250k points) instead of 120 m (~3M)");
+  s->add_option("--length", synth_length, "street length in metres (at least 10)");
+  s->add_option("-o,--out", synth_out, "output point file")->required();
+
+  // plot
+  std::string plot_csv, plot_out, plot_column = "val_miou";
+  auto* p = app.add_subcommand("plot", "draw a metrics.csv column per epoch (default validation mIoU) as PNG");
+  p->add_option("metrics", plot_csv, "RUN/metrics.csv")->required();
+  p->add_option("-o,--out", plot_out, "output PNG")->required();
+  p->add_option("--column", plot_column, "column to draw (default val_miou)");
+
+  CLI11_PARSE(app, argc, argv);
+
+  const std::string name = app.get_subcommands().front()->get_name();
+  try {
+    if (t->parsed()) {
+      if (!train.resume_dir.empty()) {
+        if (!train.out_dir.empty() || !config_file.empty() || o_train->count() > 0)
+          dvs::fail("dvs train", "--resume takes its settings from the run folder; give only --epochs");
+        train.resume_epochs = o_epochs->count() > 0 ? tc.epochs : 0;
+        return run_train(train);
+      }
+      // Precedence: defaults < --config file < flags. Flags were parsed into `tc` already, so
+      // keep their values, load the file, and put the flags back on top.
+      const dvs::TrainConfig from_flags = tc;
+      if (!config_file.empty()) {
+        tc = dvs::TrainConfig{};
+        dvs::update_from_json_file(tc, config_file);
+        const auto keep = [](CLI::Option* o, auto& field, const auto& value) {
+          if (o->count() > 0) field = value;
+        };
+        keep(o_map, tc.class_map, from_flags.class_map);
+        keep(o_train, tc.train_files, from_flags.train_files);
+        keep(o_val, tc.val_files, from_flags.val_files);
+        keep(o_epochs, tc.epochs, from_flags.epochs);
+        keep(o_ppc, tc.points_per_class, from_flags.points_per_class);
+        keep(o_batch, tc.batch_size, from_flags.batch_size);
+        keep(o_lr, tc.learning_rate, from_flags.learning_rate);
+        keep(o_decay, tc.lr_decay, from_flags.lr_decay);
+        keep(o_cell, tc.subsample_cell, from_flags.subsample_cell);
+        keep(o_valcell, tc.val_cell, from_flags.val_cell);
+        keep(o_seed, tc.seed, from_flags.seed);
+        keep(o_threads, tc.threads, from_flags.threads);
+        keep(o_field, tc.label_field, from_flags.label_field);
+        keep(o_cols, tc.columns, from_flags.columns);
+        if (o_model->count() > 0 || tc.model.empty()) tc.model = model_type_from_name(train_model);
+      } else {
+        tc.model = model_type_from_name(train_model);
+      }
+      if (o_noaug->count() > 0) tc.augment = false;
+      if (o_vs->count() > 0) tc.voxel_sizes = voxel_sizes;
+      if (train.out_dir.empty()) dvs::fail("dvs train", "--out RUN/ is required (or --resume RUN/)");
+      tc.check();
+      for (const auto& f : tc.train_files)
+        if (!std::ifstream(f)) dvs::fail(f, "cannot open");
+      for (const auto& f : tc.val_files)
+        if (!std::ifstream(f)) dvs::fail(f, "cannot open");
+      return run_train(train);
+    }
+    if (c->parsed()) {
+      // Refuse outputs that cannot be written before the long classification.
+      for (const std::string* path : {&classify.output, &classify.png}) {
+        if (path->empty()) continue;
+        const std::filesystem::path folder = std::filesystem::absolute(*path).parent_path();
+        if (!std::filesystem::is_directory(folder)) dvs::fail(*path, "its folder " + folder.string() + " does not exist");
+      }
+      return run_classify(classify);
+    }
+    if (e->parsed()) return run_eval(eval);
+    if (i->parsed()) return run_info(info_path, info_read);
+    if (s->parsed()) return run_synth(synth_seed, synth_small, synth_length, synth_out);
+    if (p->parsed()) return run_plot(plot_csv, plot_column, plot_out);
+  } catch (const std::exception& ex) {
+    std::fflush(stdout);
+    if (::isatty(STDERR_FILENO) == 1) std::fputs("\n", stderr);  // end a progress bar's line
+    std::fprintf(stderr, "dvs %s: %s\n", name.c_str(), one_line(ex.what()).c_str());
+    return 1;
+  }
+  return 0;
+}

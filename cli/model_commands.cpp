@@ -1,0 +1,178 @@
+// dvs train and dvs classify: the only translation unit that instantiates every ready-made model
+// (with_model), since that costs minutes of compile time.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "class_colours.hpp"
+#include "commands.hpp"
+#include "dvs/io/write_cloud.hpp"
+#include "dvs/net/checkpoint.hpp"
+#include "dvs/pipeline/model_dispatch.hpp"
+#include "dvs/pipeline/train_network.hpp"
+#include "png_file.hpp"
+#include "progress_bar.hpp"
+
+namespace dvs_cli {
+
+std::string model_type_from_name(const std::string& name) {
+  if (name == "ms3" || name == "MS3_DVS") return "MS3_DVS";
+  if (name == "ms1" || name == "MS1_DVS") return "MS1_DVS";
+  if (name == "voxnet" || name == "VoxNet") return "VoxNet";
+  dvs::fail("--model", "unknown model '" + name + "' (expected ms3, ms1 or voxnet)");
+}
+
+namespace {
+
+std::string epoch_line(const dvs::EpochRecord& r, dvs::index_t epochs) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "epoch %lld/%lld  loss %.4f  train acc %.3f", static_cast<long long>(r.epoch),
+                static_cast<long long>(epochs), r.loss, r.train_accuracy);
+  std::string s = buf;
+  if (!std::isnan(r.val_miou)) {
+    std::snprintf(buf, sizeof buf, "  val OA %.3f  mIoU %.3f", r.val_oa, r.val_miou);
+    s += buf;
+  }
+  std::snprintf(buf, sizeof buf, "  (%.1f s, %.2f samples/s)", r.seconds, r.samples_per_second);
+  return s + buf;
+}
+
+template <class Arch>
+int train(const TrainCommand& command, const dvs::TrainConfig& config) {
+  ProgressBar bar("epoch", "samples");
+  dvs::index_t bar_epoch = 0;
+  ProgressBar val_bar("  validation", "centres");
+  dvs::TrainHooks hooks;
+  hooks.on_message = [](const std::string& m) { std::fprintf(stderr, "%s\n", m.c_str()); };
+  hooks.on_batch = [&](const dvs::TrainProgress& p) {
+    if (p.epoch != bar_epoch) {
+      bar.restart("epoch " + std::to_string(p.epoch) + "/" + std::to_string(p.epochs));
+      bar_epoch = p.epoch;
+    }
+    char extra[64];
+    std::snprintf(extra, sizeof extra, "  loss %.4f", p.loss);
+    bar.update(p.samples_done, p.samples, extra);
+  };
+  bool val_started = false;
+  hooks.on_validation = [&](dvs::index_t done, dvs::index_t total) {
+    if (!val_started) val_bar.restart("  validation"), val_started = true;
+    val_bar.update(done, total);
+    if (done >= total) val_started = false;
+  };
+  hooks.on_epoch = [&](const dvs::EpochRecord& r) { std::printf("%s\n", epoch_line(r, config.epochs).c_str()), std::fflush(stdout); };
+  if (command.stop_after > 0) hooks.stop_after_epoch = [&](dvs::index_t e) { return e >= command.stop_after; };
+  const dvs::TrainResult result = command.resume_dir.empty()
+                                      ? dvs::train_network<Arch>(config, command.out_dir, hooks)
+                                      : dvs::resume_training<Arch>(command.resume_dir, hooks, command.resume_epochs);
+  const std::string& run = command.resume_dir.empty() ? command.out_dir : command.resume_dir;
+  std::printf("%s after %lld epoch(s); best epoch %lld; run folder %s\n", result.finished ? "done" : "stopped",
+              static_cast<long long>(result.epochs_done), static_cast<long long>(result.best_epoch), run.c_str());
+  return 0;
+}
+
+template <class Arch>
+int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
+  dvs::Network<Arch> net;
+  dvs::load_checkpoint(net, file);
+  constexpr dvs::index_t classes = dvs::Network<Arch>::num_classes;
+  const auto colours = class_colours(net.info().class_names, classes, command.class_map);
+
+  std::fprintf(stderr, "reading %s\n", command.input.c_str());
+  dvs::PointCloud cloud = dvs::read_cloud(command.input, command.read);
+  if (cloud.empty()) dvs::fail(command.input, "has no point");
+  cloud.choose_offset();
+  ProgressBar bar("classifying", "centres");
+  const dvs::Classification result =
+      dvs::classify_cloud(net, cloud, command.config, [&](dvs::index_t done, dvs::index_t total) { bar.update(done, total); });
+  std::fprintf(stderr, "classified %lld centres in %lld tile(s); labelled %lld points\n",
+               static_cast<long long>(result.centres), static_cast<long long>(result.tiles),
+               static_cast<long long>(cloud.size()));
+
+  // The output keeps every input attribute; input labels become the attribute `label` (or
+  // `input_label`), the prediction is the integer field `class`.
+  dvs::PointCloud out = std::move(cloud);
+  if (out.has_labels()) {
+    std::vector<float> truth(out.labels.begin(), out.labels.end());
+    out.set_attribute(out.find_attribute("label") ? "input_label" : "label", std::move(truth));
+  }
+  std::erase_if(out.attributes, [](const dvs::Attribute& a) { return a.name == "class"; });
+  out.labels = result.classes;
+  out.set_attribute("confidence", result.confidence);
+  if (command.colour) {
+    std::vector<float> channel[3];
+    for (auto& c : channel) c.reserve(out.labels.size());
+    for (const auto c : out.labels)
+      for (int k = 0; k < 3; ++k) channel[k].push_back(colours[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)]);
+    out.set_attribute("red", std::move(channel[0]));
+    out.set_attribute("green", std::move(channel[1]));
+    out.set_attribute("blue", std::move(channel[2]));
+  }
+  dvs::WriteOptions options;
+  options.label_field = "class";
+  dvs::write_cloud(command.output, out, options);
+  std::fprintf(stderr, "wrote %s\n", command.output.c_str());
+  if (!command.png.empty()) {
+    write_png(command.png, dvs::render_top_view(out, out.labels, colours));
+    std::fprintf(stderr, "wrote %s\n", command.png.c_str());
+  }
+  std::vector<long long> histogram(classes, 0);
+  for (const auto c : out.labels) ++histogram[static_cast<std::size_t>(c)];
+  for (dvs::index_t c = 0; c < classes; ++c) {
+    const std::string name = c < static_cast<dvs::index_t>(net.info().class_names.size())
+                                 ? net.info().class_names[static_cast<std::size_t>(c)]
+                                 : "class_" + std::to_string(c);
+    std::printf("  %-20s %12lld  %6.2f%%\n", name.c_str(), histogram[static_cast<std::size_t>(c)],
+                100.0 * static_cast<double>(histogram[static_cast<std::size_t>(c)]) / static_cast<double>(out.size()));
+  }
+  return 0;
+}
+
+/// The one place with_model() is used: `job` is called with the compile-time architecture.
+template <class Job>
+int dispatch(const std::string& model_type, dvs::index_t classes, Job&& job) {
+  int status = 1;
+  dvs::with_model(model_type, classes, [&]<class Arch>(std::type_identity<Arch>) { status = job.template operator()<Arch>(); });
+  return status;
+}
+
+enum class Kind { train, classify };
+
+int run(Kind kind, const TrainCommand* t, const ClassifyCommand* c) {
+  std::string model;
+  dvs::index_t classes = 0;
+  dvs::TrainConfig config;
+  std::unique_ptr<dvs::SafetensorsFile> file;
+  if (kind == Kind::train) {
+    config = t->resume_dir.empty() ? t->config : dvs::read_run_config(t->resume_dir);
+    model = config.model;
+    classes = dvs::resolve_class_map(config.class_map).num_classes();
+  } else {
+    file = std::make_unique<dvs::SafetensorsFile>(dvs::SafetensorsFile::read(c->checkpoint));
+    model = dvs::read_model_info(*file).model_type;
+    classes = dvs::read_num_classes(*file);
+  }
+  return dispatch(model, classes, [&]<class Arch>() {
+    // Both branches are instantiated for every model (one with_model use keeps compile time down).
+    return kind == Kind::train ? train<Arch>(*t, config) : classify<Arch>(*c, *file);
+  });
+}
+
+}  // namespace
+
+int run_train(const TrainCommand& command) {
+  if (command.resume_dir.empty() && command.out_dir.empty()) dvs::fail("dvs train", "--out RUN/ is required");
+  return run(Kind::train, &command, nullptr);
+}
+
+int run_classify(const ClassifyCommand& command) {
+  // Refuse an unwritable output format before the long classification.
+  const auto format = dvs::cloud_format_of(command.output);
+  using dvs::CloudFormat;
+  if (format != CloudFormat::ply && format != CloudFormat::las && format != CloudFormat::text && format != CloudFormat::kitti)
+    dvs::fail(command.output, "cannot write this extension; expected .ply .las .csv .txt .xyz .pts or .bin");
+  return run(Kind::classify, nullptr, &command);
+}
+
+}  // namespace dvs_cli
