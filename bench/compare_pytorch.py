@@ -1,0 +1,87 @@
+#!/usr/bin/python3
+"""dvs against PyTorch, side by side in one run: MS1/MS3 inference and training samples/s.
+
+Usage: bench/compare_pytorch.py --bench build/bench/dvs_bench_net [--threads 2] [--batch 16] [--iters 5]
+
+PyTorch (Debian's python3-torch) runs the networks of tools/torch_reference.py, built with the same
+layers and names as dvs, on occupancy grids of a street-like scene, with torch.set_num_threads(T);
+dvs_bench_net runs with DVS_THREADS=T on grids voxelized from the synthetic street. The script
+alternates the two per case and prints medians and the dvs / PyTorch ratio.
+"""
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tools"))
+import torch  # noqa: E402
+import torch_reference as ref  # noqa: E402
+
+
+def torch_rates(name, batch, iters):
+    spec = ref.full_spec(name, 9)
+    gen = torch.Generator().manual_seed(1)
+    model = ref.randomize_(ref.build_model(spec), gen)
+    x = torch.from_numpy(ref.scene_grids(gen, batch, [0.05, 0.10, 0.15][:spec["num_scales"]] if spec["num_scales"] == 3
+                                         else [0.1], spec["grid"])).float()
+    labels = torch.randint(0, 9, (batch,), generator=gen)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    loss_fn = torch.nn.CrossEntropyLoss(ignore_index=-1)
+
+    def infer():
+        with torch.no_grad():
+            model.eval()(x)
+
+    def train():
+        opt.zero_grad()
+        loss_fn(model.train()(x), labels).backward()
+        opt.step()
+
+    rates = {}
+    for label, fn in (("infer", infer), ("train", train)):
+        fn()
+        times = []
+        for _ in range(iters):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+        rates[label] = batch / statistics.median(times)
+    return rates
+
+
+def dvs_rates(bench, name, batch, iters, threads):
+    env = dict(os.environ, DVS_THREADS=str(threads))
+    out = subprocess.run([bench, f"--benchmark_filter={name.upper()}_(infer|train)/{batch}/",
+                          f"--benchmark_repetitions={iters}", "--benchmark_min_time=0",
+                          "--benchmark_format=json"], env=env, check=True, capture_output=True, text=True).stdout
+    rates = {"infer": [], "train": []}
+    for b in json.loads(out)["benchmarks"]:
+        if b.get("run_type") == "iteration":
+            kind = "infer" if "_infer" in b["name"] else "train"
+            rates[kind].append(b["samples_per_s"])
+    return {k: statistics.median(v) for k, v in rates.items()}
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--bench", required=True, help="path to dvs_bench_net")
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--batch", type=int, default=16)
+    p.add_argument("--iters", type=int, default=5)
+    p.add_argument("--models", default="ms1,ms3")
+    a = p.parse_args()
+    torch.set_num_threads(a.threads)
+    print(f"batch {a.batch}, {a.threads} thread(s), medians of {a.iters}")
+    print(f"{'case':12} {'PyTorch':>10} {'dvs':>10} {'dvs/PyTorch':>12}")
+    for name in a.models.split(","):
+        t = torch_rates(name, a.batch, a.iters)
+        d = dvs_rates(a.bench, name, a.batch, a.iters, a.threads)
+        for kind in ("infer", "train"):
+            print(f"{name.upper() + '_' + kind:12} {t[kind]:10.2f} {d[kind]:10.2f} {d[kind] / t[kind]:12.2f}")
+
+
+if __name__ == "__main__":
+    main()
