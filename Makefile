@@ -20,9 +20,11 @@ test: build
 demo: build
 	@scripts/demo.sh $(BUILD)
 
+# -O1 -g1: the sanitizers need little optimisation and only line tables for their reports, and
+# the build stays quick enough for CI.
 asan: deps
-	@cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDVS_BUILD_BENCH=OFF -DDVS_NATIVE=OFF \
-	  -DCMAKE_CXX_FLAGS="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all" > /dev/null
+	@cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=None -DDVS_BUILD_BENCH=OFF \
+	  -DCMAKE_CXX_FLAGS="-O1 -g1 -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all" > /dev/null
 	@cmake --build build-asan -j $(JOBS)
 	@# Compile-fail and install tests run no code of ours; the Release run covers them.
 	@cd build-asan && ctest --output-on-failure -j $(JOBS) -E 'compile_fail|consumer'
