@@ -17,24 +17,26 @@ std::vector<float> voxel_sizes() {
     return {0.10f};
 }
 
-template <class Arch>
+template <class Arch, bool Sparse = true>
 void infer(benchmark::State& state) {
   const dvs::index_t batch = state.range(0);
   const auto input = dvs::bench::street_grids(voxel_sizes<Arch>(), batch);
   dvs::Network<Arch> net(1);
+  net.set_sparse(Sparse);
   net.forward(input.grids.data(), batch, dvs::Mode::eval);  // first touch of the arena is not the kernels' cost
   for (auto _ : state) benchmark::DoNotOptimize(net.forward(input.grids.data(), batch, dvs::Mode::eval));
   state.counters["samples_per_s"] = benchmark::Counter(static_cast<double>(batch), benchmark::Counter::kIsIterationInvariantRate);
   state.counters["occupancy"] = input.occupancy;
 }
 
-template <class Arch>
+template <class Arch, bool Sparse = true>
 void train(benchmark::State& state) {
   const dvs::index_t batch = state.range(0);
   const auto input = dvs::bench::street_grids(voxel_sizes<Arch>(), batch);
   std::vector<std::int32_t> labels(static_cast<std::size_t>(batch));
   for (dvs::index_t n = 0; n < batch; ++n) labels[static_cast<std::size_t>(n)] = static_cast<std::int32_t>(n % 9);
   dvs::Network<Arch> net(1);
+  net.set_sparse(Sparse);
   dvs::Trainer<Arch> trainer(net);
   trainer.train_step(input.grids.data(), labels.data(), batch);
   for (auto _ : state) benchmark::DoNotOptimize(trainer.train_step(input.grids.data(), labels.data(), batch));
@@ -46,6 +48,11 @@ void MS1_infer(benchmark::State& s) { infer<dvs::MS1_DVS<9>>(s); }
 void MS1_train(benchmark::State& s) { train<dvs::MS1_DVS<9>>(s); }
 void MS3_infer(benchmark::State& s) { infer<dvs::MS3_DVS<9>>(s); }
 void MS3_train(benchmark::State& s) { train<dvs::MS3_DVS<9>>(s); }
+// The same without activity masks: every layer computed densely (the sparse path's baseline).
+void MS1_infer_dense(benchmark::State& s) { infer<dvs::MS1_DVS<9>, false>(s); }
+void MS1_train_dense(benchmark::State& s) { train<dvs::MS1_DVS<9>, false>(s); }
+void MS3_infer_dense(benchmark::State& s) { infer<dvs::MS3_DVS<9>, false>(s); }
+void MS3_train_dense(benchmark::State& s) { train<dvs::MS3_DVS<9>, false>(s); }
 
 }  // namespace
 
@@ -53,4 +60,8 @@ BENCHMARK(MS1_infer)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTi
 BENCHMARK(MS1_train)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(MS3_infer)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(MS3_train)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(MS1_infer_dense)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(MS1_train_dense)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(MS3_infer_dense)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(MS3_train_dense)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_MAIN();
