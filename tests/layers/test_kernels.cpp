@@ -67,7 +67,9 @@ void compare_conv(index_t batch, index_t d, index_t h, index_t w, index_t k, ind
   std::vector<float> dx_ref(x.size(), 0.5f), dx(x.size(), 0.5f);  // both add into what is there
   kernels::conv3d_backward_data_ref(g, dy.data(), wt.data(), dx_ref.data(), batch);
   kernels::conv3d_backward_data<In, Out>(g, dy.data(), wt.data(), dx.data(), batch);
-  CHECK(test::max_relative_error(dx, dx_ref) <= 1e-4);
+  // The reference sums each input gradient in double, the kernel in float in another order.
+  CHECK(test::norm_relative_error(dx, dx_ref) <= 1e-5);
+  CHECK(test::max_relative_error(dx, dx_ref) <= 1e-3);
 
   std::vector<float> dw_ref(wt.size()), dw(wt.size(), 3.0f), db_ref(b.size()), db(b.size(), 3.0f);
   kernels::conv3d_backward_weights_ref(g, x.data(), dy.data(), dw_ref.data(), db_ref.data(), batch);
