@@ -22,34 +22,7 @@ import torch_reference as ref  # noqa: E402
 
 
 def torch_rates(name, batch, iters):
-    spec = ref.full_spec(name, 9)
-    gen = torch.Generator().manual_seed(1)
-    model = ref.randomize_(ref.build_model(spec), gen)
-    x = torch.from_numpy(ref.scene_grids(gen, batch, [0.05, 0.10, 0.15][:spec["num_scales"]] if spec["num_scales"] == 3
-                                         else [0.1], spec["grid"])).float()
-    labels = torch.randint(0, 9, (batch,), generator=gen)
-    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
-    loss_fn = torch.nn.CrossEntropyLoss(ignore_index=-1)
-
-    def infer():
-        with torch.no_grad():
-            model.eval()(x)
-
-    def train():
-        opt.zero_grad()
-        loss_fn(model.train()(x), labels).backward()
-        opt.step()
-
-    rates = {}
-    for label, fn in (("infer", infer), ("train", train)):
-        fn()
-        times = []
-        for _ in range(iters):
-            t0 = time.perf_counter()
-            fn()
-            times.append(time.perf_counter() - t0)
-        rates[label] = batch / statistics.median(times)
-    return rates
+    return ref.measure_rates(name, 9, batch, iters)[1]
 
 
 def dvs_rates(bench, name, batch, iters, threads):

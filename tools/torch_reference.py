@@ -872,34 +872,46 @@ def cmd_check_forward(args):
     return 0 if ok else 1
 
 
+def measure_rates(name, classes, batch, iters):
+    """Median samples/s of evaluation inference and of a training step (forward, cross-entropy,
+    backward, Adam) of the full-size network `name` on street-like occupancy grids."""
+    spec = full_spec(name, classes)
+    gen = torch.Generator().manual_seed(1)
+    model = randomize_(build_model(spec), gen)
+    voxel_sizes = [0.05, 0.10, 0.15] if spec["num_scales"] == 3 else [0.1] * spec["num_scales"]
+    x = torch.from_numpy(scene_grids(gen, batch, voxel_sizes, spec["grid"])).float()
+    labels = torch.randint(0, spec["num_classes"], (batch,), generator=gen)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    loss_fn = nn.CrossEntropyLoss(ignore_index=-1)
+
+    def infer():
+        with torch.no_grad():
+            model.eval()(x)
+
+    def train():
+        opt.zero_grad()
+        loss_fn(model.train()(x), labels).backward()
+        opt.step()
+
+    rates = {}
+    for label, fn in (("infer", infer), ("train", train)):
+        fn()  # the first call allocates and picks kernels
+        times = []
+        for _ in range(iters):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+        rates[label] = batch / sorted(times)[len(times) // 2]
+    return spec, rates
+
+
 def cmd_time(args):
     torch.set_num_threads(args.threads)
     for name in args.models.split(","):
-        spec = full_spec(name, args.classes)
-        gen = torch.Generator().manual_seed(1)
-        model = randomize_(build_model(spec), gen)
-        x = torch.from_numpy(scene_grids(gen, args.batch, [0.1] * spec["num_scales"], spec["grid"])).float()
-        labels = torch.randint(0, spec["num_classes"], (args.batch,), generator=gen)
-        opt = torch.optim.Adam(model.parameters(), lr=1e-3)
-        loss_fn = nn.CrossEntropyLoss(ignore_index=-1)
-
-        def infer():
-            with torch.no_grad():
-                model.eval()(x)
-
-        def train():
-            opt.zero_grad()
-            loss_fn(model.train()(x), labels).backward()
-            opt.step()
-
-        for label, fn in (("inference", infer), ("training step", train)):
-            fn()  # the first call allocates and picks kernels
-            t0 = time.perf_counter()
-            for _ in range(args.iters):
-                fn()
-            dt = (time.perf_counter() - t0) / args.iters
+        spec, rates = measure_rates(name, args.classes, args.batch, args.iters)
+        for label, key in (("inference", "infer"), ("training step", "train")):
             print(f"{spec['model_type']} {label}: batch {args.batch}, {args.threads} thread(s): "
-                  f"{args.batch / dt:.2f} samples/s ({dt:.3f} s per batch)")
+                  f"{rates[key]:.2f} samples/s (median of {args.iters})")
 
 
 # ----------------------------------------------------------------------------------------------
