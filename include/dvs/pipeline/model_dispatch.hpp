@@ -15,8 +15,13 @@
 
 namespace dvs {
 
+#ifndef DVS_MAX_DISPATCH_CLASSES
+/// Each class count is ~3 instantiations of every model; a build that only checks the code paths
+/// (the sanitizer build) may lower it.
+#define DVS_MAX_DISPATCH_CLASSES 32
+#endif
 inline constexpr index_t min_dispatch_classes = 2;
-inline constexpr index_t max_dispatch_classes = 32;
+inline constexpr index_t max_dispatch_classes = DVS_MAX_DISPATCH_CLASSES;
 
 /// The model types with_model() knows.
 inline bool is_dispatchable_model(std::string_view model_type) {
