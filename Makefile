@@ -8,8 +8,10 @@ CMAKE_FLAGS ?=
 deps:
 	@scripts/install-deps.sh
 
+# The test build leaves the benchmarks out (`make bench` adds them): they are no tests, and CI's
+# time is better spent on the sanitizer run.
 configure: deps
-	@cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release $(CMAKE_FLAGS) > /dev/null
+	@cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DDVS_BUILD_BENCH=OFF $(CMAKE_FLAGS) > /dev/null
 
 build: configure
 	@cmake --build $(BUILD) -j $(JOBS)
@@ -30,8 +32,10 @@ asan: deps
 	@# Compile-fail and install tests run no code of ours; the Release run covers them.
 	@cd build-asan && ctest --output-on-failure -j $(JOBS) -E 'compile_fail|consumer'
 
-bench: build
-	@$(BUILD)/bench/dvs_bench_net --benchmark_min_time=1
+bench: deps
+	@cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DDVS_BUILD_BENCH=ON $(CMAKE_FLAGS) > /dev/null
+	@cmake --build $(BUILD) -j $(JOBS)
+	@$(BUILD)/bench/dvs_bench_net --benchmark_filter='/16/' --benchmark_min_time=1
 
 clean:
 	rm -rf $(BUILD) build-asan
