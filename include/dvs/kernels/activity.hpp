@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "dvs/core/assert.hpp"
 #include "dvs/core/index.hpp"
 
 namespace dvs::kernels {
@@ -63,6 +64,8 @@ inline void conv_activity(const mask_t* in, index_t id, index_t ih, index_t iw, 
 /// Output mask of a K^3 max pool with stride K for one sample.
 inline void pool_activity(const mask_t* in, index_t id, index_t ih, index_t iw, index_t k, mask_t* out, index_t od,
                           index_t oh, index_t ow) {
+  DVS_ASSERT(od * k <= id && oh * k <= ih && ow * k <= iw);
+  (void)id;
   for (index_t d = 0; d < od; ++d)
     for (index_t h = 0; h < oh; ++h)
       for (index_t w = 0; w < ow; ++w) {
