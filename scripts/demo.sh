@@ -7,9 +7,9 @@
 # 2 cores with the reference network kernels; raise them as the kernels get faster):
 #   DVS_DEMO_MODEL=ms3          model (ms3, ms1, voxnet)
 #   DVS_DEMO_LENGTH=20          street length in metres (the small scanner: ~4.5k points per metre)
-#   DVS_DEMO_EPOCHS=2           training epochs
-#   DVS_DEMO_POINTS=16          training centres per class and epoch (the paper: 1000)
-#   DVS_DEMO_CELL=1.5           classification: one network call per cell of this size (metres);
+#   DVS_DEMO_EPOCHS=3           training epochs
+#   DVS_DEMO_POINTS=60          training centres per class and epoch (the paper: 1000)
+#   DVS_DEMO_CELL=0.75          classification: one network call per cell of this size (metres);
 #                               every point still gets a label (from its cell's centre)
 #   DVS_DEMO_TRAIN_SEED=1, DVS_DEMO_TEST_SEED=2   the two streets
 #   DVS_DEMO_OUT=out            output folder (replaced)
@@ -19,9 +19,9 @@ dvs="$build/cli/dvs"
 [ -x "$dvs" ] || { echo "demo.sh: $dvs not found; build first (make build)" >&2; exit 1; }
 model=${DVS_DEMO_MODEL:-ms3}
 length=${DVS_DEMO_LENGTH:-20}
-epochs=${DVS_DEMO_EPOCHS:-2}
-points=${DVS_DEMO_POINTS:-16}
-cell=${DVS_DEMO_CELL:-1.5}
+epochs=${DVS_DEMO_EPOCHS:-3}
+points=${DVS_DEMO_POINTS:-60}
+cell=${DVS_DEMO_CELL:-0.75}
 train_seed=${DVS_DEMO_TRAIN_SEED:-1}
 test_seed=${DVS_DEMO_TEST_SEED:-2}
 out=${DVS_DEMO_OUT:-out}

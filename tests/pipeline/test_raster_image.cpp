@@ -13,13 +13,17 @@ TEST_CASE("render_top_view shows each pixel's highest point in its class colour,
   cloud.push_back(10.0, 10.0, 5.0); // north-east, above: wins the pixel
   const std::vector<std::int32_t> classes{0, 0, 1};
   const std::vector<dvs::Rgb> colours{{200, 100, 50}, {0, 250, 0}};
-  const dvs::RasterImage image = dvs::render_top_view(cloud, classes, colours, 11);
+  const dvs::RasterImage image = dvs::render_top_view(cloud, classes, colours, 11, 0);
   CHECK(image.width() == 11);
   CHECK(image.height() == 11);
   const dvs::Rgb sw = image.at(0, 10), ne = image.at(10, 0);
   CHECK(sw == dvs::Rgb{120, 60, 30});  // lowest point: 0.6 of its colour
   CHECK(ne == dvs::Rgb{0, 250, 0});    // highest: full colour
   CHECK(image.at(5, 5) == dvs::Rgb{255, 255, 255});
+  // Splatting: with a radius of 2 pixels the point at (0, 0) also colours its neighbours.
+  const dvs::RasterImage splatted = dvs::render_top_view(cloud, classes, colours, 11, 2);
+  CHECK(splatted.at(2, 8) == sw);
+  CHECK(splatted.at(3, 8) == dvs::Rgb{255, 255, 255});
   CHECK_THROWS_AS(dvs::render_top_view(cloud, std::vector<std::int32_t>{0}, colours), dvs::error);
 }
 

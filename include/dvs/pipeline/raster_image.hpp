@@ -64,9 +64,11 @@ class RasterImage {
 
 /// Top view (looking down z, north up) of a cloud coloured by class: each pixel shows the colour of
 /// its highest point, brightened with height over the cloud's z range so roofs, tree crowns and the
-/// ground read apart. The longer side spans `max_side` pixels; pixels without a point stay white.
+/// ground read apart. The longer side spans `max_side` pixels. Scans are sparse at that scale (scan
+/// lines centimetres apart), so each point covers a square of `splat` pixels around it; -1 picks
+/// the radius from the mean point spacing, sqrt(bbox area / points). Uncovered pixels stay white.
 inline RasterImage render_top_view(const PointCloud& cloud, std::span<const std::int32_t> classes,
-                                   std::span<const Rgb> colours, index_t max_side = 1600) {
+                                   std::span<const Rgb> colours, index_t max_side = 1200, index_t splat = -1) {
   if (cloud.empty()) fail("render_top_view", "the cloud has no point");
   if (static_cast<index_t>(classes.size()) != cloud.size())
     fail("render_top_view", std::to_string(classes.size()) + " classes for " + std::to_string(cloud.size()) + " points");
@@ -81,15 +83,22 @@ inline RasterImage render_top_view(const PointCloud& cloud, std::span<const std:
   const double pixel = extent / static_cast<double>(max_side - 1);
   const auto w = static_cast<index_t>(std::floor((x1 - x0) / pixel)) + 1;
   const auto h = static_cast<index_t>(std::floor((y1 - y0) / pixel)) + 1;
+  if (splat < 0) {
+    const double spacing = std::sqrt(std::max(x1 - x0, pixel) * std::max(y1 - y0, pixel) / static_cast<double>(cloud.size()));
+    splat = std::min<index_t>(16, static_cast<index_t>(std::ceil(spacing / pixel)));
+  }
   RasterImage image(w, h);
   std::vector<double> top(static_cast<std::size_t>(w * h), -std::numeric_limits<double>::infinity());
   std::vector<index_t> owner(static_cast<std::size_t>(w * h), -1);
   for (index_t i = 0; i < cloud.size(); ++i) {
     const auto k = static_cast<std::size_t>(i);
-    const auto px = static_cast<index_t>((cloud.x[k] - x0) / pixel);
-    const auto py = h - 1 - static_cast<index_t>((cloud.y[k] - y0) / pixel);  // north up
-    const auto p = static_cast<std::size_t>(py * w + px);
-    if (cloud.z[k] > top[p]) top[p] = cloud.z[k], owner[p] = i;
+    const auto cx = static_cast<index_t>((cloud.x[k] - x0) / pixel);
+    const auto cy = h - 1 - static_cast<index_t>((cloud.y[k] - y0) / pixel);
+    for (index_t py = std::max<index_t>(0, cy - splat); py <= std::min(h - 1, cy + splat); ++py)
+      for (index_t px = std::max<index_t>(0, cx - splat); px <= std::min(w - 1, cx + splat); ++px) {
+        const auto p = static_cast<std::size_t>(py * w + px);
+        if (cloud.z[k] > top[p]) top[p] = cloud.z[k], owner[p] = i;
+      }
   }
   const double zr = std::max(z1 - z0, 1e-6);
   for (index_t p = 0; p < w * h; ++p) {
