@@ -8,6 +8,7 @@
 #include <string>
 
 #include "dvs/core/error.hpp"
+#include "support/error_message.hpp"
 #include "dvs/data/point_cloud.hpp"
 
 namespace dvs_test {
@@ -52,16 +53,7 @@ inline dvs::PointCloud read_oakland_ascii(const std::string& path) {
 
 namespace dvs_test {
 
-/// The message of the dvs::error that f throws, or "" when it throws none.
-template <class F>
-std::string error_message(F&& f) {
-  try {
-    f();
-  } catch (const dvs::error& e) {
-    return e.what();
-  }
-  return {};
-}
+using dvs::test::error_message;
 
 }  // namespace dvs_test
 

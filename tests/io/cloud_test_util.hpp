@@ -9,6 +9,7 @@
 
 #include "dvs/core/random.hpp"
 #include "dvs/data/point_cloud.hpp"
+#include "support/error_message.hpp"
 
 namespace dvs::test {
 
@@ -82,15 +83,5 @@ inline PointCloud mm_grid_cloud(std::size_t n, std::uint64_t seed, bool colour) 
   return c;
 }
 
-/// The error message of f(), or "" when it does not throw dvs::error.
-template <class F>
-std::string error_message(F&& f) {
-  try {
-    f();
-  } catch (const dvs::error& e) {
-    return e.what();
-  }
-  return {};
-}
 
 }  // namespace dvs::test

@@ -61,17 +61,6 @@ inline std::string read_bytes(const std::string& path) {
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
-/// The dvs::error message of f(), or "" when it does not throw one.
-template <class F>
-std::string error_message_of(F&& f) {
-  try {
-    f();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
-  return {};
-}
-
 /// $DVS_DATA_DIR, or empty when unset (tests then report that they skip).
 inline std::string data_dir() {
   const char* d = std::getenv("DVS_DATA_DIR");

@@ -11,6 +11,7 @@
 
 #include "dvs/io/read_cloud.hpp"
 #include "io_test_util.hpp"
+#include "support/error_message.hpp"
 
 namespace {
 
@@ -128,7 +129,7 @@ TEST_CASE("real data: ODMSemantic3D brighton_small.las and its LAZ original") {
   CHECK(*std::max_element(red.begin(), red.end()) <= 255.0f);
   CHECK(*std::min_element(cloud.z.begin(), cloud.z.end()) > 156.0);
   CHECK(*std::max_element(cloud.z.begin(), cloud.z.end()) < 168.0);
-  const std::string message = dvs::test::error_message_of([&] { (void)dvs::read_cloud(data + "/odm_semantic3d/brighton_small.laz"); });
+  const std::string message = dvs::test::error_message([&] { (void)dvs::read_cloud(data + "/odm_semantic3d/brighton_small.laz"); });
   CHECK(message.find("LAZ-compressed points") != std::string::npos);
   CHECK(message.find("brighton_small.laz") != std::string::npos);
 }

@@ -8,6 +8,7 @@
 
 #include "dvs/net/checkpoint.hpp"
 #include "dvs/net/trainer.hpp"
+#include "support/error_message.hpp"
 #include "support/fixture.hpp"
 #include "tiny_models.hpp"
 
@@ -47,14 +48,6 @@ void train_a_little(Network<Arch>& net, int steps) {
   for (int s = 0; s < steps; ++s) trainer.train_step(grids.data(), labels.data(), batch);
 }
 
-std::string message_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const dvs::error& e) {
-    return e.what();
-  }
-  return "";
-}
 
 }  // namespace
 
@@ -109,7 +102,7 @@ TEST_CASE("broken and mismatched checkpoints are clear errors and leave the netw
   const std::vector<float> before(target.parameters().begin(), target.parameters().end());
   const auto expect_error = [&](const std::string& path, const std::string& fragment) {
     CAPTURE(fragment);
-    const std::string message = message_of([&] { load_checkpoint(target, path); });
+    const std::string message = error_message([&] { load_checkpoint(target, path); });
     CHECK_MESSAGE(message.find(path) != std::string::npos, message);
     CHECK_MESSAGE(message.find(fragment) != std::string::npos, message);
     CHECK(std::equal(before.begin(), before.end(), target.parameters().begin()));
@@ -210,6 +203,6 @@ TEST_CASE("optimizer state round trip: a resumed run equals an uninterrupted one
   CHECK(std::equal(straight.parameters().begin(), straight.parameters().end(), resumed.parameters().begin()));
   CHECK(std::equal(straight.state().begin(), straight.state().end(), resumed.state().begin()));
 
-  const std::string message = message_of([&] { load_optimizer(resumed, t3.optimizer(), dir / "run.safetensors"); });
+  const std::string message = error_message([&] { load_optimizer(resumed, t3.optimizer(), dir / "run.safetensors"); });
   CHECK(message.find("not a dvs optimizer file") != std::string::npos);
 }
