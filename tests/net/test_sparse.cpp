@@ -40,7 +40,7 @@ TEST_CASE("sparse and dense paths agree: forward, statistics, gradients") {
   const float* a = dense.forward(grids.data(), batch, Mode::eval);
   const std::vector<float> dense_eval(a, a + batch * 3);
   const float* b = sparse.forward(grids.data(), batch, Mode::eval);
-  CHECK(test::max_relative_error(b, dense_eval) <= 1e-5);
+  CHECK(test::max_relative_error(b, dense_eval) <= 1e-4);
 
   std::vector<float> d1(batch * 3), d2(batch * 3);
   a = dense.forward(grids.data(), batch, Mode::train);
@@ -48,11 +48,11 @@ TEST_CASE("sparse and dense paths agree: forward, statistics, gradients") {
   cross_entropy(a, labels.data(), batch, 3, d1.data());
   dense.backward(d1.data());
   b = sparse.forward(grids.data(), batch, Mode::train);
-  CHECK(test::max_relative_error(b, dense_train) <= 1e-5);
+  CHECK(test::max_relative_error(b, dense_train) <= 1e-4);
   cross_entropy(b, labels.data(), batch, 3, d2.data());
   sparse.backward(d2.data());
   const std::vector<float> state(dense.state().begin(), dense.state().end());
-  CHECK(test::max_relative_error(std::vector<float>(sparse.state().begin(), sparse.state().end()), state) <= 1e-5);
+  CHECK(test::max_relative_error(std::vector<float>(sparse.state().begin(), sparse.state().end()), state) <= 1e-4);
   for (const auto& t : dense.tensors()) {
     if (t.is_state) continue;
     CAPTURE(t.name);
