@@ -13,6 +13,7 @@ out=${FUZZ_OUT:-$root/build-fuzz}
 cxx=${CLANGXX:-clang++-14}
 command -v "$cxx" > /dev/null || cxx=clang++
 mkdir -p "$out"
+out=$(cd "$out" && pwd)  # absolute: the fuzzers run from inside it
 status=0
 for reader in "${readers[@]}"; do
   upper=$(echo "$reader" | tr '[:lower:]' '[:upper:]')
