@@ -1,6 +1,8 @@
 // Fast kernels against their plain references.
 #include <doctest/doctest.h>
 
+#include <cmath>
+#include <limits>
 #include <vector>
 
 #include "dvs/core/random.hpp"
@@ -70,6 +72,11 @@ void compare_conv(index_t batch, index_t d, index_t h, index_t w, index_t k, ind
   // The reference sums each input gradient in double, the kernel in float in another order.
   CHECK(test::norm_relative_error(dx, dx_ref) <= 1e-5);
   CHECK(test::max_relative_error(dx, dx_ref) <= 1e-3);
+  // Overwriting (Sequential's replacement for zeroing dx first): every element written.
+  std::vector<float> dx_written(x.size(), std::numeric_limits<float>::quiet_NaN());
+  kernels::conv3d_backward_data<In, Out>(g, dy.data(), wt.data(), dx_written.data(), batch, true);
+  for (auto& v : dx_ref) v -= 0.5f;
+  CHECK(test::norm_relative_error(dx_written, dx_ref) <= 1e-5);
 
   std::vector<float> dw_ref(wt.size()), dw(wt.size(), 3.0f), db_ref(b.size()), db(b.size(), 3.0f);
   kernels::conv3d_backward_weights_ref(g, x.data(), dy.data(), dw_ref.data(), db_ref.data(), batch);
@@ -150,4 +157,101 @@ TEST_CASE("masked conv3d (activity masks) equals the reference on inputs with a 
     CHECK(test::norm_relative_error(dw, dw_ref) <= 1e-5);
     CHECK(test::norm_relative_error(db, db_ref) <= 1e-5);
   }
+}
+
+#include "dvs/kernels/voxel_ops.hpp"
+
+namespace {
+
+template <index_t C>
+void compare_voxel_ops(index_t count) {
+  CAPTURE(C);
+  CAPTURE(count);
+  Rng rng(static_cast<std::uint64_t>(C * 1000 + count));
+  const auto random = [&](index_t n, double offset) {
+    std::vector<float> v(static_cast<std::size_t>(n));
+    for (auto& e : v) e = static_cast<float>(offset + rng.normal());
+    return v;
+  };
+  // A large common offset, as BatchNorm's moments see after a convolution with a big bias.
+  const auto x = random(count * C, 20.0), dy = random(count * C, 0.0);
+  const auto centred = random(count * C, 0.0);  // half positive, for PReLU
+  const auto p1 = random(C, 0.0), p2 = random(C, 0.0), p3 = random(C, 0.0);
+  // A float block sum errs by at most ~sum_block * 2^-24 of the sum of the terms' magnitudes
+  // (sums that cancel are not relatively exact, in any order): judge against that bound.
+  const double bound = static_cast<double>(kernels::sum_block) * 0x1p-24;
+  const auto within = [&](const std::vector<double>& fast_sums, const std::vector<double>& ref_sums, index_t sums,
+                          auto term) {
+    for (index_t s = 0; s < sums; ++s)
+      for (index_t c = 0; c < C; ++c) {
+        double magnitude = 0.0;
+        for (index_t v = 0; v < count; ++v) magnitude += std::fabs(term(s, v * C + c, c));
+        const auto i = static_cast<std::size_t>(s * C + c);
+        if (std::fabs(fast_sums[i] - ref_sums[i]) > bound * magnitude + 1e-30) return false;
+      }
+    return true;
+  };
+  std::vector<double> fast(2 * C), ref(2 * C);
+  kernels::moments<C>(x.data(), count, p1.data(), fast.data());
+  kernels::moments_ref<C>(x.data(), count, p1.data(), ref.data());
+  CHECK(within(fast, ref, 2, [&](index_t s, index_t i, index_t c) {
+    const double d = x[i] - p1[c];
+    return s == 0 ? d : d * d;
+  }));
+  kernels::dy_moments<C>(x.data(), dy.data(), count, p1.data(), fast.data());
+  kernels::dy_moments_ref<C>(x.data(), dy.data(), count, p1.data(), ref.data());
+  CHECK(within(fast, ref, 2, [&](index_t s, index_t i, index_t c) { return s == 0 ? dy[i] : dy[i] * (x[i] - p1[c]); }));
+  kernels::prelu_backward<C>(centred.data(), dy.data(), nullptr, count, p1.data(), fast.data(), false);
+  kernels::prelu_backward_ref<C>(centred.data(), dy.data(), nullptr, count, p1.data(), ref.data(), false);
+  CHECK(within(fast, ref, 1, [&](index_t, index_t i, index_t) { return dy[i] * centred[i]; }));
+  kernels::sample_sums<C>(x.data(), nullptr, count, fast.data());
+  kernels::sample_sums_ref<C>(x.data(), nullptr, count, ref.data());
+  CHECK(within(fast, ref, 1, [&](index_t, index_t i, index_t) { return x[i]; }));
+  kernels::sample_sums<C>(dy.data(), x.data(), count, fast.data());
+  kernels::sample_sums_ref<C>(dy.data(), x.data(), count, ref.data());
+  CHECK(within(fast, ref, 1, [&](index_t, index_t i, index_t) { return dy[i] * x[i]; }));
+
+  // Element-wise passes, adding into a prefilled output and overwriting a NaN-filled one.
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  for (const bool overwrite : {false, true}) {
+    CAPTURE(overwrite);
+    std::vector<float> out(x.size(), overwrite ? nan : 0.5f), out_ref(x.size(), 0.5f);
+    const auto expect_equal = [&] {
+      if (overwrite)
+        for (auto& v : out_ref) v -= 0.5f;
+      CHECK(test::max_relative_error(out, out_ref) <= 1e-5);
+      std::fill(out.begin(), out.end(), overwrite ? nan : 0.5f);
+      std::fill(out_ref.begin(), out_ref.end(), 0.5f);
+    };
+    kernels::bn_input_gradient<C>(x.data(), dy.data(), out.data(), count, p1.data(), p2.data(), p3.data(), overwrite);
+    kernels::bn_input_gradient_ref<C>(x.data(), dy.data(), out_ref.data(), count, p1.data(), p2.data(), p3.data(), false);
+    expect_equal();
+    kernels::prelu_backward<C>(centred.data(), dy.data(), out.data(), count, p1.data(), fast.data(), overwrite);
+    kernels::prelu_backward_ref<C>(centred.data(), dy.data(), out_ref.data(), count, p1.data(), ref.data(), false);
+    expect_equal();
+    kernels::sample_scale<C>(x.data(), out.data(), count, p1.data(), p2.data(), overwrite);
+    kernels::sample_scale_ref<C>(x.data(), out_ref.data(), count, p1.data(), p2.data(), false);
+    expect_equal();
+  }
+  std::vector<float> y(x.size(), nan), y_ref(x.size());
+  kernels::affine<C>(x.data(), y.data(), count, p1.data(), p2.data());
+  kernels::channel_affine(x.data(), y_ref.data(), count, C, p1.data(), p2.data());
+  CHECK(test::max_relative_error(y, y_ref) <= 1e-5);
+  kernels::prelu<C>(centred.data(), y.data(), count, p1.data());
+  kernels::prelu_ref<C>(centred.data(), y_ref.data(), count, p1.data());
+  CHECK(test::max_relative_error(y, y_ref) <= 1e-6);
+}
+
+}  // namespace
+
+TEST_CASE("per-voxel SIMD passes (BatchNorm, PReLU, SE) equal their references") {
+  // Counts below, at and across the float block, and long enough to need the double total; a
+  // count over kernels::parallel_grain runs threaded.
+  for (const index_t count : {index_t{1}, index_t{63}, kernels::sum_block, index_t{1000}, index_t{100001}}) {
+    compare_voxel_ops<32>(count);
+    compare_voxel_ops<64>(count);
+  }
+  compare_voxel_ops<8>(777);     // narrower vectors
+  compare_voxel_ops<1024>(16);   // the FC block's feature vectors
+  compare_voxel_ops<5>(300);     // channels no vector tiles: the reference itself
 }

@@ -73,7 +73,7 @@ void check_network_fixture(const std::string& name) {
       // running_mean after step 2 carries momentum * (the Adam step of the bias before it), a
       // step that float noise decides; compare with that contribution taken out on both sides.
       const std::string block = t.name.substr(0, t.name.rfind(".bn."));
-      for (const std::string bias : {block + ".conv.bias", block + ".fc.bias"}) {
+      for (const std::string& bias : {block + ".conv.bias", block + ".fc.bias"}) {
         if (step != 2 || t.name.find("running_mean") == std::string::npos || zero_grad.count(bias) == 0) continue;
         const TensorInfo* b = nullptr;
         for (const auto& u : tensors)

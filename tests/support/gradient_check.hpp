@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -87,6 +88,29 @@ GradientCheckResult<Arch> check_gradients(const GradientCheckOptions& opt = {}) 
     for (std::size_t i = 0; i < dx.size(); ++i)
       REQUIRE_MESSAGE(std::fabs((added[i] - prefilled[i]) - dx[i]) <= 1e-4 * (1.0 + std::fabs(dx[i])),
                       "backward must add its input gradient into dx (element " << i << ")");
+  }
+
+  // A layer that may overwrite dx (LayerContext::overwrite_dx, used by Sequential instead of a
+  // zeroing pass) must write every element: start from NaN, expect the added gradient exactly.
+  if constexpr (has_input_grad && Arch::num_layers == 1) {
+    using L = typename Arch::template layer<0>;
+    if constexpr (requires { L::can_overwrite_dx; }) {
+      const auto plan = Arch::arena_plan(batch);
+      LayerContext ctx;
+      ctx.batch = batch;
+      ctx.mode = opt.mode;
+      ctx.workspace = arena.data() + plan.workspace[0];
+      ctx.seed = run.seed ^ 0xD6E8FEB86659FD93ULL;  // as Sequential seeds its first layer
+      ctx.overwrite_dx = true;
+      std::vector<float> written(dx.size(), std::numeric_limits<float>::quiet_NaN());
+      loss();
+      const auto* y = reinterpret_cast<const float*>(arena.data() + plan.output[0]);
+      L::backward(x.data(), y, upstream.data(), written.data(), params.data(), grads.data(), ctx);
+      for (std::size_t i = 0; i < dx.size(); ++i)
+        REQUIRE_MESSAGE(std::fabs(written[i] - dx[i]) <= 1e-4 * (1.0 + std::fabs(dx[i])),
+                        "backward with overwrite_dx must write its input gradient into every element (element "
+                            << i << ")");
+    }
   }
 
   GradientCheckResult<Arch> result;

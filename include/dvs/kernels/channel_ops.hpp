@@ -1,9 +1,14 @@
 #pragma once
 /// \file
 /// Per-channel reductions and element-wise passes over NDHWC activations (count voxels x C
-/// channels), split over voxel ranges by the global ThreadPool. Reductions accumulate in double
-/// per thread and are combined in thread order, so results are reproducible for a thread count.
-/// The inner loops run over contiguous channels and vectorise.
+/// channels), split over voxel ranges by the global ThreadPool. Reductions are combined in thread
+/// order, so results are reproducible for a thread count. The inner loops run over contiguous
+/// channels and vectorise.
+///
+/// These are the plain versions (one double per term); kernels/voxel_ops.hpp holds the SIMD
+/// passes the layers use, which sum float vectors over sum_block voxels and flush them into
+/// double: a block's float sum is accurate to ~sum_block * 2^-24 relative, and the double total
+/// keeps long sums (millions of voxels) well inside the project's 1e-4.
 #include <algorithm>
 #include <vector>
 
@@ -53,7 +58,17 @@ void channel_reduce(index_t count, index_t channels, double* out, Term&& term) {
     for (index_t c = 0; c < channels; ++c) out[c] += partial[static_cast<std::size_t>(chunk * channels + c)];
 }
 
-/// y[v][c] = x[v][c] * scale[c] + shift[c].
+/// Voxels summed in float before a flush into double by the SIMD passes (see the file comment).
+inline constexpr index_t sum_block = 64;
+
+/// Calls f.template operator()<true>() or <false>(): a loop body written once, compiled for both
+/// values of a flag such as LayerContext::overwrite_dx, with no test inside the loop.
+template <class F>
+decltype(auto) with_flag(bool flag, F&& f) {
+  return flag ? f.template operator()<true>() : f.template operator()<false>();
+}
+
+/// y[v][c] = x[v][c] * scale[c] + shift[c] (reference).
 inline void channel_affine(const float* x, float* y, index_t count, index_t channels, const float* scale,
                            const float* shift) {
   for_voxels(count, [&](index_t begin, index_t end, int) {

@@ -20,41 +20,9 @@
 #include "dvs/core/thread_pool.hpp"
 #include "dvs/kernels/activity.hpp"
 #include "dvs/kernels/conv3d_ref.hpp"
+#include "dvs/kernels/simd_arch.hpp"
 
 namespace dvs::kernels {
-
-using simd_arch = xsimd::default_arch;
-
-namespace detail {
-template <class A>
-inline constexpr index_t lanes_of = static_cast<index_t>(xsimd::batch<float, A>::size);
-
-// The widest instruction set whose vector width divides the channel count, so small layers
-// (4 or 8 channels) still run vectorised on a machine whose widest vectors hold 16 floats.
-template <index_t Channels>
-constexpr auto pick_arch() {
-  if constexpr (Channels % lanes_of<simd_arch> == 0) {
-    return simd_arch{};
-#if XSIMD_WITH_FMA3_AVX2
-  } else if constexpr (Channels % 8 == 0) {
-    return xsimd::fma3<xsimd::avx2>{};
-#endif
-#if XSIMD_WITH_FMA3_SSE
-  } else if constexpr (Channels % 4 == 0) {
-    return xsimd::fma3<xsimd::sse4_2>{};
-#elif XSIMD_WITH_SSE2
-  } else if constexpr (Channels % 4 == 0) {
-    return xsimd::sse2{};
-#endif
-  } else {
-    return simd_arch{};
-  }
-}
-}  // namespace detail
-
-/// The instruction set the kernels use for a given channel count (see detail::pick_arch).
-template <index_t Channels>
-using arch_for = decltype(detail::pick_arch<Channels>());
 
 namespace detail {
 
@@ -344,14 +312,20 @@ void conv3d_forward_masked(const ConvGeometry& g, const float* x, const float* w
   }
 }
 
-/// dx += conv^T(dy, w), as conv3d_backward_data_ref. In is the layer's input channel count.
+/// dx += conv^T(dy, w), as conv3d_backward_data_ref; with overwrite, dx = conv^T(dy, w) (dx may
+/// hold garbage). In is the layer's input channel count.
 template <index_t In, index_t Out, class Arch = arch_for<In>>
-void conv3d_backward_data(const ConvGeometry& g, const float* dy, const float* w, float* dx, index_t batch) {
-  if constexpr (!conv_fast_channels<Arch>(In)) {
+void conv3d_backward_data(const ConvGeometry& g, const float* dy, const float* w, float* dx, index_t batch,
+                          bool overwrite = false) {
+  const auto reference = [&] {
+    if (overwrite) std::fill(dx, dx + batch * g.in_d * g.in_h * g.in_w * In, 0.0f);
     conv3d_backward_data_ref(g, dy, w, dx, batch);
+  };
+  if constexpr (!conv_fast_channels<Arch>(In)) {
+    reference();
   } else {
     if (g.stride != 1 || g.pad > g.kernel - 1) {
-      conv3d_backward_data_ref(g, dy, w, dx, batch);
+      reference();
       return;
     }
     // dx = correlation of dy (padded by K - 1 - P) with the flipped, transposed kernel.
@@ -360,9 +334,10 @@ void conv3d_backward_data(const ConvGeometry& g, const float* dy, const float* w
     for (index_t t = 0; t < taps; ++t)
       for (index_t i = 0; i < In; ++i)
         for (index_t o = 0; o < Out; ++o) flipped[((taps - 1 - t) * Out + o) * In + i] = w[(t * In + i) * Out + o];
+    const std::vector<float> zero_bias(static_cast<std::size_t>(In), 0.0f);
     const ConvGeometry back{Out, In, g.out_d, g.out_h, g.out_w, g.in_d, g.in_h, g.in_w, k, 1, k - 1 - g.pad};
     parallel_for(batch * back.out_d * back.out_h, [&](index_t begin, index_t end, int) {
-      detail::conv_forward_rows<Arch, In>(back, dy, flipped.data(), nullptr, dx, begin, end, true);
+      detail::conv_forward_rows<Arch, In>(back, dy, flipped.data(), zero_bias.data(), dx, begin, end, !overwrite);
     });
   }
 }

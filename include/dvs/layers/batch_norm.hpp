@@ -9,13 +9,14 @@
 /// Parameters: weight [C] (init 1), bias [C] (init 0); state: running_mean [C] (0), running_var [C] (1).
 /// In PyTorch: `bn.weight`, `bn.bias`, `bn.running_mean`, `bn.running_var`.
 /// Workspace: the mean and 1/sqrt(var + eps) used by the forward pass (2C floats).
-/// Cost: about 5 ops per element forward, 6 backward; sums are accumulated in double.
+/// Cost: two passes forward (moments, affine), two backward; long sums end in double
+/// (kernels/voxel_ops.hpp).
 #include <algorithm>
 #include <cmath>
 #include <string_view>
 #include <vector>
 
-#include "dvs/kernels/channel_ops.hpp"
+#include "dvs/kernels/voxel_ops.hpp"
 #include "dvs/layers/layer.hpp"
 
 namespace dvs {
@@ -29,6 +30,7 @@ struct BatchNormLayer : LayerBase<In, In> {
   static constexpr index_t workspace_fixed = 2 * C * static_cast<index_t>(sizeof(float));
   static constexpr std::string_view name = "bn";
   static constexpr Activity activity = Activity::keeps;
+  static constexpr bool can_overwrite_dx = true;
   static constexpr double eps = 1e-5;
   static constexpr double momentum = 0.1;
 
@@ -44,19 +46,21 @@ struct BatchNormLayer : LayerBase<In, In> {
     float* inv_std = mean + C;
     const index_t count = ctx.batch * In::voxels;
     if (ctx.mode == Mode::train) {
-      double sum[C], sum_sq[C];
-      kernels::channel_reduce(count, C, sum, [&](index_t v, index_t c) { return static_cast<double>(x[v * C + c]); });
-      for (index_t c = 0; c < C; ++c) sum[c] /= static_cast<double>(count);
-      kernels::channel_reduce(count, C, sum_sq, [&](index_t v, index_t c) {
-        const double d = x[v * C + c] - sum[c];
-        return d * d;
-      });
+      // One pass for both moments, shifted by the first voxel so that sum_sq / n - mean^2 does
+      // not cancel when |mean| >> std (the shift is a sample of the data, within a few std).
+      float shift_by[C];
+      for (index_t c = 0; c < C; ++c) shift_by[c] = x[c];
+      double sums[2 * C];
+      kernels::moments<C>(x, count, shift_by, sums);
       for (index_t c = 0; c < C; ++c) {
-        const double var = sum_sq[c] / static_cast<double>(count);
-        mean[c] = static_cast<float>(sum[c]);
+        const double n = static_cast<double>(count);
+        const double shifted_mean = sums[c] / n;
+        const double var = std::max(0.0, sums[C + c] / n - shifted_mean * shifted_mean);
+        const double batch_mean = shift_by[c] + shifted_mean;
+        mean[c] = static_cast<float>(batch_mean);
         inv_std[c] = static_cast<float>(1.0 / std::sqrt(var + eps));
-        const double unbiased = count > 1 ? sum_sq[c] / static_cast<double>(count - 1) : var;
-        state[c] = static_cast<float>((1.0 - momentum) * state[c] + momentum * sum[c]);
+        const double unbiased = count > 1 ? var * n / (n - 1.0) : var;
+        state[c] = static_cast<float>((1.0 - momentum) * state[c] + momentum * batch_mean);
         state[C + c] = static_cast<float>((1.0 - momentum) * state[C + c] + momentum * unbiased);
       }
     } else {
@@ -68,12 +72,12 @@ struct BatchNormLayer : LayerBase<In, In> {
     // y = (x - mean) * inv_std * gamma + beta = x * scale + shift
     const float* gamma = params;
     const float* beta = params + C;
-    float scale[C], shift[C];
+    alignas(64) float scale[C], shift[C];
     for (index_t c = 0; c < C; ++c) {
       scale[c] = inv_std[c] * gamma[c];
       shift[c] = beta[c] - mean[c] * scale[c];
     }
-    kernels::channel_affine(x, y, count, C, scale, shift);
+    kernels::affine<C>(x, y, count, scale, shift);
   }
 
   static void backward(const float* x, const float*, const float* dy, float* dx, const float* params,
@@ -81,12 +85,13 @@ struct BatchNormLayer : LayerBase<In, In> {
     const float* mean = reinterpret_cast<const float*>(ctx.workspace);
     const float* inv_std = mean + C;
     const index_t count = ctx.batch * In::voxels;
+    // One pass: sum dy and sum dy * (x - mean); dgamma = inv_std * the second.
+    double sums[2 * C];
+    kernels::dy_moments<C>(x, dy, count, mean, sums);
     double dgamma[C], dbeta[C];
-    kernels::channel_reduce(count, C, dbeta, [&](index_t v, index_t c) { return static_cast<double>(dy[v * C + c]); });
-    kernels::channel_reduce(count, C, dgamma, [&](index_t v, index_t c) {
-      return static_cast<double>(dy[v * C + c]) * ((x[v * C + c] - mean[c]) * static_cast<double>(inv_std[c]));
-    });
     for (index_t c = 0; c < C; ++c) {
+      dbeta[c] = sums[c];
+      dgamma[c] = sums[C + c] * inv_std[c];
       dparams[c] = static_cast<float>(dgamma[c]);
       dparams[C + c] = static_cast<float>(dbeta[c]);
     }
@@ -94,7 +99,7 @@ struct BatchNormLayer : LayerBase<In, In> {
     const float* gamma = params;
     // train: dx += gamma * inv_std * (dy - mean(dy) - x_hat * mean(dy * x_hat)), which is
     // a[c] * dy + b[c] * x + d[c]; eval: dx += gamma * inv_std * dy.
-    float a[C], b[C], d[C];
+    alignas(64) float a[C], b[C], d[C];
     for (index_t c = 0; c < C; ++c) {
       const double k = static_cast<double>(gamma[c]) * inv_std[c];
       const double mean_dy = dbeta[c] / count, mean_dy_xhat = dgamma[c] / count;
@@ -103,10 +108,7 @@ struct BatchNormLayer : LayerBase<In, In> {
       b[c] = train ? static_cast<float>(-k * mean_dy_xhat * inv_std[c]) : 0.0f;
       d[c] = train ? static_cast<float>(-k * mean_dy + k * mean_dy_xhat * inv_std[c] * mean[c]) : 0.0f;
     }
-    kernels::for_voxels(count, [&](index_t begin, index_t end, int) {
-      for (index_t v = begin; v < end; ++v)
-        for (index_t c = 0; c < C; ++c) dx[v * C + c] += a[c] * dy[v * C + c] + b[c] * x[v * C + c] + d[c];
-    });
+    kernels::bn_input_gradient<C>(x, dy, dx, count, a, b, d, ctx.overwrite_dx);
   }
 
   static void describe(TensorList& list) {

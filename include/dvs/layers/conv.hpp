@@ -50,6 +50,7 @@ struct ConvLayer
   static constexpr std::string_view name = "conv";
   static constexpr bool opens_block = true;
   static constexpr Activity activity = Activity::conv;
+  static constexpr bool can_overwrite_dx = true;
 
   static constexpr kernels::ConvGeometry geometry{In::channels, Out, In::depth, In::height, In::width,
                                                   out_shape::depth, out_shape::height, out_shape::width,
@@ -73,7 +74,8 @@ struct ConvLayer
                        float* dparams, const LayerContext& ctx) {
     kernels::conv3d_backward_weights<In::channels, Out>(geometry, x, dy, dparams, dparams + weight_count, ctx.batch,
                                                         ctx.in_mask);
-    if (dx != nullptr) kernels::conv3d_backward_data<In::channels, Out>(geometry, dy, params, dx, ctx.batch);
+    if (dx != nullptr)
+      kernels::conv3d_backward_data<In::channels, Out>(geometry, dy, params, dx, ctx.batch, ctx.overwrite_dx);
   }
 
   /// PyTorch [o][i][kd][kh][kw] -> dvs [kd][kh][kw][i][o].

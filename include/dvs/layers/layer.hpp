@@ -22,6 +22,9 @@
 ///
 /// Backward rule: a layer *adds* its input gradient into dx (dx may be null when nobody needs it)
 /// and *writes* its parameter gradients. Activations are per-sample NDHWC, batch-major.
+/// A layer that declares `static constexpr bool can_overwrite_dx = true` also honours
+/// LayerContext::overwrite_dx: it then *writes* every element of dx, so Sequential can skip
+/// zeroing the buffer first (one pass over the largest tensors saved per layer).
 #include <cmath>
 #include <concepts>
 #include <cstddef>
@@ -57,6 +60,8 @@ struct LayerContext {
   /// as computed by Sequential before the call (for Activity::conv and pool layers).
   const std::uint8_t* in_mask = nullptr;
   const std::uint8_t* out_mask = nullptr;
+  /// dx holds garbage: write it rather than add into it (only for layers with can_overwrite_dx).
+  bool overwrite_dx = false;
 };
 
 /// One named tensor of a layer, as PyTorch sees it.

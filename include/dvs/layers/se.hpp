@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "dvs/core/thread_pool.hpp"
+#include "dvs/kernels/voxel_ops.hpp"
 #include "dvs/layers/layer.hpp"
 
 namespace dvs {
@@ -32,6 +33,7 @@ struct SELayer : LayerBase<In, In> {
   static constexpr index_t workspace_per_sample = floats_per_sample * static_cast<index_t>(sizeof(float));
   static constexpr std::string_view name = "se";
   static constexpr Activity activity = Activity::keeps;
+  static constexpr bool can_overwrite_dx = true;
 
   static void init(float* params, float*, Rng& rng) {
     init_uniform_fan_in(params + w1, H * C, C, rng);
@@ -53,9 +55,8 @@ struct SELayer : LayerBase<In, In> {
       float* pooled = reinterpret_cast<float*>(ctx.workspace) + n * floats_per_sample;
       float* z = pooled + C;
       float* s = z + H;
-      std::vector<double> sum(C, 0.0);
-      for (index_t v = 0; v < In::voxels; ++v)
-        for (index_t c = 0; c < C; ++c) sum[c] += xn[v * C + c];
+      double sum[C];
+      kernels::sample_sums<C>(xn, nullptr, In::voxels, sum);
       for (index_t c = 0; c < C; ++c) pooled[c] = static_cast<float>(sum[c] / In::voxels);
       for (index_t h = 0; h < H; ++h) {
         double acc = params[b1 + h];
@@ -67,8 +68,7 @@ struct SELayer : LayerBase<In, In> {
         for (index_t h = 0; h < H; ++h) acc += static_cast<double>(params[w2 + c * H + h]) * std::max(z[h], 0.0f);
         s[c] = static_cast<float>(1.0 / (1.0 + std::exp(-acc)));
       }
-      for (index_t v = 0; v < In::voxels; ++v)
-        for (index_t c = 0; c < C; ++c) yn[v * C + c] = xn[v * C + c] * s[c];
+      kernels::sample_scale<C>(xn, yn, In::voxels, s, nullptr, true);
     }
   }
 
@@ -97,9 +97,7 @@ struct SELayer : LayerBase<In, In> {
       const float* pooled = reinterpret_cast<const float*>(ctx.workspace) + n * floats_per_sample;
       const float* z = pooled + C;
       const float* s = z + H;
-      std::fill(ds.begin(), ds.end(), 0.0);
-      for (index_t v = 0; v < In::voxels; ++v)
-        for (index_t c = 0; c < C; ++c) ds[c] += static_cast<double>(dyn[v * C + c]) * xn[v * C + c];
+      kernels::sample_sums<C>(dyn, xn, In::voxels, ds.data());
       for (index_t c = 0; c < C; ++c) du[c] = ds[c] * s[c] * (1.0 - s[c]);
       std::fill(da.begin(), da.end(), 0.0);
       for (index_t c = 0; c < C; ++c) {
@@ -116,14 +114,13 @@ struct SELayer : LayerBase<In, In> {
       }
       if (dx == nullptr) return;
       float* dxn = dx + n * In::size;
-      std::vector<float> dpooled(C, 0.0f);
+      alignas(64) float dpooled[C];
       for (index_t c = 0; c < C; ++c) {
         double acc = 0.0;
         for (index_t h = 0; h < H; ++h) acc += dz[h] * params[w1 + h * C + c];
         dpooled[c] = static_cast<float>(acc / In::voxels);
       }
-      for (index_t v = 0; v < In::voxels; ++v)
-        for (index_t c = 0; c < C; ++c) dxn[v * C + c] += dyn[v * C + c] * s[c] + dpooled[c];
+      kernels::sample_scale<C>(dyn, dxn, In::voxels, s, dpooled, ctx.overwrite_dx);
     }
   }
 

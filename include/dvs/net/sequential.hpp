@@ -285,6 +285,14 @@ class Sequential {
     return ctx;
   }
 
+  template <class L>
+  static constexpr bool can_overwrite() {
+    if constexpr (requires { L::can_overwrite_dx; })
+      return L::can_overwrite_dx;
+    else
+      return false;
+  }
+
   template <index_t Source>
   static const kernels::mask_t* mask_of(const ArenaPlan& plan, const Run& run) {
     if constexpr (Source == detail::no_mask || !uses_masks)
@@ -332,13 +340,17 @@ class Sequential {
     const float* dy =
         I + 1 == sizeof...(Specs) ? dout : reinterpret_cast<const float*>(at(run, plan.gradient[(I + 1) % 2]));
     float* dx = nullptr;
+    LayerContext ctx = context<I>(plan, run);
     if constexpr (I == 0) {
       dx = din;
     } else {
       dx = reinterpret_cast<float*>(at(run, plan.gradient[I % 2]));
-      std::fill(dx, dx + run.batch * in_sizes[I], 0.0f);
+      if constexpr (can_overwrite<layer<I>>())
+        ctx.overwrite_dx = true;  // the layer writes every element: no zeroing pass
+      else
+        std::fill(dx, dx + run.batch * in_sizes[I], 0.0f);
     }
-    layer<I>::backward(x, y, dy, dx, run.params + param_offsets[I], grads + param_offsets[I], context<I>(plan, run));
+    layer<I>::backward(x, y, dy, dx, run.params + param_offsets[I], grads + param_offsets[I], ctx);
   }
 
   template <std::size_t I>
