@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -15,6 +16,7 @@
 
 #include "class_colours.hpp"
 #include "commands.hpp"
+#include "dvs/data/label_smoothing.hpp"
 #include "dvs/eval/confusion_matrix.hpp"
 #include "dvs/io/atomic_file.hpp"
 #include "dvs/io/safetensors.hpp"
@@ -39,45 +41,121 @@ void write_text(const std::string& path, const std::string& text) {
 }
 
 struct EvalCommand {
-  std::string pred, truth, class_map, csv, json, png;
+  std::vector<std::string> preds, truths;  ///< paired in order
+  std::string class_map, csv, json, png;
   std::string pred_field = "class";
   dvs::ReadOptions truth_read;
 };
 
-int run_eval(const EvalCommand& c) {
+/// One (prediction, truth) pair as classes, checked.
+struct EvalPair {
+  std::string pred_path, truth_path;
+  std::vector<std::int32_t> truth, pred;
+};
+
+EvalPair read_eval_pair(const EvalCommand& c, const std::string& pred_path, const std::string& truth_path,
+                        const dvs::ClassMap* map) {
   dvs::ReadOptions pred_read;
   pred_read.label_field = c.pred_field;
-  const dvs::PointCloud pred = dvs::read_cloud(c.pred, pred_read);
-  const dvs::PointCloud truth = dvs::read_cloud(c.truth, c.truth_read);
-  if (!pred.has_labels()) dvs::fail(c.pred, "has no '" + c.pred_field + "' field with predicted classes");
-  if (!truth.has_labels()) dvs::fail(c.truth, "has no labels");
+  dvs::PointCloud pred = dvs::read_cloud(pred_path, pred_read);
+  dvs::PointCloud truth = dvs::read_cloud(truth_path, c.truth_read);
+  if (!pred.has_labels()) dvs::fail(pred_path, "has no '" + c.pred_field + "' field with predicted classes");
+  if (!truth.has_labels()) dvs::fail(truth_path, "has no labels");
   if (pred.size() != truth.size())
-    dvs::fail(c.pred, "has " + std::to_string(pred.size()) + " points, " + c.truth + " " + std::to_string(truth.size()));
+    dvs::fail(pred_path, "has " + std::to_string(pred.size()) + " points, " + truth_path + " " + std::to_string(truth.size()));
+  EvalPair pair{pred_path, truth_path, map != nullptr ? map->apply(truth.labels) : std::move(truth.labels),
+                std::move(pred.labels)};
+  for (auto v : pair.pred) {
+    if (map != nullptr && (v < 0 || v >= map->num_classes()))
+      dvs::fail(pred_path, "predicted class " + std::to_string(v) + " outside 0.." + std::to_string(map->num_classes() - 1));
+    if (v < 0) dvs::fail(pred_path, "predicted class " + std::to_string(v) + " is negative");
+  }
+  for (auto v : pair.truth)
+    if (v < -1) dvs::fail(truth_path, "negative label " + std::to_string(v) + " (give --class-map to map raw ids)");
+  return pair;
+}
+
+int run_eval(const EvalCommand& c) {
+  if (c.preds.size() != c.truths.size())
+    dvs::fail("--truth", "names " + std::to_string(c.truths.size()) + " file(s) but --pred " +
+                             std::to_string(c.preds.size()) + "; they are paired in order");
+  std::unique_ptr<dvs::ClassMap> map;
   std::vector<std::string> names;
-  std::vector<std::int32_t> truth_classes;
-  dvs::index_t classes = 0;
   if (!c.class_map.empty()) {
-    const dvs::ClassMap map = dvs::resolve_class_map(c.class_map);
-    names = map.names();
-    classes = map.num_classes();
-    truth_classes = map.apply(truth.labels);
-  } else {  // without a map, the truth must already hold class indices
-    truth_classes = truth.labels;
-    for (auto v : truth_classes) classes = std::max<dvs::index_t>(classes, v + 1);
+    map = std::make_unique<dvs::ClassMap>(dvs::resolve_class_map(c.class_map));
+    names = map->names();
   }
-  for (auto v : pred.labels) {
-    if (v < 0 || (!c.class_map.empty() && v >= classes))
-      dvs::fail(c.pred, "predicted class " + std::to_string(v) + " outside 0.." + std::to_string(classes - 1));
-    classes = std::max<dvs::index_t>(classes, v + 1);
+  // All pairs first: without a map the class count is the largest index of any file, and every
+  // file's matrix must have that size to be summed.
+  std::vector<EvalPair> pairs;
+  dvs::index_t classes = map != nullptr ? map->num_classes() : 0;
+  for (std::size_t k = 0; k < c.preds.size(); ++k) {
+    pairs.push_back(read_eval_pair(c, c.preds[k], c.truths[k], map.get()));
+    if (map == nullptr)
+      for (const auto* v : {&pairs.back().truth, &pairs.back().pred})
+        for (const auto x : *v) classes = std::max<dvs::index_t>(classes, x + 1);
   }
-  for (auto v : truth_classes)
-    if (v < -1) dvs::fail(c.truth, "negative label " + std::to_string(v) + " (give --class-map to map raw ids)");
   dvs::ConfusionMatrix cm(std::max<dvs::index_t>(classes, 1));
-  cm.add(truth_classes, pred.labels);
+  nlohmann::json files = nlohmann::json::array();
+  for (const EvalPair& pair : pairs) {
+    dvs::ConfusionMatrix one(cm.num_classes());
+    one.add(pair.truth, pair.pred);
+    cm.merge(one);
+    if (pairs.size() == 1) break;  // one pair: the table alone, as it always was
+    std::printf("%s vs %s: %zu points, %lld scored, OA %.4f  mIoU %.4f\n", pair.pred_path.c_str(),
+                pair.truth_path.c_str(), pair.truth.size(), static_cast<long long>(one.total()),
+                one.overall_accuracy(), one.mean_iou());
+    const auto num = [](double v) { return std::isnan(v) ? nlohmann::json(nullptr) : nlohmann::json(v); };
+    files.push_back({{"pred", pair.pred_path},
+                     {"truth", pair.truth_path},
+                     {"points", pair.truth.size()},
+                     {"total", one.total()},
+                     {"overall_accuracy", num(one.overall_accuracy())},
+                     {"mean_iou", num(one.mean_iou())}});
+  }
+  if (pairs.size() > 1) std::printf("all %zu files:\n", pairs.size());
   std::printf("%s", cm.table(names).c_str());
   if (!c.csv.empty()) write_text(c.csv, cm.to_csv(names));
-  if (!c.json.empty()) write_text(c.json, cm.to_json(names).dump(2) + "\n");
+  if (!c.json.empty()) {
+    nlohmann::json j = cm.to_json(names);
+    if (pairs.size() > 1) j["files"] = files;
+    write_text(c.json, j.dump(2) + "\n");
+  }
   if (!c.png.empty()) write_png(c.png, dvs::render_confusion(cm, class_colours(names, cm.num_classes(), c.class_map)));
+  return 0;
+}
+
+struct SmoothCommand {
+  std::string input, output;
+  std::string pred_field = "class";
+  dvs::SmoothingOptions options;
+};
+
+int run_smooth(const SmoothCommand& c) {
+  if (c.options.k < 1) dvs::fail("--k", "must be at least 1, got " + std::to_string(c.options.k));
+  if (!(c.options.radius >= 0.0f)) dvs::fail("--radius", "must be positive (or 0: no limit)");
+  dvs::ReadOptions read;
+  read.label_field = c.pred_field;
+  dvs::PointCloud cloud = dvs::read_cloud(c.input, read);
+  if (!cloud.has_labels()) dvs::fail(c.input, "has no '" + c.pred_field + "' field with predicted classes");
+  cloud.choose_offset();
+  const dvs::SmoothedLabels smoothed = dvs::smooth_labels(dvs::SpatialIndex(cloud.local_positions()), cloud.labels, c.options);
+  // A relabelled point takes the fields that describe its class (as dvs classify writes them)
+  // from its nearest neighbour of the new class; every other field stays as it was.
+  for (const char* field : {"confidence", "red", "green", "blue"})
+    if (dvs::Attribute* a = cloud.find_attribute(field)) {
+      const std::vector<float> before = a->values;
+      for (std::size_t i = 0; i < before.size(); ++i) a->values[i] = before[static_cast<std::size_t>(smoothed.source[i])];
+    }
+  cloud.labels = smoothed.classes;
+  dvs::WriteOptions write;
+  write.label_field = c.pred_field;
+  dvs::write_cloud(c.output, cloud, write);
+  std::printf("wrote %s: %lld of %lld points changed class (k %lld", c.output.c_str(),
+              static_cast<long long>(smoothed.changed), static_cast<long long>(cloud.size()),
+              static_cast<long long>(c.options.k));
+  if (c.options.radius > 0.0f) std::printf(", radius %g m", static_cast<double>(c.options.radius));
+  std::printf(")\n");
   return 0;
 }
 
@@ -220,8 +298,8 @@ int main(int argc, char** argv) {
   // eval
   EvalCommand eval;
   auto* e = app.add_subcommand("eval", "compare predicted classes with ground truth: per-class IoU, OA, mIoU");
-  e->add_option("--pred", eval.pred, "classified file (from dvs classify)")->required();
-  e->add_option("--truth", eval.truth, "labelled file with the same points in the same order")->required();
+  e->add_option("--pred", eval.preds, "classified file(s) (from dvs classify)")->required();
+  e->add_option("--truth", eval.truths, "labelled file(s) with the same points in the same order, paired with --pred in order; several pairs are scored together")->required();
   e->add_option("--class-map", eval.class_map, "maps the truth's raw labels to classes (default: truth holds class indices)");
   e->add_option("--pred-field", eval.pred_field, "field of the predicted classes (default class)");
   e->add_option("--truth-field", eval.truth_read.label_field, "label field of the truth");
@@ -229,6 +307,15 @@ int main(int argc, char** argv) {
   e->add_option("--csv", eval.csv, "write the metrics as CSV");
   e->add_option("--json", eval.json, "write the metrics and the confusion matrix as JSON");
   e->add_option("--png", eval.png, "write the row-normalised confusion matrix as a picture");
+
+  // smooth
+  SmoothCommand smooth;
+  auto* sm = app.add_subcommand("smooth", "relabel every point with the majority class of its k nearest neighbours");
+  sm->add_option("input", smooth.input, "classified point file (from dvs classify)")->required();
+  sm->add_option("-o,--out", smooth.output, "output point file; every other field is kept")->required();
+  sm->add_option("--k", smooth.options.k, "neighbours that vote, the point itself included (default 10)");
+  sm->add_option("--radius", smooth.options.radius, "neighbours farther than this (metres) do not vote (default: no limit)");
+  sm->add_option("--pred-field", smooth.pred_field, "field of the predicted classes (default class)");
 
   // info
   std::string info_path;
@@ -314,6 +401,7 @@ int main(int argc, char** argv) {
       return run_classify(classify);
     }
     if (e->parsed()) return run_eval(eval);
+    if (sm->parsed()) return run_smooth(smooth);
     if (i->parsed()) return run_info(info_path, info_read);
     if (s->parsed()) return run_synth(synth_seed, synth_small, synth_length, synth_out);
     if (p->parsed()) return run_plot(plot_csv, plot_column, plot_out);

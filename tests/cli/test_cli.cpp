@@ -8,6 +8,8 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <utility>
+#include <vector>
 #include <sys/wait.h>
 
 namespace fs = std::filesystem;
@@ -84,10 +86,11 @@ const char* const train_args =
 TEST_CASE("dvs --help and every subcommand's --help list their options") {
   const Result top = dvs("--help");
   CHECK(top.status == 0);
-  for (const char* sub : {"train", "classify", "eval", "info", "synth", "plot"}) CHECK(contains(top.out, sub));
+  for (const char* sub : {"train", "classify", "eval", "smooth", "info", "synth", "plot"}) CHECK(contains(top.out, sub));
   CHECK(contains(dvs("train --help").out, "--points-per-class"));
   CHECK(contains(dvs("classify --help").out, "--png"));
   CHECK(contains(dvs("eval --help").out, "--truth"));
+  CHECK(contains(dvs("smooth --help").out, "--radius"));
   CHECK(dvs("").status != 0);  // a subcommand is required
 }
 
@@ -158,6 +161,120 @@ TEST_CASE("dvs classify labels every point; dvs eval scores it") {
   CHECK(contains(slurp(at("m.csv")), "mean_iou"));
   CHECK(contains(slurp(at("m.json")), "\"matrix\""));
   CHECK(slurp(at("cm.png")).substr(1, 3) == "PNG");
+
+  // Smoothing keeps the points (and so stays comparable with the truth) and every field.
+  const Result sm = dvs("smooth classified.ply -o smoothed.ply --k 5");
+  REQUIRE_MESSAGE(sm.status == 0, sm.err);
+  CHECK(contains(sm.out, "changed class (k 5)"));
+  const Result smoothed_info = dvs("info smoothed.ply");
+  CHECK(points_line(smoothed_info.out) == points_line(truth.out));
+  for (const char* a : {"confidence", "red", "green", "blue", "label "}) CHECK_MESSAGE(contains(smoothed_info.out, a), a);
+  CHECK(dvs("eval --pred smoothed.ply --truth val.ply --class-map synthetic_street").status == 0);
+}
+
+namespace {
+
+/// Writes `rows` (one "x,y,z,value" text per line) under a header "x,y,z,FIELD".
+void write_rows(const std::string& name, const std::string& field, const std::vector<std::string>& rows) {
+  std::ofstream out(at(name));
+  out << "x,y,z," << field << "\n";
+  for (const auto& r : rows) out << r << "\n";
+}
+
+/// A labelled file pair of n points with truth classes 0..classes-1 (some -1: ignored) and
+/// predictions right about two times in three; seeded, so the files differ from each other.
+std::pair<std::vector<std::string>, std::vector<std::string>> eval_rows(int n, int classes, unsigned seed) {
+  std::vector<std::string> pred, truth;
+  unsigned s = seed;
+  const auto next = [&] { return s = s * 1103515245u + 12345u, (s >> 16) & 0x7fff; };
+  for (int i = 0; i < n; ++i) {
+    const std::string xyz = std::to_string(i) + "," + std::to_string(seed) + ",0,";
+    const int t = next() % 11 == 0 ? -1 : static_cast<int>(next() % static_cast<unsigned>(classes));
+    const int p = next() % 3 != 0 && t >= 0 ? t : static_cast<int>(next() % static_cast<unsigned>(classes));
+    truth.push_back(xyz + std::to_string(t));
+    pred.push_back(xyz + std::to_string(p));
+  }
+  return {pred, truth};
+}
+
+}  // namespace
+
+TEST_CASE("dvs eval of several pairs scores their summed matrix, as one concatenated pair") {
+  // The second file has a class the first lacks: the class count must come from all files.
+  const auto [a_pred, a_truth] = eval_rows(300, 3, 5);
+  const auto [b_pred, b_truth] = eval_rows(200, 4, 6);
+  write_rows("a_pred.csv", "class", a_pred);
+  write_rows("a_truth.csv", "label", a_truth);
+  write_rows("b_pred.csv", "class", b_pred);
+  write_rows("b_truth.csv", "label", b_truth);
+  std::vector<std::string> ab_pred = a_pred, ab_truth = a_truth;
+  ab_pred.insert(ab_pred.end(), b_pred.begin(), b_pred.end());
+  ab_truth.insert(ab_truth.end(), b_truth.begin(), b_truth.end());
+  write_rows("ab_pred.csv", "class", ab_pred);
+  write_rows("ab_truth.csv", "label", ab_truth);
+
+  const Result two = dvs("eval --pred a_pred.csv b_pred.csv --truth a_truth.csv b_truth.csv --csv two.csv --json two.json");
+  REQUIRE_MESSAGE(two.status == 0, two.err);
+  const Result one = dvs("eval --pred ab_pred.csv --truth ab_truth.csv --csv one.csv --json one.json");
+  REQUIRE_MESSAGE(one.status == 0, one.err);
+  CHECK(slurp(at("two.csv")) == slurp(at("one.csv")));
+  // The combined table closes the several-pair output; a single pair prints the table alone.
+  CHECK(two.out.size() > one.out.size());
+  CHECK(two.out.substr(two.out.size() - one.out.size()) == one.out);
+  CHECK(one.out.rfind("class ", 0) == 0);
+  CHECK(contains(two.out, "a_pred.csv vs a_truth.csv: 300 points, "));
+  CHECK(contains(two.out, "b_pred.csv vs b_truth.csv: 200 points, "));
+  CHECK(contains(two.out, "all 2 files:"));
+  // The JSON is the single pair's plus the per-file summaries.
+  const std::string two_json = slurp(at("two.json")), one_json = slurp(at("one.json"));
+  CHECK(contains(two_json, "\"files\""));
+  CHECK_FALSE(contains(one_json, "\"files\""));
+  CHECK(contains(two_json, one_json.substr(0, one_json.find("\"matrix\""))));
+
+  check_one_line_failure(dvs("eval --pred a_pred.csv b_pred.csv --truth a_truth.csv --csv bad.csv"), "--truth");
+  CHECK_FALSE(fs::exists(at("bad.csv")));
+  // A bad pair anywhere fails the whole evaluation and names the file.
+  check_one_line_failure(dvs("eval --pred a_pred.csv b_pred.csv --truth a_truth.csv ab_truth.csv --csv bad.csv"), "b_pred.csv");
+  CHECK_FALSE(fs::exists(at("bad.csv")));
+}
+
+TEST_CASE("dvs smooth fixes an isolated label and keeps every other field") {
+  // A 7 x 7 grid of class 1 with one point of class 3 in the middle (confidence 0.25 there).
+  std::vector<std::string> rows;
+  for (int y = 0; y < 7; ++y)
+    for (int x = 0; x < 7; ++x) {
+      const bool odd = x == 3 && y == 3;
+      rows.push_back(std::to_string(x) + "," + std::to_string(y) + ",0," + std::to_string(x * 10 + y) + "," +
+                     (odd ? "0.25" : "0.75") + "," + (odd ? "3" : "1"));
+    }
+  write_rows("grid.csv", "intensity,confidence,class", rows);
+  const Result r = dvs("smooth grid.csv -o grid_smoothed.csv");
+  REQUIRE_MESSAGE(r.status == 0, r.err);
+  CHECK(contains(r.out, "1 of 49 points changed class (k 10)"));
+  const std::string text = slurp(at("grid_smoothed.csv"));
+  std::stringstream lines(text);
+  std::string header;
+  std::getline(lines, header);
+  CHECK(header == "x,y,z,intensity,confidence,class");
+  int rows_read = 0;
+  for (std::string line; std::getline(lines, line); ++rows_read) {
+    CAPTURE(line);
+    CHECK(line.substr(line.rfind(',') + 1) == "1");
+    CHECK(contains(line, ",0.75,"));  // the relabelled point took its neighbour's confidence
+  }
+  CHECK(rows_read == 49);
+  CHECK(contains(text, "\n3,3,0,33,0.75,1\n"));  // its own intensity
+
+  // k = 1 changes nothing; a radius below the grid spacing leaves every point alone.
+  REQUIRE(dvs("smooth grid.csv -o grid_k1.csv --k 1").status == 0);
+  CHECK(contains(slurp(at("grid_k1.csv")), "\n3,3,0,33,0.25,3\n"));
+  REQUIRE(dvs("smooth grid.csv -o grid_r.csv --radius 0.5").status == 0);
+  CHECK(contains(slurp(at("grid_r.csv")), "\n3,3,0,33,0.25,3\n"));
+
+  check_one_line_failure(dvs("smooth grid.csv -o grid_bad.csv --k 0"), "--k");
+  CHECK_FALSE(fs::exists(at("grid_bad.csv")));
+  check_one_line_failure(dvs("smooth grid.csv -o grid_bad.csv --pred-field prediction"), "grid.csv");
+  CHECK_FALSE(fs::exists(at("grid_bad.csv")));
 }
 
 TEST_CASE("bad arguments and bad files: one line naming the problem, exit 1, no output left") {

@@ -5,4 +5,5 @@ dvs_add_test(test_data
   test_class_balanced_sampler.cpp
   test_augment.cpp
   test_voxelizer.cpp
-  test_label_transfer.cpp)
+  test_label_transfer.cpp
+  test_label_smoothing.cpp)

@@ -1,0 +1,199 @@
+#!/usr/bin/env bash
+# The Oakland 3-D benchmark protocol (issue 6) in one go: train on ac ad ae ag ah, validate on ai,
+# classify the five scoring files ai aj ak al ao with the best checkpoint, optionally smooth the
+# labels, and score every labelled point of the five files together (one summed confusion matrix).
+# Usage: scripts/oakland.sh [options]          (docs/cli.md, "scripts/oakland.sh")
+#   --data DIR            the oakland_part2_*.xyz_label_conf files (default $DVS_DATA_DIR/oakland3d,
+#                         else ../shared/data/oakland3d beside the repository)
+#   --model M             ms3, ms1 or voxnet (default ms3)
+#   --seed S              training seed (default 1)
+#   --epochs E            training epochs (default 20)
+#   --points-per-class N  training centres per class and epoch (default 1000, the paper's)
+#   --out DIR             output folder (default oakland_out)
+#   --cell S              classify: one network call per cell of S metres (default: dvs classify's,
+#                         the finest voxel size, so every point is labelled from its own cell as in
+#                         the paper; a coarser cell is much cheaper but blurs thin poles and wires)
+#   --input-cell S        classify: subsampling of the network's input (default: dvs classify's,
+#                         0.02 m, which is training's --subsample: the network sees the density it
+#                         was trained on)
+#   --val-cell S          train: validation classifies one centre per cell of S metres (default:
+#                         dvs train's, the finest voxel size; each epoch then classifies all of ai)
+#   --smooth K            smooth the labels by a K-nearest-neighbour vote before scoring (default:
+#                         none); the unsmoothed scores are kept as OUT/eval_raw.*
+#   --threads T           threads of the network (DVS_THREADS) and of the voxelizer (dvs --threads);
+#                         default: all cores. A run is reproducible for a given seed and thread count.
+#   --dvs PATH            the dvs program (default build/cli/dvs)
+#
+# Writes OUT/run/ (the training run), OUT/classified/*.ply, OUT/eval.{txt,json,csv} (per-file
+# lines, then the metrics of all five files), OUT/learning_curve.png (validation mIoU per epoch),
+# OUT/timings.txt (seconds per stage), OUT/checkpoint.txt (sha256sum and dvs info of
+# OUT/run/best.safetensors) and OUT/settings.txt. Run again with the same --out to continue: an
+# interrupted training resumes from its last finished epoch (OUT/run/state.json), files already
+# classified with the same checkpoint and cells are not classified again, the rest is redone.
+set -euo pipefail
+
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+data=""
+model=ms3
+seed=1
+epochs=20
+points=1000
+out=oakland_out
+cell=""
+input_cell=""
+val_cell=""
+smooth=""
+threads=""
+dvs="$root/build/cli/dvs"
+usage() { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | sed '$d; s/^# \{0,1\}//'; }
+die() { echo "oakland.sh: $*" >&2; exit 1; }
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --data) data=${2:?--data needs a folder}; shift 2 ;;
+    --model) model=${2:?--model needs ms3, ms1 or voxnet}; shift 2 ;;
+    --seed) seed=${2:?--seed needs a number}; shift 2 ;;
+    --epochs) epochs=${2:?--epochs needs a number}; shift 2 ;;
+    --points-per-class) points=${2:?--points-per-class needs a number}; shift 2 ;;
+    --out) out=${2:?--out needs a folder}; shift 2 ;;
+    --cell) cell=${2:?--cell needs metres}; shift 2 ;;
+    --input-cell) input_cell=${2:?--input-cell needs metres}; shift 2 ;;
+    --val-cell) val_cell=${2:?--val-cell needs metres}; shift 2 ;;
+    --smooth) smooth=${2:?--smooth needs a neighbour count}; shift 2 ;;
+    --threads) threads=${2:?--threads needs a number}; shift 2 ;;
+    --dvs) dvs=${2:?--dvs needs the program}; shift 2 ;;
+    -h|--help) usage; exit 0 ;;
+    *) die "unknown option '$1' (see --help)" ;;
+  esac
+done
+case "$model" in
+  ms3) model_type=MS3_DVS ;; ms1) model_type=MS1_DVS ;; voxnet) model_type=VoxNet ;;
+  *) die "--model: unknown model '$model' (expected ms3, ms1 or voxnet)" ;;
+esac
+if [ -z "$data" ]; then
+  if [ -n "${DVS_DATA_DIR:-}" ]; then data="$DVS_DATA_DIR/oakland3d"; else data="$root/../shared/data/oakland3d"; fi
+fi
+[ -x "$dvs" ] || die "$dvs: not found; build first (cmake --build build --target dvs_cli) or give --dvs"
+[ -d "$data" ] || die "$data: no such folder; give --data or set DVS_DATA_DIR"
+# Absolute paths: the run's config.json records the training files, and a resume may start elsewhere.
+data=$(cd "$data" && pwd)
+mkdir -p "$out"
+out=$(cd "$out" && pwd)
+thread_args=()
+if [ -n "$threads" ]; then
+  export DVS_THREADS=$threads
+  thread_args=(--threads "$threads")
+fi
+file_of() { echo "$data/oakland_part2_$1.xyz_label_conf"; }
+train_files=() score_files=()
+for s in ac ad ae ag ah; do train_files+=("$(file_of "$s")"); done
+for s in ai aj ak al ao; do score_files+=("$(file_of "$s")"); done
+for f in "${train_files[@]}" "${score_files[@]}"; do [ -f "$f" ] || die "$f: missing"; done
+
+# Stage timings, in seconds; the file is written once all stages are done.
+timings=()
+now() { date +%s.%N; }
+stage_done() { timings+=("$1 $(awk -v a="$2" -v b="$(now)" 'BEGIN { printf "%.1f", b - a }')"); }
+# Runs "$2 ..." into the file $1, which appears under its name only once the command succeeded.
+write_output() {
+  local file=$1; shift
+  if "$@" > "$file.tmp.$$"; then mv -f "$file.tmp.$$" "$file"; else rm -f "$file.tmp.$$"; return 1; fi
+}
+started=$(now)
+
+echo "== oakland.sh: $model, seed $seed, $epochs epoch(s) x $points points/class, out $out"
+t=$(now)
+if [ -f "$out/run/state.json" ]; then
+  # A resumed run takes its settings from its config.json: refuse one made with another model or seed.
+  have_model=$(sed -n 's/^  "model": "\(.*\)",*$/\1/p' "$out/run/config.json")
+  have_seed=$(sed -n 's/^  "seed": \([0-9]*\),*$/\1/p' "$out/run/config.json")
+  if [ "$have_model" != "$model_type" ] || [ "$have_seed" != "$seed" ]; then
+    die "$out/run holds a run of $have_model with seed $have_seed, not $model_type with seed $seed; choose another --out"
+  fi
+  echo "== resuming $out/run"
+  "$dvs" train --resume "$out/run" --epochs "$epochs"  # the run keeps its own --threads
+else
+  # No state.json: no epoch finished (a fresh folder, or one killed in its first epoch): start over.
+  val_args=()
+  [ -n "$val_cell" ] && val_args=(--val-cell "$val_cell")
+  "$dvs" train --model "$model" --class-map oakland3d-5 --train "${train_files[@]}" --val "$(file_of ai)" \
+    --epochs "$epochs" --points-per-class "$points" --seed "$seed" "${val_args[@]}" "${thread_args[@]}" --out "$out/run"
+fi
+stage_done train "$t"
+best="$out/run/best.safetensors"
+[ -f "$best" ] || die "$best: missing after training"
+best_sha=$(sha256sum "$best" | cut -d' ' -f1)
+
+classify_args=()
+[ -n "$cell" ] && classify_args+=(--cell "$cell")
+[ -n "$input_cell" ] && classify_args+=(--input-cell "$input_cell")
+mkdir -p "$out/classified"
+preds=()
+for f in "${score_files[@]}"; do
+  name=$(basename "$f" .xyz_label_conf)
+  pred="$out/classified/$name.ply"
+  # A .key beside each output records what made it, so a rerun skips only what would not change.
+  key="$best_sha ${classify_args[*]}"
+  t=$(now)
+  if [ -f "$pred" ] && [ "$(cat "$pred.key" 2>/dev/null)" = "$key" ]; then
+    echo "== $name: already classified with this checkpoint"
+  else
+    echo "== classifying $name"
+    rm -f "$pred.key"
+    "$dvs" classify --model "$best" "$f" -o "$pred" "${classify_args[@]}" "${thread_args[@]}"
+    write_output "$pred.key" echo "$key"
+  fi
+  stage_done "classify_$name" "$t"
+  preds+=("$pred")
+done
+
+# Scores all pairs together into OUT/$1.{txt,json,csv}.
+evaluate() {
+  local prefix=$1; shift
+  local t
+  t=$(now)
+  write_output "$out/$prefix.txt" "$dvs" eval --class-map oakland3d-5 --pred "$@" --truth "${score_files[@]}" \
+    --json "$out/$prefix.json" --csv "$out/$prefix.csv"
+  stage_done "$prefix" "$t"
+}
+if [ -n "$smooth" ]; then
+  evaluate eval_raw "${preds[@]}"
+  smoothed=()
+  for pred in "${preds[@]}"; do
+    t=$(now)
+    "$dvs" smooth "$pred" -o "${pred%.ply}.smoothed.ply" --k "$smooth"
+    stage_done "smooth_$(basename "$pred" .ply)" "$t"
+    smoothed+=("${pred%.ply}.smoothed.ply")
+  done
+  preds=("${smoothed[@]}")
+else  # no smoothing this time: results of an earlier run with it would mislead
+  rm -f "$out"/eval_raw.{txt,json,csv} "$out"/classified/*.smoothed.ply
+fi
+evaluate eval "${preds[@]}"
+cat "$out/eval.txt"
+
+t=$(now)
+"$dvs" plot "$out/run/metrics.csv" -o "$out/learning_curve.png"
+stage_done plot "$t"
+
+t=$(now)
+checkpoint_text() { sha256sum "$best" && echo && "$dvs" info "$best"; }
+write_output "$out/checkpoint.txt" checkpoint_text
+stage_done checkpoint "$t"
+
+settings_text() {
+  echo "model $model ($model_type)"
+  echo "seed $seed"
+  echo "epochs $epochs"
+  echo "points_per_class $points"
+  echo "val_cell ${val_cell:-default}"
+  echo "cell ${cell:-default}"
+  echo "input_cell ${input_cell:-default}"
+  echo "smooth_k ${smooth:-none}"
+  echo "threads ${DVS_THREADS:-all}"
+  echo "data $data"
+  "$dvs" --version
+}
+write_output "$out/settings.txt" settings_text
+stage_done total "$started"
+write_output "$out/timings.txt" printf '%s\n' "${timings[@]}"
+echo "== done: $out/eval.json, $out/eval.csv, $out/learning_curve.png, $out/timings.txt, $out/checkpoint.txt"
