@@ -116,6 +116,72 @@ TEST_CASE("conv3d weight gradients are reproducible run to run") {
   CHECK(db1 == db2);
 }
 
+TEST_CASE("sparse backward kernels: masked input gradient and inactive sums, weight gradients from active dy") {
+  constexpr index_t In = 32, Out = 32, batch = 2;
+  const kernels::ConvGeometry g{In, Out, 9, 8, 10, 7, 6, 8, 3, 1, 0};
+  Rng rng(5);
+  std::vector<float> dy(static_cast<std::size_t>(batch * g.out_size())), wt(static_cast<std::size_t>(27 * In * Out));
+  for (auto& v : dy) v = static_cast<float>(rng.normal());
+  for (auto& v : wt) v = static_cast<float>(rng.normal());
+  const index_t in_voxels = g.in_d * g.in_h * g.in_w;
+  std::vector<kernels::mask_t> in_mask(static_cast<std::size_t>(batch * in_voxels));
+  for (auto& m : in_mask) m = rng.bernoulli(0.3) ? 1 : 0;
+  std::vector<float> dx_ref(static_cast<std::size_t>(batch * g.in_size()), 0.0f);
+  kernels::conv3d_backward_data_ref(g, dy.data(), wt.data(), dx_ref.data(), batch);
+  std::vector<float> dx(dx_ref.size(), std::numeric_limits<float>::quiet_NaN());
+  std::vector<double> inactive(static_cast<std::size_t>(batch * In));
+  kernels::conv3d_backward_data_masked<In, Out>(g, dy.data(), wt.data(), dx.data(), batch, in_mask.data(),
+                                                inactive.data());
+  double worst = 0.0, scale = 0.0;
+  std::vector<double> inactive_ref(inactive.size(), 0.0);
+  for (index_t n = 0; n < batch; ++n)
+    for (index_t v = 0; v < in_voxels; ++v)
+      for (index_t c = 0; c < In; ++c) {
+        const auto i = static_cast<std::size_t>((n * in_voxels + v) * In + c);
+        scale = std::max(scale, double{std::fabs(dx_ref[i])});
+        if (in_mask[static_cast<std::size_t>(n * in_voxels + v)] != 0)
+          worst = std::max(worst, double{std::fabs(dx[i] - dx_ref[i])});
+        else
+          inactive_ref[static_cast<std::size_t>(n * In + c)] += dx_ref[i];
+      }
+  CHECK(worst <= 1e-5 * scale);
+  for (std::size_t i = 0; i < inactive.size(); ++i)
+    CHECK(std::fabs(inactive[i] - inactive_ref[i]) <= 1e-5 * scale * static_cast<double>(in_voxels));
+
+  // Weight gradients of a first layer (binary input, zero background) from dy known only at the
+  // active outputs plus the inactive sums equal those from the full dy.
+  constexpr index_t C1 = 32;
+  const kernels::ConvGeometry g1{1, C1, 9, 8, 10, 7, 6, 8, 3, 1, 0};
+  std::vector<float> x(static_cast<std::size_t>(batch * g1.in_size()), 0.0f);
+  std::vector<kernels::mask_t> x_mask(x.size()), y_mask(static_cast<std::size_t>(batch * g1.out_d * g1.out_h * g1.out_w));
+  for (std::size_t i = 0; i < x.size(); ++i)
+    if (rng.bernoulli(0.03)) x[i] = 1.0f;
+  for (index_t n = 0; n < batch; ++n) {
+    kernels::input_activity(x.data() + n * g1.in_size(), in_voxels, 1, x_mask.data() + n * in_voxels);
+    kernels::conv_activity(x_mask.data() + n * in_voxels, g1.in_d, g1.in_h, g1.in_w, 3, 1, 0,
+                           y_mask.data() + n * g1.out_d * g1.out_h * g1.out_w, g1.out_d, g1.out_h, g1.out_w);
+  }
+  std::vector<float> dy1(static_cast<std::size_t>(batch * g1.out_size()));
+  for (auto& v : dy1) v = static_cast<float>(rng.normal());
+  std::vector<float> dy1_sparse = dy1;
+  std::vector<double> dy1_inactive(static_cast<std::size_t>(batch * C1), 0.0);
+  const index_t out_voxels = g1.out_d * g1.out_h * g1.out_w;
+  for (index_t n = 0; n < batch; ++n)
+    for (index_t v = 0; v < out_voxels; ++v)
+      if (y_mask[static_cast<std::size_t>(n * out_voxels + v)] == 0)
+        for (index_t c = 0; c < C1; ++c) {
+          const auto i = static_cast<std::size_t>((n * out_voxels + v) * C1 + c);
+          dy1_inactive[static_cast<std::size_t>(n * C1 + c)] += dy1[i];
+          dy1_sparse[i] = std::numeric_limits<float>::quiet_NaN();  // must not be read
+        }
+  std::vector<float> dw_ref(static_cast<std::size_t>(27 * C1)), db_ref(C1), dw(dw_ref.size()), db(C1);
+  kernels::conv3d_backward_weights_ref(g1, x.data(), dy1.data(), dw_ref.data(), db_ref.data(), batch);
+  kernels::conv3d_backward_weights<1, C1>(g1, x.data(), dy1_sparse.data(), dw.data(), db.data(), batch, x_mask.data(),
+                                          y_mask.data(), dy1_inactive.data());
+  CHECK(test::norm_relative_error(dw, dw_ref) <= 1e-5);
+  CHECK(test::norm_relative_error(db, db_ref) <= 1e-5);
+}
+
 TEST_CASE("masked conv3d (activity masks) equals the reference on inputs with a constant background") {
   for (index_t pad : {0, 1}) {
     CAPTURE(pad);

@@ -13,6 +13,8 @@ using namespace dvs;
 namespace {
 using SimdExtractor = DVSExtractor<20, 16, 16, 32, 32, 32, 4>;
 using SimdMS2 = MSK_DVS<2, 3, SimdExtractor>;
+// The gradients below the second convolution go through the sparse backward pass.
+static_assert(SimdExtractor::sparse_top_layer == 4);
 
 std::vector<float> sparse_grids(index_t batch, double occupied, std::uint64_t seed) {
   Rng rng(seed);

@@ -17,10 +17,12 @@
 #include <xsimd/xsimd.hpp>
 
 #include "dvs/core/aligned_buffer.hpp"
+#include "dvs/core/assert.hpp"
 #include "dvs/core/thread_pool.hpp"
 #include "dvs/kernels/activity.hpp"
 #include "dvs/kernels/conv3d_ref.hpp"
 #include "dvs/kernels/simd_arch.hpp"
+#include "dvs/kernels/voxel_ops.hpp"
 
 namespace dvs::kernels {
 
@@ -175,9 +177,12 @@ void conv_forward_rows_masked(const ConvGeometry& g, const float* x, const float
 /// dw (+=) over samples [n_begin, n_end): dw[t][ci][o] += sum_p x[p*S - P + t][ci] * dy[p][o].
 /// With a mask (padding 0 only): only active inputs contribute, as x - background, and the
 /// background term background[ci] * sum_p dy[p][o] is added for every tap.
+/// With dy_mask (the sparse backward pass), dy holds values only at the active outputs and
+/// dy_inactive[n][o] is the sum over the others; every output an active input reaches is active.
 template <class Arch, index_t Out, index_t CB>
 void conv_weight_grad_samples(const ConvGeometry& g, const float* x, const float* dy, float* dw, float* db,
-                              index_t n_begin, index_t n_end, const mask_t* in_mask = nullptr) {
+                              index_t n_begin, index_t n_end, const mask_t* in_mask = nullptr,
+                              const mask_t* dy_mask = nullptr, const double* dy_inactive = nullptr) {
   using V = xsimd::batch<float, Arch>;
   constexpr index_t L = static_cast<index_t>(V::size);
   constexpr index_t NV = Out / L;
@@ -186,6 +191,8 @@ void conv_weight_grad_samples(const ConvGeometry& g, const float* x, const float
   std::vector<float> background(static_cast<std::size_t>(ci_n), 0.0f);
   std::vector<float> dy_sum(static_cast<std::size_t>(Out), 0.0f);
   for (index_t n = n_begin; n < n_end; ++n) {
+    if (dy_mask != nullptr)
+      for (index_t o = 0; o < Out; ++o) db[o] += static_cast<float>(dy_inactive[n * Out + o]);
     const mask_t* mask = nullptr;
     if (in_mask != nullptr) {
       const index_t q = first_inactive(in_mask + n * in_voxels, in_voxels);
@@ -194,8 +201,12 @@ void conv_weight_grad_samples(const ConvGeometry& g, const float* x, const float
         std::copy_n(x + (n * in_voxels + q) * ci_n, ci_n, background.begin());
         std::fill(dy_sum.begin(), dy_sum.end(), 0.0f);
         const float* dyn = dy + n * g.out_size();
-        for (index_t v = 0; v < g.out_d * g.out_h * g.out_w; ++v)
-          for (index_t o = 0; o < Out; ++o) dy_sum[static_cast<std::size_t>(o)] += dyn[v * Out + o];
+        const index_t out_voxels = g.out_d * g.out_h * g.out_w;
+        for (index_t v = 0; v < out_voxels; ++v)
+          if (dy_mask == nullptr || dy_mask[n * out_voxels + v] != 0)
+            for (index_t o = 0; o < Out; ++o) dy_sum[static_cast<std::size_t>(o)] += dyn[v * Out + o];
+        if (dy_mask != nullptr)
+          for (index_t o = 0; o < Out; ++o) dy_sum[static_cast<std::size_t>(o)] += static_cast<float>(dy_inactive[n * Out + o]);
         for (index_t t = 0; t < k * k * k; ++t)
           for (index_t ci = 0; ci < ci_n; ++ci)
             for (index_t o = 0; o < Out; ++o)
@@ -205,8 +216,9 @@ void conv_weight_grad_samples(const ConvGeometry& g, const float* x, const float
     for (index_t od = 0; od < g.out_d; ++od)
       for (index_t oh = 0; oh < g.out_h; ++oh) {
         const float* dyrow = dy + ((n * g.out_d + od) * g.out_h + oh) * g.out_w * Out;
+        const mask_t* dy_row_mask = dy_mask != nullptr ? dy_mask + ((n * g.out_d + od) * g.out_h + oh) * g.out_w : nullptr;
         for (index_t ow = 0; ow < g.out_w; ++ow)
-          for (index_t v = 0; v < NV; ++v)
+          for (index_t v = 0; v < NV && (dy_row_mask == nullptr || dy_row_mask[ow] != 0); ++v)
             (V::load_unaligned(db + v * L) + V::load_unaligned(dyrow + ow * Out + v * L)).store_unaligned(db + v * L);
         for (index_t kd = 0; kd < k; ++kd) {
           const index_t id = od * s - p + kd;
@@ -342,11 +354,56 @@ void conv3d_backward_data(const ConvGeometry& g, const float* dy, const float* w
   }
 }
 
+/// The sparse backward pass's input gradient (stride 1, padding 0): dx = conv^T(dy, w) at the
+/// input voxels in_mask marks active (0 written elsewhere), and dx_inactive[n][i] = the sum of
+/// the true dx over the inactive ones. Every dy[p] reaches all K^3 inputs of its window, so
+/// sum over all inputs of dx[.][i] = sum_o (sum_p dy[p][o]) (sum_t w[t][i][o]); the inactive
+/// part is that minus the active sum.
+template <index_t In, index_t Out, class Arch = arch_for<In>>
+void conv3d_backward_data_masked(const ConvGeometry& g, const float* dy, const float* w, float* dx, index_t batch,
+                                 const mask_t* in_mask, double* dx_inactive) {
+  static_assert(conv_fast_channels<Arch>(In) && vector_channels<Out>,
+                "the sparse backward pass needs SIMD-friendly channel counts (Sequential checks)");
+  DVS_ASSERT(g.stride == 1 && g.pad == 0);
+  const index_t k = g.kernel, taps = k * k * k;
+  std::vector<float> flipped(static_cast<std::size_t>(taps * In * Out));
+  for (index_t t = 0; t < taps; ++t)
+    for (index_t i = 0; i < In; ++i)
+      for (index_t o = 0; o < Out; ++o) flipped[((taps - 1 - t) * Out + o) * In + i] = w[(t * In + i) * Out + o];
+  const std::vector<float> zeros(static_cast<std::size_t>(batch * In), 0.0f);
+  const std::vector<char> all_masked(static_cast<std::size_t>(batch), 1);
+  const ConvGeometry back{Out, In, g.out_d, g.out_h, g.out_w, g.in_d, g.in_h, g.in_w, k, 1, k - 1};
+  parallel_for(batch * back.out_d * back.out_h, [&](index_t begin, index_t end, int) {
+    detail::conv_forward_rows_masked<Arch, In>(back, dy, flipped.data(), zeros.data(), dx, begin, end, in_mask, zeros,
+                                               all_masked);
+  });
+  std::vector<double> tap_sum(static_cast<std::size_t>(In * Out), 0.0);
+  for (index_t t = 0; t < taps; ++t)
+    for (index_t i = 0; i < In * Out; ++i) tap_sum[static_cast<std::size_t>(i)] += w[t * In * Out + i];
+  const index_t in_voxels = g.in_d * g.in_h * g.in_w, out_voxels = g.out_d * g.out_h * g.out_w;
+  parallel_for(batch, [&](index_t first, index_t last, int) {
+    double dy_total[Out], dx_active[In];
+    for (index_t n = first; n < last; ++n) {
+      sample_sums<Out>(dy + n * out_voxels * Out, nullptr, out_voxels, dy_total);
+      sample_sums<In>(dx + n * in_voxels * In, nullptr, in_voxels, dx_active);  // zeros elsewhere
+      for (index_t i = 0; i < In; ++i) {
+        double total = 0.0;
+        for (index_t o = 0; o < Out; ++o) total += tap_sum[static_cast<std::size_t>(i * Out + o)] * dy_total[o];
+        dx_inactive[n * In + i] = total - dx_active[i];
+      }
+    }
+  });
+}
+
 /// dw, db = weight and bias gradients (overwritten), as conv3d_backward_weights_ref.
 /// With in_mask (padding 0 only; ignored otherwise) only the active inputs are visited.
+/// With dy_mask and dy_inactive (the sparse backward pass; needs in_mask and padding 0), dy holds
+/// values only at the active outputs and dy_inactive[n][o] sums it over the others.
 template <index_t In, index_t Out, class Arch = arch_for<Out>>
 void conv3d_backward_weights(const ConvGeometry& g, const float* x, const float* dy, float* dw, float* db,
-                             index_t batch, const mask_t* in_mask = nullptr) {
+                             index_t batch, const mask_t* in_mask = nullptr, const mask_t* dy_mask = nullptr,
+                             const double* dy_inactive = nullptr) {
+  DVS_ASSERT(dy_mask == nullptr || (in_mask != nullptr && g.pad == 0 && conv_fast_channels<Arch>(Out)));
   if constexpr (!conv_fast_channels<Arch>(Out)) {
     conv3d_backward_weights_ref(g, x, dy, dw, db, batch);
   } else {
@@ -359,7 +416,7 @@ void conv3d_backward_weights(const ConvGeometry& g, const float* x, const float*
     parallel_for(batch, [&](index_t begin, index_t end, int thread) {
       float* mine = partial[static_cast<std::size_t>(thread)].data();
       detail::conv_weight_grad_samples<Arch, Out, CB>(g, x, dy, mine, mine + count, begin, end,
-                                                      g.pad == 0 ? in_mask : nullptr);
+                                                      g.pad == 0 ? in_mask : nullptr, dy_mask, dy_inactive);
     });
     std::copy(partial[0].begin(), partial[0].begin() + count, dw);
     std::copy(partial[0].begin() + count, partial[0].end(), db);

@@ -7,6 +7,10 @@
 /// compiler must assume may alias, so it leaves them scalar; these passes are memory-bound and
 /// should run at memory speed. Channel counts the vectors do not tile take the reference.
 ///
+/// Masks: the backward passes take an optional activity mask (activity.hpp, one byte per voxel);
+/// with one they touch only the active voxels (the sparse backward pass, see Sequential), and
+/// the `_ref` versions do the same.
+///
 /// Threading: the `count`-voxel passes split voxels into chunks_for(count) contiguous chunks
 /// (channel_ops.hpp), sums are combined in chunk order; the `sample_*` passes are serial (the SE
 /// layer threads over samples). Sums: float vectors over sum_block voxels, flushed into double.
@@ -15,6 +19,7 @@
 
 #include <xsimd/xsimd.hpp>
 
+#include "dvs/kernels/activity.hpp"
 #include "dvs/kernels/channel_ops.hpp"
 #include "dvs/kernels/simd_arch.hpp"
 
@@ -26,9 +31,10 @@ using channel_batch = xsimd::batch<float, arch_for<C>>;
 namespace detail {
 
 /// out[s * C + c] += sums over voxels [begin, end) of what body(at, c, acc) adds into acc(s),
-/// for the vector of channels [c, c + lanes) at element `at`.
+/// for the vector of channels [c, c + lanes) at element `at`; voxels a non-null mask marks
+/// inactive (0) are skipped.
 template <index_t C, index_t S, class Body>
-void vector_sums_range(index_t begin, index_t end, double* out, Body&& body) {
+void vector_sums_range(index_t begin, index_t end, double* out, Body&& body, const mask_t* mask = nullptr) {
   using V = channel_batch<C>;
   constexpr index_t L = static_cast<index_t>(V::size), NV = C / L;
   for (index_t block = begin; block < end; block += sum_block) {
@@ -36,8 +42,10 @@ void vector_sums_range(index_t begin, index_t end, double* out, Body&& body) {
     for (auto& row : acc)
       for (auto& a : row) a = V(0.0f);
     const index_t stop = std::min(end, block + sum_block);
-    for (index_t v = block; v < stop; ++v)
+    for (index_t v = block; v < stop; ++v) {
+      if (mask != nullptr && mask[v] == 0) continue;
       for (index_t j = 0; j < NV; ++j) body(v * C + j * L, j * L, [&](index_t s) -> V& { return acc[s][j]; });
+    }
     alignas(64) float lanes[L];
     for (index_t s = 0; s < S; ++s)
       for (index_t j = 0; j < NV; ++j) {
@@ -49,35 +57,37 @@ void vector_sums_range(index_t begin, index_t end, double* out, Body&& body) {
 
 /// vector_sums_range over [0, count) in chunks, combined in chunk order; out is overwritten.
 template <index_t C, index_t S, class Body>
-void vector_sums(index_t count, double* out, Body&& body) {
+void vector_sums(index_t count, double* out, Body&& body, const mask_t* mask = nullptr) {
   const int chunks = chunks_for(count);
   std::fill(out, out + S * C, 0.0);
   if (chunks == 1) {
-    vector_sums_range<C, S>(0, count, out, body);
+    vector_sums_range<C, S>(0, count, out, body, mask);
     return;
   }
   std::vector<double> partial(static_cast<std::size_t>(chunks * S * C), 0.0);
   parallel_for(chunks, [&](index_t first, index_t last, int) {
     for (index_t chunk = first; chunk < last; ++chunk)
       vector_sums_range<C, S>(count * chunk / chunks, count * (chunk + 1) / chunks, partial.data() + chunk * S * C,
-                              body);
+                              body, mask);
   });
   for (int chunk = 0; chunk < chunks; ++chunk)
     for (index_t i = 0; i < S * C; ++i) out[i] += partial[static_cast<std::size_t>(chunk * S * C + i)];
 }
 
-/// body(at, c) for every channel vector of voxels [begin, end).
+/// body(at, c) for every channel vector of voxels [begin, end) (the active ones under a mask).
 template <index_t C, class Body>
-void vector_range(index_t begin, index_t end, Body&& body) {
+void vector_range(index_t begin, index_t end, Body&& body, const mask_t* mask = nullptr) {
   constexpr index_t L = static_cast<index_t>(channel_batch<C>::size);
-  for (index_t v = begin; v < end; ++v)
+  for (index_t v = begin; v < end; ++v) {
+    if (mask != nullptr && mask[v] == 0) continue;
     for (index_t c = 0; c < C; c += L) body(v * C + c, c);
+  }
 }
 
 /// vector_range over [0, count), threaded.
 template <index_t C, class Body>
-void for_vectors(index_t count, Body&& body) {
-  for_voxels(count, [&](index_t begin, index_t end, int) { vector_range<C>(begin, end, body); });
+void for_vectors(index_t count, Body&& body, const mask_t* mask = nullptr) {
+  for_voxels(count, [&](index_t begin, index_t end, int) { vector_range<C>(begin, end, body, mask); });
 }
 
 template <bool Overwrite, class V>
@@ -132,33 +142,36 @@ void affine(const float* x, float* y, index_t count, const float* scale, const f
 
 /// sums[c] = sum dy, sums[C + c] = sum dy * (x - mean[c]) (reference).
 template <index_t C>
-void dy_moments_ref(const float* x, const float* dy, index_t count, const float* mean, double* sums) {
-  channel_reduce(count, C, sums, [&](index_t v, index_t c) { return double{dy[v * C + c]}; });
+void dy_moments_ref(const float* x, const float* dy, index_t count, const float* mean, double* sums,
+                    const mask_t* mask = nullptr) {
+  const auto on = [&](index_t v) { return mask == nullptr || mask[v] != 0; };
+  channel_reduce(count, C, sums, [&](index_t v, index_t c) { return on(v) ? double{dy[v * C + c]} : 0.0; });
   channel_reduce(count, C, sums + C, [&](index_t v, index_t c) {
-    return double{dy[v * C + c]} * (double{x[v * C + c]} - mean[c]);
+    return on(v) ? double{dy[v * C + c]} * (double{x[v * C + c]} - mean[c]) : 0.0;
   });
 }
 
 template <index_t C>
-void dy_moments(const float* x, const float* dy, index_t count, const float* mean, double* sums) {
+void dy_moments(const float* x, const float* dy, index_t count, const float* mean, double* sums,
+                const mask_t* mask = nullptr) {
   if constexpr (!vector_channels<C>) {
-    dy_moments_ref<C>(x, dy, count, mean, sums);
+    dy_moments_ref<C>(x, dy, count, mean, sums, mask);
   } else {
     using V = channel_batch<C>;
     detail::vector_sums<C, 2>(count, sums, [&](index_t at, index_t c, auto&& acc) {
       const V g = V::load_unaligned(dy + at);
       acc(0) += g;
       acc(1) = xsimd::fma(g, V::load_unaligned(x + at) - V::load_unaligned(mean + c), acc(1));
-    });
+    }, mask);
   }
 }
 
 /// dx (+)= a[c] * dy + b[c] * x + d[c] (reference).
 template <index_t C>
 void bn_input_gradient_ref(const float* x, const float* dy, float* dx, index_t count, const float* a, const float* b,
-                           const float* d, bool overwrite) {
+                           const float* d, bool overwrite, const mask_t* mask = nullptr) {
   for (index_t v = 0; v < count; ++v)
-    for (index_t c = 0; c < C; ++c) {
+    for (index_t c = 0; c < C && (mask == nullptr || mask[v] != 0); ++c) {
       const float g = a[c] * dy[v * C + c] + b[c] * x[v * C + c] + d[c];
       dx[v * C + c] = overwrite ? g : dx[v * C + c] + g;
     }
@@ -166,9 +179,9 @@ void bn_input_gradient_ref(const float* x, const float* dy, float* dx, index_t c
 
 template <index_t C>
 void bn_input_gradient(const float* x, const float* dy, float* dx, index_t count, const float* a, const float* b,
-                       const float* d, bool overwrite) {
+                       const float* d, bool overwrite, const mask_t* mask = nullptr) {
   if constexpr (!vector_channels<C>) {
-    bn_input_gradient_ref<C>(x, dy, dx, count, a, b, d, overwrite);
+    bn_input_gradient_ref<C>(x, dy, dx, count, a, b, d, overwrite, mask);
   } else {
     using V = channel_batch<C>;
     with_flag(overwrite, [&]<bool Overwrite>() {
@@ -176,7 +189,7 @@ void bn_input_gradient(const float* x, const float* dy, float* dx, index_t count
         const V g = xsimd::fma(V::load_unaligned(a + c), V::load_unaligned(dy + at),
                                xsimd::fma(V::load_unaligned(b + c), V::load_unaligned(x + at), V::load_unaligned(d + c)));
         detail::put<Overwrite>(dx + at, g);
-      });
+      }, mask);
     });
   }
 }
@@ -210,14 +223,15 @@ void prelu(const float* x, float* y, index_t count, const float* slope) {
 /// null (reference).
 template <index_t C>
 void prelu_backward_ref(const float* x, const float* dy, float* dx, index_t count, const float* slope,
-                        double* slope_grad, bool overwrite) {
+                        double* slope_grad, bool overwrite, const mask_t* mask = nullptr) {
+  const auto on = [&](index_t v) { return mask == nullptr || mask[v] != 0; };
   channel_reduce(count, C, slope_grad, [&](index_t v, index_t c) {
     const index_t i = v * C + c;
-    return x[i] > 0.0f ? 0.0 : double{dy[i]} * x[i];
+    return x[i] > 0.0f || !on(v) ? 0.0 : double{dy[i]} * x[i];
   });
   if (dx == nullptr) return;
   for (index_t v = 0; v < count; ++v)
-    for (index_t c = 0; c < C; ++c) {
+    for (index_t c = 0; c < C && on(v); ++c) {
       const index_t i = v * C + c;
       const float g = x[i] > 0.0f ? dy[i] : slope[c] * dy[i];
       dx[i] = overwrite ? g : dx[i] + g;
@@ -226,9 +240,9 @@ void prelu_backward_ref(const float* x, const float* dy, float* dx, index_t coun
 
 template <index_t C>
 void prelu_backward(const float* x, const float* dy, float* dx, index_t count, const float* slope, double* slope_grad,
-                    bool overwrite) {
+                    bool overwrite, const mask_t* mask = nullptr) {
   if constexpr (!vector_channels<C>) {
-    prelu_backward_ref<C>(x, dy, dx, count, slope, slope_grad, overwrite);
+    prelu_backward_ref<C>(x, dy, dx, count, slope, slope_grad, overwrite, mask);
   } else {
     using V = channel_batch<C>;
     // One pass for both: the slope gradient's sum and dx.
@@ -239,7 +253,7 @@ void prelu_backward(const float* x, const float* dy, float* dx, index_t count, c
           const auto positive = xv > V(0.0f);
           acc(0) += xsimd::select(positive, V(0.0f), g * xv);
           if constexpr (WantDx) detail::put<Overwrite>(dx + at, xsimd::select(positive, g, g * V::load_unaligned(slope + c)));
-        });
+        }, mask);
       });
     });
   }
@@ -249,43 +263,49 @@ void prelu_backward(const float* x, const float* dy, float* dx, index_t count, c
 
 /// sums[c] = sum over voxels of a * b, or of a alone when b is null (reference).
 template <index_t C>
-void sample_sums_ref(const float* a, const float* b, index_t voxels, double* sums) {
+void sample_sums_ref(const float* a, const float* b, index_t voxels, double* sums, const mask_t* mask = nullptr) {
   std::fill(sums, sums + C, 0.0);
   for (index_t v = 0; v < voxels; ++v)
-    for (index_t c = 0; c < C; ++c) sums[c] += b == nullptr ? double{a[v * C + c]} : double{a[v * C + c]} * b[v * C + c];
+    for (index_t c = 0; c < C && (mask == nullptr || mask[v] != 0); ++c) sums[c] += b == nullptr ? double{a[v * C + c]} : double{a[v * C + c]} * b[v * C + c];
 }
 
 /// sums[c] = sum over voxels of a (b null) or of a * b.
 template <index_t C>
-void sample_sums(const float* a, const float* b, index_t voxels, double* sums) {
+void sample_sums(const float* a, const float* b, index_t voxels, double* sums, const mask_t* mask = nullptr) {
   if constexpr (!vector_channels<C>) {
-    sample_sums_ref<C>(a, b, voxels, sums);
+    sample_sums_ref<C>(a, b, voxels, sums, mask);
   } else {
     using V = channel_batch<C>;
     std::fill(sums, sums + C, 0.0);
     if (b == nullptr)
-      detail::vector_sums_range<C, 1>(0, voxels, sums, [&](index_t at, index_t, auto&& acc) { acc(0) += V::load_unaligned(a + at); });
+      detail::vector_sums_range<C, 1>(
+          0, voxels, sums, [&](index_t at, index_t, auto&& acc) { acc(0) += V::load_unaligned(a + at); }, mask);
     else
-      detail::vector_sums_range<C, 1>(0, voxels, sums, [&](index_t at, index_t, auto&& acc) {
-        acc(0) = xsimd::fma(V::load_unaligned(a + at), V::load_unaligned(b + at), acc(0));
-      });
+      detail::vector_sums_range<C, 1>(
+          0, voxels, sums,
+          [&](index_t at, index_t, auto&& acc) {
+            acc(0) = xsimd::fma(V::load_unaligned(a + at), V::load_unaligned(b + at), acc(0));
+          },
+          mask);
   }
 }
 
 /// y (+)= x * scale[c] + offset[c], offset may be null (reference).
 template <index_t C>
-void sample_scale_ref(const float* x, float* y, index_t voxels, const float* scale, const float* offset, bool overwrite) {
+void sample_scale_ref(const float* x, float* y, index_t voxels, const float* scale, const float* offset, bool overwrite,
+                      const mask_t* mask = nullptr) {
   for (index_t v = 0; v < voxels; ++v)
-    for (index_t c = 0; c < C; ++c) {
+    for (index_t c = 0; c < C && (mask == nullptr || mask[v] != 0); ++c) {
       const float g = x[v * C + c] * scale[c] + (offset == nullptr ? 0.0f : offset[c]);
       y[v * C + c] = overwrite ? g : y[v * C + c] + g;
     }
 }
 
 template <index_t C>
-void sample_scale(const float* x, float* y, index_t voxels, const float* scale, const float* offset, bool overwrite) {
+void sample_scale(const float* x, float* y, index_t voxels, const float* scale, const float* offset, bool overwrite,
+                  const mask_t* mask = nullptr) {
   if constexpr (!vector_channels<C>) {
-    sample_scale_ref<C>(x, y, voxels, scale, offset, overwrite);
+    sample_scale_ref<C>(x, y, voxels, scale, offset, overwrite, mask);
   } else {
     using V = channel_batch<C>;
     alignas(64) float zeros[C] = {};
@@ -293,8 +313,21 @@ void sample_scale(const float* x, float* y, index_t voxels, const float* scale, 
     with_flag(overwrite, [&]<bool Overwrite>() {
       detail::vector_range<C>(0, voxels, [&](index_t at, index_t c) {
         detail::put<Overwrite>(y + at, xsimd::fma(V::load_unaligned(x + at), V::load_unaligned(scale + c), V::load_unaligned(add + c)));
-      });
+      }, mask);
     });
+  }
+}
+
+/// For the sparse backward pass: per sample, the value of x at its first inactive voxel (the
+/// background; zeros when every voxel is active) and the number of inactive voxels.
+template <index_t C>
+void sample_backgrounds(const float* x, const mask_t* mask, index_t batch, index_t voxels, float* background,
+                        index_t* inactive) {
+  for (index_t n = 0; n < batch; ++n) {
+    const mask_t* m = mask + n * voxels;
+    const index_t q = first_inactive(m, voxels);
+    inactive[n] = static_cast<index_t>(std::count(m, m + voxels, mask_t{0}));
+    for (index_t c = 0; c < C; ++c) background[n * C + c] = q < 0 ? 0.0f : x[(n * voxels + q) * C + c];
   }
 }
 

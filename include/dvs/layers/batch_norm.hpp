@@ -31,6 +31,7 @@ struct BatchNormLayer : LayerBase<In, In> {
   static constexpr std::string_view name = "bn";
   static constexpr Activity activity = Activity::keeps;
   static constexpr bool can_overwrite_dx = true;
+  static constexpr bool sparse_backward = true;
   static constexpr double eps = 1e-5;
   static constexpr double momentum = 0.1;
 
@@ -87,7 +88,24 @@ struct BatchNormLayer : LayerBase<In, In> {
     const index_t count = ctx.batch * In::voxels;
     // One pass: sum dy and sum dy * (x - mean); dgamma = inv_std * the second.
     double sums[2 * C];
-    kernels::dy_moments<C>(x, dy, count, mean, sums);
+    const bool sparse = ctx.dy_inactive != nullptr;
+    std::vector<float> background;
+    std::vector<index_t> inactive;
+    if (sparse) {
+      // Inactive voxels hold the background x of their sample: add their sums analytically.
+      background.resize(static_cast<std::size_t>(ctx.batch * C));
+      inactive.resize(static_cast<std::size_t>(ctx.batch));
+      kernels::sample_backgrounds<C>(x, ctx.in_mask, ctx.batch, In::voxels, background.data(), inactive.data());
+      kernels::dy_moments<C>(x, dy, count, mean, sums, ctx.in_mask);
+      for (index_t n = 0; n < ctx.batch; ++n)
+        for (index_t c = 0; c < C; ++c) {
+          const double s = ctx.dy_inactive[n * C + c];
+          sums[c] += s;
+          sums[C + c] += s * (double{background[static_cast<std::size_t>(n * C + c)]} - mean[c]);
+        }
+    } else {
+      kernels::dy_moments<C>(x, dy, count, mean, sums);
+    }
     double dgamma[C], dbeta[C];
     for (index_t c = 0; c < C; ++c) {
       dbeta[c] = sums[c];
@@ -108,7 +126,13 @@ struct BatchNormLayer : LayerBase<In, In> {
       b[c] = train ? static_cast<float>(-k * mean_dy_xhat * inv_std[c]) : 0.0f;
       d[c] = train ? static_cast<float>(-k * mean_dy + k * mean_dy_xhat * inv_std[c] * mean[c]) : 0.0f;
     }
-    kernels::bn_input_gradient<C>(x, dy, dx, count, a, b, d, ctx.overwrite_dx);
+    kernels::bn_input_gradient<C>(x, dy, dx, count, a, b, d, ctx.overwrite_dx, sparse ? ctx.in_mask : nullptr);
+    if (sparse)
+      for (index_t n = 0; n < ctx.batch; ++n)
+        for (index_t c = 0; c < C; ++c)
+          ctx.dx_inactive[n * C + c] = a[c] * ctx.dy_inactive[n * C + c] +
+                                       (double{b[c]} * background[static_cast<std::size_t>(n * C + c)] + d[c]) *
+                                           static_cast<double>(inactive[static_cast<std::size_t>(n)]);
   }
 
   static void describe(TensorList& list) {

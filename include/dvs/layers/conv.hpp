@@ -70,12 +70,32 @@ struct ConvLayer
       kernels::conv3d_forward<Out>(geometry, x, params, params + weight_count, y, ctx.batch);
   }
 
+  /// Roles in Sequential's sparse backward pass (LayerContext::dy_inactive): as its first layer
+  /// (dy sparse, no dx) and as the convolution that starts it (dx sparse).
+  static constexpr bool sparse_bottom = P == 0 && kernels::conv_fast_channels<kernels::arch_for<Out>>(Out);
+  static constexpr bool sparse_top =
+      S == 1 && P == 0 && kernels::conv_fast_channels<kernels::arch_for<In::channels>>(In::channels) &&
+      kernels::vector_channels<Out>;
+
   static void backward(const float* x, const float*, const float* dy, float* dx, const float* params,
                        float* dparams, const LayerContext& ctx) {
-    kernels::conv3d_backward_weights<In::channels, Out>(geometry, x, dy, dparams, dparams + weight_count, ctx.batch,
-                                                        ctx.in_mask);
-    if (dx != nullptr)
-      kernels::conv3d_backward_data<In::channels, Out>(geometry, dy, params, dx, ctx.batch, ctx.overwrite_dx);
+    const bool sparse_dy = ctx.dy_inactive != nullptr;
+    if constexpr (sparse_bottom)
+      kernels::conv3d_backward_weights<In::channels, Out>(geometry, x, dy, dparams, dparams + weight_count,
+                                                          ctx.batch, ctx.in_mask, sparse_dy ? ctx.out_mask : nullptr,
+                                                          ctx.dy_inactive);
+    else
+      kernels::conv3d_backward_weights<In::channels, Out>(geometry, x, dy, dparams, dparams + weight_count,
+                                                          ctx.batch, ctx.in_mask);
+    if (dx == nullptr) return;
+    if constexpr (sparse_top) {
+      if (ctx.dx_inactive != nullptr) {
+        kernels::conv3d_backward_data_masked<In::channels, Out>(geometry, dy, params, dx, ctx.batch, ctx.in_mask,
+                                                                ctx.dx_inactive);
+        return;
+      }
+    }
+    kernels::conv3d_backward_data<In::channels, Out>(geometry, dy, params, dx, ctx.batch, ctx.overwrite_dx);
   }
 
   /// PyTorch [o][i][kd][kh][kw] -> dvs [kd][kh][kw][i][o].

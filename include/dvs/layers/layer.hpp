@@ -62,6 +62,12 @@ struct LayerContext {
   const std::uint8_t* out_mask = nullptr;
   /// dx holds garbage: write it rather than add into it (only for layers with can_overwrite_dx).
   bool overwrite_dx = false;
+  /// The sparse backward pass (Sequential, for the layers under the second convolution): dy (and
+  /// the dx written) hold values only at the voxels in_mask marks active; what the inactive
+  /// voxels carry travels as one sum per sample and channel: dy_inactive [batch][out channels]
+  /// in, dx_inactive [batch][in channels] out. Null outside that pass.
+  const double* dy_inactive = nullptr;
+  double* dx_inactive = nullptr;
 };
 
 /// One named tensor of a layer, as PyTorch sees it.

@@ -34,6 +34,7 @@ struct SELayer : LayerBase<In, In> {
   static constexpr std::string_view name = "se";
   static constexpr Activity activity = Activity::keeps;
   static constexpr bool can_overwrite_dx = true;
+  static constexpr bool sparse_backward = true;
 
   static void init(float* params, float*, Rng& rng) {
     init_uniform_fan_in(params + w1, H * C, C, rng);
@@ -97,7 +98,18 @@ struct SELayer : LayerBase<In, In> {
       const float* pooled = reinterpret_cast<const float*>(ctx.workspace) + n * floats_per_sample;
       const float* z = pooled + C;
       const float* s = z + H;
-      kernels::sample_sums<C>(dyn, xn, In::voxels, ds.data());
+      const bool sparse = ctx.dy_inactive != nullptr;
+      const kernels::mask_t* mask = sparse ? ctx.in_mask + n * In::voxels : nullptr;
+      float background[C];
+      index_t inactive = 0;
+      if (sparse) {
+        // Inactive voxels hold the sample's background x: their part of ds is background * sum dy.
+        kernels::sample_backgrounds<C>(xn, mask, 1, In::voxels, background, &inactive);
+        kernels::sample_sums<C>(dyn, xn, In::voxels, ds.data(), mask);
+        for (index_t c = 0; c < C; ++c) ds[c] += double{background[c]} * ctx.dy_inactive[n * C + c];
+      } else {
+        kernels::sample_sums<C>(dyn, xn, In::voxels, ds.data());
+      }
       for (index_t c = 0; c < C; ++c) du[c] = ds[c] * s[c] * (1.0 - s[c]);
       std::fill(da.begin(), da.end(), 0.0);
       for (index_t c = 0; c < C; ++c) {
@@ -120,7 +132,11 @@ struct SELayer : LayerBase<In, In> {
         for (index_t h = 0; h < H; ++h) acc += dz[h] * params[w1 + h * C + c];
         dpooled[c] = static_cast<float>(acc / In::voxels);
       }
-      kernels::sample_scale<C>(dyn, dxn, In::voxels, s, dpooled, ctx.overwrite_dx);
+      kernels::sample_scale<C>(dyn, dxn, In::voxels, s, dpooled, ctx.overwrite_dx, mask);
+      if (sparse)
+        for (index_t c = 0; c < C; ++c)
+          ctx.dx_inactive[n * C + c] =
+              double{s[c]} * ctx.dy_inactive[n * C + c] + double{dpooled[c]} * static_cast<double>(inactive);
     }
   }
 

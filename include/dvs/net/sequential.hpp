@@ -23,6 +23,7 @@
 #include <tuple>
 #include <type_traits>
 #include <utility>
+#include <vector>
 
 #include "dvs/core/aligned_buffer.hpp"
 #include "dvs/core/assert.hpp"
@@ -183,6 +184,28 @@ class Sequential {
       if (out_masks[i] == static_cast<index_t>(i)) return true;
     return false;
   }();
+  /// The sparse backward pass. Under the second convolution of a network whose first layer is a
+  /// convolution fed by the input mask, every gradient is needed only where that layer's output
+  /// mask is active: inactive voxels hold one activation per (sample, channel), so the parameter
+  /// gradients need only the sum of dy over them, and the first layer needs no input gradient.
+  /// From that convolution (sparse_top_layer) down to the first, gradients are computed at the
+  /// active voxels only, with the inactive sums carried beside them (LayerContext::dy_inactive);
+  /// the layers in between must be per-voxel layers that support it. -1: no such structure.
+  static constexpr auto sparse_roles = detail::per_layer<layers>([]<class L>() -> index_t {
+    index_t roles = 0;
+    if constexpr (requires { L::sparse_backward; }) roles |= L::sparse_backward ? 1 : 0;
+    if constexpr (requires { L::sparse_top; }) roles |= L::sparse_top ? 2 : 0;
+    if constexpr (requires { L::sparse_bottom; }) roles |= L::sparse_bottom ? 4 : 0;
+    return roles;
+  });
+  static constexpr index_t sparse_top_layer = [] {
+    if (!uses_masks || out_masks[0] != 0 || (sparse_roles[0] & 4) == 0) return index_t{-1};
+    for (std::size_t i = 1; i < sparse_roles.size(); ++i) {
+      if ((sparse_roles[i] & 2) != 0) return static_cast<index_t>(i);
+      if ((sparse_roles[i] & 1) == 0 || out_masks[i] != 0) return index_t{-1};
+    }
+    return index_t{-1};
+  }();
   static constexpr index_t num_params = param_offsets.back();
   static constexpr index_t num_state = state_offsets.back();
   static constexpr index_t max_size = std::max(*std::max_element(out_sizes.begin(), out_sizes.end()), in_shape::size);
@@ -253,8 +276,17 @@ class Sequential {
   /// adds the input gradient into `din` unless it is null. Needs the arena of the forward pass.
   static void backward(const float* input, const float* dout, float* din, float* grads, const Run& run) {
     const ArenaPlan plan = arena_plan(run.batch);
+    // Per (sample, channel) sums over the inactive voxels for the sparse backward pass, alternating
+    // like the gradient buffers; empty when the pass is not used.
+    std::array<std::vector<double>, 2> inactive;
+    if (sparse_top_layer > 0 && run.sparse && din == nullptr) {
+      index_t channels = 0;
+      for (index_t i = 0; i < sparse_top_layer; ++i)
+        channels = std::max(channels, out_sizes[static_cast<std::size_t>(i)] / out_voxels[static_cast<std::size_t>(i)]);
+      for (auto& sums : inactive) sums.resize(static_cast<std::size_t>(run.batch * channels));
+    }
     [&]<std::size_t... I>(std::index_sequence<I...>) {
-      (backward_one<sizeof...(Specs) - 1 - I>(input, dout, din, grads, plan, run), ...);
+      (backward_one<sizeof...(Specs) - 1 - I>(input, dout, din, grads, plan, run, inactive), ...);
     }(std::make_index_sequence<sizeof...(Specs)>{});
   }
 
@@ -334,13 +366,18 @@ class Sequential {
 
   template <std::size_t I>
   static void backward_one(const float* input, const float* dout, float* din, float* grads, const ArenaPlan& plan,
-                           const Run& run) {
+                           const Run& run, std::array<std::vector<double>, 2>& inactive) {
     const float* x = I == 0 ? input : reinterpret_cast<const float*>(at(run, plan.output[I - 1]));
     const auto* y = reinterpret_cast<const float*>(at(run, plan.output[I]));
     const float* dy =
         I + 1 == sizeof...(Specs) ? dout : reinterpret_cast<const float*>(at(run, plan.gradient[(I + 1) % 2]));
     float* dx = nullptr;
     LayerContext ctx = context<I>(plan, run);
+    const bool sparse_pass = static_cast<index_t>(I) <= sparse_top_layer && !inactive[0].empty();
+    if (sparse_pass) {
+      if (static_cast<index_t>(I) < sparse_top_layer) ctx.dy_inactive = inactive[(I + 1) % 2].data();
+      if (I > 0) ctx.dx_inactive = inactive[I % 2].data();
+    }
     if constexpr (I == 0) {
       dx = din;
     } else {
