@@ -2,12 +2,23 @@
 // (`*_train`: forward, cross-entropy, backward, Adam), in samples per second, on grids voxelized
 // from the synthetic street (the `occupancy` counter says how full they are).
 #include <benchmark/benchmark.h>
+#include <sys/resource.h>
 
 #include "dvs/net/models.hpp"
 #include "dvs/net/trainer.hpp"
 #include "net_grids.hpp"
 
 namespace {
+
+// Activation memory of the batch (exact) and the process's peak resident set so far (run one
+// benchmark alone, e.g. --benchmark_filter=MS3_train/64, for its own peak).
+template <class Arch>
+void memory_counters(benchmark::State& state, dvs::index_t batch) {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  state.counters["arena_MB"] = static_cast<double>(dvs::Network<Arch>::arena_bytes(batch)) / 1e6;
+  state.counters["peak_rss_MB"] = static_cast<double>(usage.ru_maxrss) * 1024.0 / 1e6;  // ru_maxrss is in KiB
+}
 
 template <class Arch>
 std::vector<float> voxel_sizes() {
@@ -27,6 +38,7 @@ void infer(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(net.forward(input.grids.data(), batch, dvs::Mode::eval));
   state.counters["samples_per_s"] = benchmark::Counter(static_cast<double>(batch), benchmark::Counter::kIsIterationInvariantRate);
   state.counters["occupancy"] = input.occupancy;
+  memory_counters<Arch>(state, batch);
 }
 
 template <class Arch, bool Sparse = true>
@@ -42,6 +54,7 @@ void train(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(trainer.train_step(input.grids.data(), labels.data(), batch));
   state.counters["samples_per_s"] = benchmark::Counter(static_cast<double>(batch), benchmark::Counter::kIsIterationInvariantRate);
   state.counters["occupancy"] = input.occupancy;
+  memory_counters<Arch>(state, batch);
 }
 
 void MS1_infer(benchmark::State& s) { infer<dvs::MS1_DVS<9>>(s); }

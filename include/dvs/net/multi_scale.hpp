@@ -36,15 +36,19 @@ class MultiScale {
   static constexpr index_t num_params = head_offset + head::num_params;
   static constexpr index_t num_state = K * extractor_state;
 
+  /// Each extractor keeps its own activations; the backward ping-pong buffers are shared (the
+  /// scales' backward passes run one after the other), which saves K - 1 of them.
   struct ArenaPlan {
-    index_t extractor_bytes = 0;  ///< one extractor's arena
-    index_t concat = 0, concat_grad = 0, scale_grad = 0, output = 0, total = 0;
+    index_t extractor_bytes = 0;  ///< one extractor's arena, without its gradient buffers
+    index_t gradients = 0, concat = 0, concat_grad = 0, scale_grad = 0, output = 0, total = 0;
   };
   static constexpr ArenaPlan arena_plan(index_t batch) {
     ArenaPlan plan;
     const auto floats = [](index_t n) { return detail::align_bytes(n * static_cast<index_t>(sizeof(float))); };
-    plan.extractor_bytes = Extractor::arena_bytes(batch);
+    plan.extractor_bytes = Extractor::arena_bytes(batch, false);
     index_t at = K * plan.extractor_bytes;
+    plan.gradients = at;
+    at += Extractor::gradient_bytes(batch);
     plan.concat = at;
     at += floats(batch * K * features);
     plan.concat_grad = at;
@@ -119,6 +123,7 @@ class MultiScale {
     r.params = run.params + k * extractor_params;
     r.state = run.state + k * extractor_state;
     r.arena = run.arena + k * plan.extractor_bytes;
+    r.gradients = run.arena + plan.gradients;
     r.seed = run.seed ^ (0xA0761D6478BD642FULL * static_cast<std::uint64_t>(k + 1));
     return r;
   }

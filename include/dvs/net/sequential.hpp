@@ -50,6 +50,10 @@ struct Run {
   /// Use activity masks (kernels/activity.hpp) to skip the empty parts of sparse grids; the
   /// results are the dense path's to float rounding.
   bool sparse = true;
+  /// Where the two backward ping-pong buffers live (gradient_bytes(batch) bytes); null: inside
+  /// the arena. MultiScale hands every scale the same ones, since the scales' backward passes
+  /// run one after the other.
+  std::byte* gradients = nullptr;
 };
 
 namespace detail {
@@ -214,12 +218,19 @@ class Sequential {
   struct ArenaPlan {
     std::array<index_t, sizeof...(Specs)> output{};
     std::array<index_t, sizeof...(Specs)> workspace{};
-    std::array<index_t, 2> gradient{};
+    std::array<index_t, 2> gradient{};  ///< in the arena, or in Run::gradients (own_gradients false)
+    bool own_gradients = true;
     std::array<index_t, sizeof...(Specs)> mask{};  ///< own masks (conv and pool layers fed by a mask)
     index_t input_mask = 0;
     index_t total = 0;
   };
-  static constexpr ArenaPlan arena_plan(index_t batch) {
+  static constexpr index_t gradient_buffer_bytes(index_t batch) {
+    return detail::align_bytes(batch * max_size * static_cast<index_t>(sizeof(float)));
+  }
+  /// Bytes of the two backward ping-pong buffers (see Run::gradients).
+  static constexpr index_t gradient_bytes(index_t batch) { return 2 * gradient_buffer_bytes(batch); }
+  /// with_gradients = false: the plan for a Run whose `gradients` points elsewhere.
+  static constexpr ArenaPlan arena_plan(index_t batch, bool with_gradients = true) {
     ArenaPlan plan;
     index_t at = 0;
     for (std::size_t i = 0; i < out_sizes.size(); ++i) {
@@ -230,10 +241,11 @@ class Sequential {
       plan.workspace[i] = at;
       at += detail::align_bytes(batch * workspace_per_sample[i] + workspace_fixed[i]);
     }
-    for (auto& g : plan.gradient) {
-      g = at;
-      at += detail::align_bytes(batch * max_size * static_cast<index_t>(sizeof(float)));
+    plan.own_gradients = with_gradients;
+    for (std::size_t g = 0; g < plan.gradient.size(); ++g) {
+      plan.gradient[g] = (with_gradients ? at : 0) + static_cast<index_t>(g) * gradient_buffer_bytes(batch);
     }
+    if (with_gradients) at += gradient_bytes(batch);
     if (uses_masks) {
       plan.input_mask = at;
       at += detail::align_bytes(batch * in_shape::voxels);
@@ -246,7 +258,9 @@ class Sequential {
     plan.total = at;
     return plan;
   }
-  static constexpr index_t arena_bytes(index_t batch) { return arena_plan(batch).total; }
+  static constexpr index_t arena_bytes(index_t batch, bool with_gradients = true) {
+    return arena_plan(batch, with_gradients).total;
+  }
 
   static void init(float* params, float* state, Rng& rng) {
     [&]<std::size_t... I>(std::index_sequence<I...>) {
@@ -256,7 +270,7 @@ class Sequential {
 
   /// Runs every layer; returns the output, which lives in the arena.
   static const float* forward(const float* input, const Run& run) {
-    const ArenaPlan plan = arena_plan(run.batch);
+    const ArenaPlan plan = arena_plan(run.batch, run.gradients == nullptr);
     if constexpr (uses_masks) {
       if (run.sparse) {
         auto* mask = reinterpret_cast<kernels::mask_t*>(at(run, plan.input_mask));
@@ -275,7 +289,7 @@ class Sequential {
   /// Given dout (the gradient of the output), writes every parameter gradient into `grads` and
   /// adds the input gradient into `din` unless it is null. Needs the arena of the forward pass.
   static void backward(const float* input, const float* dout, float* din, float* grads, const Run& run) {
-    const ArenaPlan plan = arena_plan(run.batch);
+    const ArenaPlan plan = arena_plan(run.batch, run.gradients == nullptr);
     // Per (sample, channel) sums over the inactive voxels for the sparse backward pass, alternating
     // like the gradient buffers; empty when the pass is not used.
     std::array<std::vector<double>, 2> inactive;
@@ -301,6 +315,9 @@ class Sequential {
 
  private:
   static std::byte* at(const Run& run, index_t offset) { return run.arena + offset; }
+  static std::byte* gradient_at(const Run& run, const ArenaPlan& plan, std::size_t which) {
+    return (plan.own_gradients ? run.arena : run.gradients) + plan.gradient[which];
+  }
 
   template <std::size_t I>
   static LayerContext context(const ArenaPlan& plan, const Run& run) {
@@ -370,7 +387,7 @@ class Sequential {
     const float* x = I == 0 ? input : reinterpret_cast<const float*>(at(run, plan.output[I - 1]));
     const auto* y = reinterpret_cast<const float*>(at(run, plan.output[I]));
     const float* dy =
-        I + 1 == sizeof...(Specs) ? dout : reinterpret_cast<const float*>(at(run, plan.gradient[(I + 1) % 2]));
+        I + 1 == sizeof...(Specs) ? dout : reinterpret_cast<const float*>(gradient_at(run, plan, (I + 1) % 2));
     float* dx = nullptr;
     LayerContext ctx = context<I>(plan, run);
     const bool sparse_pass = static_cast<index_t>(I) <= sparse_top_layer && !inactive[0].empty();
@@ -381,7 +398,7 @@ class Sequential {
     if constexpr (I == 0) {
       dx = din;
     } else {
-      dx = reinterpret_cast<float*>(at(run, plan.gradient[I % 2]));
+      dx = reinterpret_cast<float*>(gradient_at(run, plan, I % 2));
       if constexpr (can_overwrite<layer<I>>())
         ctx.overwrite_dx = true;  // the layer writes every element: no zeroing pass
       else
