@@ -44,12 +44,14 @@ int train(const TrainCommand& command, const dvs::TrainConfig& config) {
   ProgressBar bar("epoch", "samples");
   dvs::index_t bar_epoch = 0;
   ProgressBar val_bar("  validation", "centres");
+  dvs::index_t total_epochs = config.epochs;  // a resume with --epochs raises it: follow the trainer's
   dvs::TrainHooks hooks;
   hooks.on_message = [](const std::string& m) { std::fprintf(stderr, "%s\n", m.c_str()); };
   hooks.on_batch = [&](const dvs::TrainProgress& p) {
     if (p.epoch != bar_epoch) {
       bar.restart("epoch " + std::to_string(p.epoch) + "/" + std::to_string(p.epochs));
       bar_epoch = p.epoch;
+      total_epochs = p.epochs;
     }
     char extra[64];
     std::snprintf(extra, sizeof extra, "  loss %.4f", p.loss);
@@ -61,7 +63,7 @@ int train(const TrainCommand& command, const dvs::TrainConfig& config) {
     val_bar.update(done, total);
     if (done >= total) val_started = false;
   };
-  hooks.on_epoch = [&](const dvs::EpochRecord& r) { std::printf("%s\n", epoch_line(r, config.epochs).c_str()), std::fflush(stdout); };
+  hooks.on_epoch = [&](const dvs::EpochRecord& r) { std::printf("%s\n", epoch_line(r, total_epochs).c_str()), std::fflush(stdout); };
   if (command.stop_after > 0) hooks.stop_after_epoch = [&](dvs::index_t e) { return e >= command.stop_after; };
   const dvs::TrainResult result = command.resume_dir.empty()
                                       ? dvs::train_network<Arch>(config, command.out_dir, hooks)

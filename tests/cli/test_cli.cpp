@@ -141,6 +141,12 @@ TEST_CASE("dvs train --stop-after 1 then --resume gives the uninterrupted run's 
     return out;
   };
   CHECK(first_columns(slurp(at("cut/metrics.csv"))) == first_columns(slurp(at("whole/metrics.csv"))));
+  // A resume may raise the epoch count; the epoch lines count to the new total.
+  const Result extended = dvs("train --resume cut --epochs 3");
+  CHECK_MESSAGE(extended.status == 0, extended.err);
+  CHECK(contains(extended.out, "epoch 3/3"));
+  CHECK_FALSE(contains(extended.out + extended.err, "epoch 3/2"));
+  CHECK(contains(slurp(at("cut/metrics.csv")), "\n3,"));
 }
 
 TEST_CASE("dvs classify labels every point; dvs eval scores it") {
