@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The Oakland 3-D benchmark protocol (issue 6) in one go: train on ac ad ae ag ah, validate on ai,
-# classify the five scoring files ai aj ak al ao with the best checkpoint, optionally smooth the
+# classify the five scoring files ai aj ak al ao with the last checkpoint, optionally smooth the
 # labels, and score every labelled point of the five files together (one summed confusion matrix).
 # Usage: scripts/oakland.sh [options]          (docs/cli.md, "scripts/oakland.sh")
 #   --data DIR            the oakland_part2_*.xyz_label_conf files (default $DVS_DATA_DIR/oakland3d,
@@ -16,6 +16,9 @@
 #   --input-cell S        classify: subsampling of the network's input (default: dvs classify's,
 #                         0.02 m, which is training's --subsample: the network sees the density it
 #                         was trained on)
+#   --checkpoint C        last (default) or best: which checkpoint classifies the scoring files.
+#                         Validation runs on ai, itself a scoring file, so "best" picks the epoch on
+#                         test data (an optimistic score); it is there to compare, not to report.
 #   --val-cell S          train: validation classifies one centre per cell of S metres (default:
 #                         dvs train's, the finest voxel size; each epoch then classifies all of ai)
 #   --smooth K            smooth the labels by a K-nearest-neighbour vote before scoring (default:
@@ -27,7 +30,7 @@
 # Writes OUT/run/ (the training run), OUT/classified/*.ply, OUT/eval.{txt,json,csv} (per-file
 # lines, then the metrics of all five files), OUT/learning_curve.png (validation mIoU per epoch),
 # OUT/timings.txt (seconds per stage), OUT/checkpoint.txt (sha256sum and dvs info of
-# OUT/run/best.safetensors) and OUT/settings.txt. Run again with the same --out to continue: an
+# the checkpoint used) and OUT/settings.txt. Run again with the same --out to continue: an
 # interrupted training resumes from its last finished epoch (OUT/run/state.json), files already
 # classified with the same checkpoint and cells are not classified again, the rest is redone.
 set -euo pipefail
@@ -42,6 +45,7 @@ out=oakland_out
 cell=""
 input_cell=""
 val_cell=""
+checkpoint=last
 smooth=""
 threads=""
 dvs="$root/build/cli/dvs"
@@ -58,6 +62,7 @@ while [ $# -gt 0 ]; do
     --cell) cell=${2:?--cell needs metres}; shift 2 ;;
     --input-cell) input_cell=${2:?--input-cell needs metres}; shift 2 ;;
     --val-cell) val_cell=${2:?--val-cell needs metres}; shift 2 ;;
+    --checkpoint) checkpoint=${2:?--checkpoint needs last or best}; shift 2 ;;
     --smooth) smooth=${2:?--smooth needs a neighbour count}; shift 2 ;;
     --threads) threads=${2:?--threads needs a number}; shift 2 ;;
     --dvs) dvs=${2:?--dvs needs the program}; shift 2 ;;
@@ -65,6 +70,7 @@ while [ $# -gt 0 ]; do
     *) die "unknown option '$1' (see --help)" ;;
   esac
 done
+case "$checkpoint" in last|best) ;; *) die "--checkpoint: expected last or best, got '$checkpoint'" ;; esac
 case "$model" in
   ms3) model_type=MS3_DVS ;; ms1) model_type=MS1_DVS ;; voxnet) model_type=VoxNet ;;
   *) die "--model: unknown model '$model' (expected ms3, ms1 or voxnet)" ;;
@@ -119,7 +125,7 @@ else
     --epochs "$epochs" --points-per-class "$points" --seed "$seed" "${val_args[@]}" "${thread_args[@]}" --out "$out/run"
 fi
 stage_done train "$t"
-best="$out/run/best.safetensors"
+best="$out/run/$checkpoint.safetensors"
 [ -f "$best" ] || die "$best: missing after training"
 best_sha=$(sha256sum "$best" | cut -d' ' -f1)
 
@@ -189,6 +195,7 @@ settings_text() {
   echo "cell ${cell:-default}"
   echo "input_cell ${input_cell:-default}"
   echo "smooth_k ${smooth:-none}"
+  echo "checkpoint $checkpoint"
   echo "threads ${DVS_THREADS:-all}"
   echo "data $data"
   "$dvs" --version
