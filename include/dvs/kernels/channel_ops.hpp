@@ -36,26 +36,34 @@ void for_voxels(index_t count, F&& f) {
   });
 }
 
+/// out[0, width) = the sum over [0, count) of what range(begin, end, partial) adds into a
+/// zeroed `partial` of `width` doubles, run in chunks_for(count) chunks and combined in chunk
+/// order (reproducible for a thread count). The chunking of every reduction here and in
+/// voxel_ops.hpp.
+template <class Range>
+void reduce_in_chunks(index_t count, index_t width, double* out, Range&& range) {
+  const int chunks = chunks_for(count);
+  std::fill(out, out + width, 0.0);
+  if (chunks == 1) {
+    range(index_t{0}, count, out);
+    return;
+  }
+  std::vector<double> partial(static_cast<std::size_t>(chunks * width), 0.0);
+  parallel_for(chunks, [&](index_t first, index_t last, int) {
+    for (index_t chunk = first; chunk < last; ++chunk)
+      range(count * chunk / chunks, count * (chunk + 1) / chunks, partial.data() + chunk * width);
+  });
+  for (int chunk = 0; chunk < chunks; ++chunk)
+    for (index_t i = 0; i < width; ++i) out[i] += partial[static_cast<std::size_t>(chunk * width + i)];
+}
+
 /// out[c] = sum over voxels of term(v, c), with term computed in double. out has C entries.
 template <class Term>
 void channel_reduce(index_t count, index_t channels, double* out, Term&& term) {
-  const int chunks = chunks_for(count);
-  std::vector<double> partial(static_cast<std::size_t>(chunks * channels), 0.0);
-  const auto work = [&](index_t begin, index_t end, index_t chunk) {
-    double* acc = partial.data() + chunk * channels;
+  reduce_in_chunks(count, channels, out, [&](index_t begin, index_t end, double* acc) {
     for (index_t v = begin; v < end; ++v)
       for (index_t c = 0; c < channels; ++c) acc[c] += term(v, c);
-  };
-  if (chunks == 1) {
-    work(0, count, 0);
-  } else {
-    parallel_for(chunks, [&](index_t begin, index_t end, int) {
-      for (index_t chunk = begin; chunk < end; ++chunk) work(count * chunk / chunks, count * (chunk + 1) / chunks, chunk);
-    });
-  }
-  std::fill(out, out + channels, 0.0);
-  for (int chunk = 0; chunk < chunks; ++chunk)
-    for (index_t c = 0; c < channels; ++c) out[c] += partial[static_cast<std::size_t>(chunk * channels + c)];
+  });
 }
 
 /// Voxels summed in float before a flush into double by the SIMD passes (see the file comment).

@@ -271,6 +271,25 @@ constexpr index_t input_block(index_t in_channels) {
 
 }  // namespace detail
 
+namespace detail {
+/// The kernel flipped and transposed, [tap][out][in]: backward-data as a forward convolution.
+inline std::vector<float> flipped_kernel(const float* w, index_t in, index_t out, index_t taps) {
+  std::vector<float> flipped(static_cast<std::size_t>(taps * in * out));
+  for (index_t t = 0; t < taps; ++t)
+    for (index_t i = 0; i < in; ++i)
+      for (index_t o = 0; o < out; ++o) flipped[static_cast<std::size_t>(((taps - 1 - t) * out + o) * in + i)] = w[(t * in + i) * out + o];
+  return flipped;
+}
+
+/// sum over taps of w[t][i][o], [i][o] in double: what a constant input contributes per tap.
+inline std::vector<double> tap_sums(const float* w, index_t in, index_t out, index_t taps) {
+  std::vector<double> sums(static_cast<std::size_t>(in * out), 0.0);
+  for (index_t t = 0; t < taps; ++t)
+    for (index_t i = 0; i < in * out; ++i) sums[static_cast<std::size_t>(i)] += w[t * in * out + i];
+  return sums;
+}
+}  // namespace detail
+
 /// True when the fast kernels handle this many output channels (a multiple of the SIMD width).
 template <class Arch = simd_arch>
 constexpr bool conv_fast_channels(index_t out_channels) {
@@ -302,9 +321,7 @@ void conv3d_forward_masked(const ConvGeometry& g, const float* x, const float* w
   } else {
     const index_t ci_n = g.in_channels, taps = g.kernel * g.kernel * g.kernel;
     const index_t in_voxels = g.in_d * g.in_h * g.in_w;
-    std::vector<double> tap_sum(static_cast<std::size_t>(ci_n * Out), 0.0);
-    for (index_t t = 0; t < taps; ++t)
-      for (index_t i = 0; i < ci_n * Out; ++i) tap_sum[static_cast<std::size_t>(i)] += w[t * ci_n * Out + i];
+    const std::vector<double> tap_sum = detail::tap_sums(w, ci_n, Out, taps);
     std::vector<float> background_out(static_cast<std::size_t>(batch * Out));
     std::vector<char> has_background(static_cast<std::size_t>(batch), 0);
     for (index_t n = 0; n < batch; ++n) {
@@ -342,10 +359,7 @@ void conv3d_backward_data(const ConvGeometry& g, const float* dy, const float* w
     }
     // dx = correlation of dy (padded by K - 1 - P) with the flipped, transposed kernel.
     const index_t k = g.kernel, taps = k * k * k;
-    std::vector<float> flipped(static_cast<std::size_t>(taps * In * Out));
-    for (index_t t = 0; t < taps; ++t)
-      for (index_t i = 0; i < In; ++i)
-        for (index_t o = 0; o < Out; ++o) flipped[((taps - 1 - t) * Out + o) * In + i] = w[(t * In + i) * Out + o];
+    const std::vector<float> flipped = detail::flipped_kernel(w, In, Out, taps);
     const std::vector<float> zero_bias(static_cast<std::size_t>(In), 0.0f);
     const ConvGeometry back{Out, In, g.out_d, g.out_h, g.out_w, g.in_d, g.in_h, g.in_w, k, 1, k - 1 - g.pad};
     parallel_for(batch * back.out_d * back.out_h, [&](index_t begin, index_t end, int) {
@@ -366,10 +380,7 @@ void conv3d_backward_data_masked(const ConvGeometry& g, const float* dy, const f
                 "the sparse backward pass needs SIMD-friendly channel counts (Sequential checks)");
   DVS_ASSERT(g.stride == 1 && g.pad == 0);
   const index_t k = g.kernel, taps = k * k * k;
-  std::vector<float> flipped(static_cast<std::size_t>(taps * In * Out));
-  for (index_t t = 0; t < taps; ++t)
-    for (index_t i = 0; i < In; ++i)
-      for (index_t o = 0; o < Out; ++o) flipped[((taps - 1 - t) * Out + o) * In + i] = w[(t * In + i) * Out + o];
+  const std::vector<float> flipped = detail::flipped_kernel(w, In, Out, taps);
   const std::vector<float> zeros(static_cast<std::size_t>(batch * In), 0.0f);
   const std::vector<char> all_masked(static_cast<std::size_t>(batch), 1);
   const ConvGeometry back{Out, In, g.out_d, g.out_h, g.out_w, g.in_d, g.in_h, g.in_w, k, 1, k - 1};
@@ -377,9 +388,7 @@ void conv3d_backward_data_masked(const ConvGeometry& g, const float* dy, const f
     detail::conv_forward_rows_masked<Arch, In>(back, dy, flipped.data(), zeros.data(), dx, begin, end, in_mask, zeros,
                                                all_masked);
   });
-  std::vector<double> tap_sum(static_cast<std::size_t>(In * Out), 0.0);
-  for (index_t t = 0; t < taps; ++t)
-    for (index_t i = 0; i < In * Out; ++i) tap_sum[static_cast<std::size_t>(i)] += w[t * In * Out + i];
+  const std::vector<double> tap_sum = detail::tap_sums(w, In, Out, taps);
   const index_t in_voxels = g.in_d * g.in_h * g.in_w, out_voxels = g.out_d * g.out_h * g.out_w;
   parallel_for(batch, [&](index_t first, index_t last, int) {
     double dy_total[Out], dx_active[In];

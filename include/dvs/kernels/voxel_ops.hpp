@@ -58,20 +58,9 @@ void vector_sums_range(index_t begin, index_t end, double* out, Body&& body, con
 /// vector_sums_range over [0, count) in chunks, combined in chunk order; out is overwritten.
 template <index_t C, index_t S, class Body>
 void vector_sums(index_t count, double* out, Body&& body, const mask_t* mask = nullptr) {
-  const int chunks = chunks_for(count);
-  std::fill(out, out + S * C, 0.0);
-  if (chunks == 1) {
-    vector_sums_range<C, S>(0, count, out, body, mask);
-    return;
-  }
-  std::vector<double> partial(static_cast<std::size_t>(chunks * S * C), 0.0);
-  parallel_for(chunks, [&](index_t first, index_t last, int) {
-    for (index_t chunk = first; chunk < last; ++chunk)
-      vector_sums_range<C, S>(count * chunk / chunks, count * (chunk + 1) / chunks, partial.data() + chunk * S * C,
-                              body, mask);
+  reduce_in_chunks(count, S * C, out, [&](index_t begin, index_t end, double* partial) {
+    vector_sums_range<C, S>(begin, end, partial, body, mask);
   });
-  for (int chunk = 0; chunk < chunks; ++chunk)
-    for (index_t i = 0; i < S * C; ++i) out[i] += partial[static_cast<std::size_t>(chunk * S * C + i)];
 }
 
 /// body(at, c) for every channel vector of voxels [begin, end) (the active ones under a mask).
