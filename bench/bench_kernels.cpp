@@ -10,6 +10,7 @@
 
 #include "dvs/core/random.hpp"
 #include "dvs/kernels/conv3d.hpp"
+#include "dvs/kernels/winograd.hpp"
 
 namespace {
 
@@ -75,6 +76,10 @@ void conv(benchmark::State& state) {
     if constexpr (Direction == 0) {
       if constexpr (Reference) dvs::kernels::conv3d_forward_ref(l.g, l.x.data(), l.w.data(), l.b.data(), l.y.data(), 16);
       else dvs::kernels::conv3d_forward<Out>(l.g, l.x.data(), l.w.data(), l.b.data(), l.y.data(), 16);
+    } else if constexpr (Direction == 3) {
+      dvs::kernels::winograd::forward<In, Out>(l.g, l.x.data(), l.w.data(), l.b.data(), l.y.data(), 16);
+    } else if constexpr (Direction == 4) {
+      dvs::kernels::winograd::backward_data<In, Out>(l.g, l.dy.data(), l.w.data(), l.dx.data(), 16);
     } else if constexpr (Direction == 1) {
       if constexpr (Reference) dvs::kernels::conv3d_backward_data_ref(l.g, l.dy.data(), l.w.data(), l.dx.data(), 16);
       else dvs::kernels::conv3d_backward_data<In, Out>(l.g, l.dy.data(), l.w.data(), l.dx.data(), 16);
@@ -102,4 +107,11 @@ BENCHMARK(conv<32, 32, 30, 2, false>)->Name("conv2_backward_weights")->Unit(benc
 BENCHMARK(conv<1, 32, 32, 2, false>)->Name("conv1_backward_weights")->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(conv<64, 64, 12, 1, false>)->Name("conv4_backward_data")->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(conv<64, 64, 12, 2, false>)->Name("conv4_backward_weights")->Unit(benchmark::kMillisecond)->UseRealTime();
+// Winograd F(2x2x2, 3x3x3) on the same shapes (GFLOP/s counts the direct multiply-adds, so it
+// reads as the dense-equivalent rate; kernel transforms included).
+BENCHMARK(conv<32, 32, 30, 3, false>)->Name("conv2_forward_winograd")->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(conv<32, 64, 14, 3, false>)->Name("conv3_forward_winograd")->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(conv<64, 64, 12, 3, false>)->Name("conv4_forward_winograd")->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(conv<32, 32, 30, 4, false>)->Name("conv2_backward_data_winograd")->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(conv<64, 64, 12, 4, false>)->Name("conv4_backward_data_winograd")->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_MAIN();

@@ -28,12 +28,14 @@ std::vector<float> voxel_sizes() {
     return {0.10f};
 }
 
-template <class Arch, bool Sparse = true>
+template <class Arch, bool Sparse = true, bool Fuse = true, bool Winograd = true>
 void infer(benchmark::State& state) {
   const dvs::index_t batch = state.range(0);
   const auto input = dvs::bench::street_grids(voxel_sizes<Arch>(), batch);
   dvs::Network<Arch> net(1);
   net.set_sparse(Sparse);
+  net.set_fuse(Fuse);
+  net.set_winograd(Winograd);
   net.forward(input.grids.data(), batch, dvs::Mode::eval);  // first touch of the arena is not the kernels' cost
   for (auto _ : state) benchmark::DoNotOptimize(net.forward(input.grids.data(), batch, dvs::Mode::eval));
   state.counters["samples_per_s"] = benchmark::Counter(static_cast<double>(batch), benchmark::Counter::kIsIterationInvariantRate);
@@ -41,7 +43,7 @@ void infer(benchmark::State& state) {
   memory_counters<Arch>(state, batch);
 }
 
-template <class Arch, bool Sparse = true>
+template <class Arch, bool Sparse = true, bool Winograd = true>
 void train(benchmark::State& state) {
   const dvs::index_t batch = state.range(0);
   const auto input = dvs::bench::street_grids(voxel_sizes<Arch>(), batch);
@@ -49,6 +51,7 @@ void train(benchmark::State& state) {
   for (dvs::index_t n = 0; n < batch; ++n) labels[static_cast<std::size_t>(n)] = static_cast<std::int32_t>(n % 9);
   dvs::Network<Arch> net(1);
   net.set_sparse(Sparse);
+  net.set_winograd(Winograd);
   dvs::Trainer<Arch> trainer(net);
   trainer.train_step(input.grids.data(), labels.data(), batch);
   for (auto _ : state) benchmark::DoNotOptimize(trainer.train_step(input.grids.data(), labels.data(), batch));
@@ -66,6 +69,15 @@ void MS1_infer_dense(benchmark::State& s) { infer<dvs::MS1_DVS<9>, false>(s); }
 void MS1_train_dense(benchmark::State& s) { train<dvs::MS1_DVS<9>, false>(s); }
 void MS3_infer_dense(benchmark::State& s) { infer<dvs::MS3_DVS<9>, false>(s); }
 void MS3_train_dense(benchmark::State& s) { train<dvs::MS3_DVS<9>, false>(s); }
+// Evaluation layer by layer (Run::fuse off): the baseline of the Conv -> BatchNorm -> PReLU fusion.
+void MS1_infer_unfused(benchmark::State& s) { infer<dvs::MS1_DVS<9>, true, false>(s); }
+void MS3_infer_unfused(benchmark::State& s) { infer<dvs::MS3_DVS<9>, true, false>(s); }
+
+// The direct convolution kernels only (Run::winograd off): the Winograd path's baseline.
+void MS1_infer_direct(benchmark::State& s) { infer<dvs::MS1_DVS<9>, true, true, false>(s); }
+void MS1_train_direct(benchmark::State& s) { train<dvs::MS1_DVS<9>, true, false>(s); }
+void MS3_infer_direct(benchmark::State& s) { infer<dvs::MS3_DVS<9>, true, true, false>(s); }
+void MS3_train_direct(benchmark::State& s) { train<dvs::MS3_DVS<9>, true, false>(s); }
 
 }  // namespace
 
@@ -73,8 +85,14 @@ BENCHMARK(MS1_infer)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTi
 BENCHMARK(MS1_train)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(MS3_infer)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(MS3_train)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(MS1_infer_direct)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(MS1_train_direct)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(MS3_infer_direct)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(MS3_train_direct)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(MS1_infer_dense)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(MS1_train_dense)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(MS3_infer_dense)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(MS3_train_dense)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(MS1_infer_unfused)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(MS3_infer_unfused)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_MAIN();

@@ -1,1 +1,1 @@
-dvs_add_test(test_layers test_layer_gradients.cpp test_layer_fixtures.cpp test_kernels.cpp)
+dvs_add_test(test_layers test_layer_gradients.cpp test_layer_fixtures.cpp test_kernels.cpp test_fused_conv.cpp)

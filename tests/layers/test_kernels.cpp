@@ -41,8 +41,18 @@ TEST_CASE("matmul (Eigen) equals matmul_ref: forward, backward data, backward we
 }
 
 #include "dvs/kernels/conv3d.hpp"
+#include "dvs/kernels/winograd.hpp"
 
 namespace {
+
+/// max_i |a_i - b_i| / max_j |b_j|: the worst error against the tensor's scale.
+double max_error_over_scale(const std::vector<float>& a, const std::vector<float>& b) {
+  REQUIRE(a.size() == b.size());
+  double scale = 0.0, worst = 0.0;
+  for (float v : b) scale = std::max(scale, static_cast<double>(std::fabs(v)));
+  for (std::size_t i = 0; i < b.size(); ++i) worst = std::max(worst, std::fabs(static_cast<double>(a[i]) - b[i]));
+  return worst / std::max(scale, 1e-30);
+}
 
 template <index_t In, index_t Out>
 void compare_conv(index_t batch, index_t d, index_t h, index_t w, index_t k, index_t s, index_t p, double zeros) {
@@ -128,25 +138,36 @@ TEST_CASE("sparse backward kernels: masked input gradient and inactive sums, wei
   for (auto& m : in_mask) m = rng.bernoulli(0.3) ? 1 : 0;
   std::vector<float> dx_ref(static_cast<std::size_t>(batch * g.in_size()), 0.0f);
   kernels::conv3d_backward_data_ref(g, dy.data(), wt.data(), dx_ref.data(), batch);
+  for (const bool winograd : {false, true}) {
+  CAPTURE(winograd);
   std::vector<float> dx(dx_ref.size(), std::numeric_limits<float>::quiet_NaN());
   std::vector<double> inactive(static_cast<std::size_t>(batch * In));
-  kernels::conv3d_backward_data_masked<In, Out>(g, dy.data(), wt.data(), dx.data(), batch, in_mask.data(),
-                                                inactive.data());
+  if (winograd)
+    kernels::winograd::backward_data_masked<In, Out>(g, dy.data(), wt.data(), dx.data(), batch, in_mask.data(),
+                                                     inactive.data());
+  else
+    kernels::conv3d_backward_data_masked<In, Out>(g, dy.data(), wt.data(), dx.data(), batch, in_mask.data(),
+                                                  inactive.data());
   double worst = 0.0, scale = 0.0;
+  index_t written_inactive = 0;
   std::vector<double> inactive_ref(inactive.size(), 0.0);
   for (index_t n = 0; n < batch; ++n)
     for (index_t v = 0; v < in_voxels; ++v)
       for (index_t c = 0; c < In; ++c) {
         const auto i = static_cast<std::size_t>((n * in_voxels + v) * In + c);
         scale = std::max(scale, double{std::fabs(dx_ref[i])});
-        if (in_mask[static_cast<std::size_t>(n * in_voxels + v)] != 0)
+        if (in_mask[static_cast<std::size_t>(n * in_voxels + v)] != 0) {
           worst = std::max(worst, double{std::fabs(dx[i] - dx_ref[i])});
-        else
+        } else {
           inactive_ref[static_cast<std::size_t>(n * In + c)] += dx_ref[i];
+          written_inactive += dx[i] != 0.0f;
+        }
       }
   CHECK(worst <= 1e-5 * scale);
+  CHECK(written_inactive == 0);  // 0 at the inactive voxels: their gradient travels as the sums
   for (std::size_t i = 0; i < inactive.size(); ++i)
     CHECK(std::fabs(inactive[i] - inactive_ref[i]) <= 1e-5 * scale * static_cast<double>(in_voxels));
+  }
 
   // Weight gradients of a first layer (binary input, zero background) from dy known only at the
   // active outputs plus the inactive sums equal those from the full dy.
@@ -211,6 +232,15 @@ TEST_CASE("masked conv3d (activity masks) equals the reference on inputs with a 
     kernels::conv3d_forward_ref(g, x.data(), wt.data(), b.data(), y_ref.data(), batch);
     kernels::conv3d_forward_masked<32>(g, x.data(), wt.data(), b.data(), y.data(), batch, in_mask.data(), out_mask.data());
     CHECK(test::max_relative_error(y, y_ref) <= 1e-4);
+    // Winograd on the tiles with an active output; inactive outputs take the same background.
+    std::vector<float> y_winograd(y.size(), 5.0f);
+    kernels::winograd::forward_masked<16, 32>(g, x.data(), wt.data(), b.data(), y_winograd.data(), batch,
+                                              in_mask.data(), out_mask.data());
+    CHECK(max_error_over_scale(y_winograd, y_ref) <= 1e-5);
+    index_t background_differs = 0;
+    for (std::size_t i = 0; i < y.size(); ++i)
+      background_differs += out_mask[i / 32] == 0 && y_winograd[i] != y[i];
+    CHECK(background_differs == 0);
     index_t inactive = 0;
     for (auto m : out_mask) inactive += m == 0;
     CHECK(inactive > 0);  // the masked path really skipped something
@@ -320,4 +350,64 @@ TEST_CASE("per-voxel SIMD passes (BatchNorm, PReLU, SE) equal their references")
   compare_voxel_ops<8>(777);     // narrower vectors
   compare_voxel_ops<1024>(16);   // the FC block's feature vectors
   compare_voxel_ops<5>(300);     // channels no vector tiles: the reference itself
+}
+
+namespace {
+
+// Winograd F(2x2x2, 3x3x3) against the direct reference: y = b + conv, and y += conv.
+// How it is judged: the transforms add and subtract up to 8 inputs and 27 products, so its
+// rounding error is ~1e-6 of the tensor's scale (measured 4e-7 - 1.7e-6 on these shapes) where the
+// direct sums reach ~1e-7. Outputs that cancel to under 1e-3 of the scale then differ by up to
+// 4.5e-4 of themselves, so the element-wise test with a 1e-3 floor (max_relative_error) would
+// need 1e-3; the checks are 1e-5 of the scale per element and 1e-5 in norm instead.
+template <index_t In, index_t Out>
+void compare_winograd(index_t batch, index_t d, index_t h, index_t w, index_t p) {
+  CAPTURE(In);
+  CAPTURE(Out);
+  CAPTURE(p);
+  CAPTURE(d);
+  const kernels::ConvGeometry g{In, Out, d, h, w, d + 2 * p - 2, h + 2 * p - 2, w + 2 * p - 2, 3, 1, p};
+  Rng rng(static_cast<std::uint64_t>(In * 17 + Out + d * 5 + p));
+  const auto random = [&](index_t n) {
+    std::vector<float> v(static_cast<std::size_t>(n));
+    for (auto& e : v) e = static_cast<float>(rng.normal());
+    return v;
+  };
+  const auto x = random(batch * g.in_size()), wt = random(27 * In * Out), b = random(Out);
+  std::vector<float> y_ref(static_cast<std::size_t>(batch * g.out_size())), y(y_ref.size(), 9.0f);
+  kernels::conv3d_forward_ref(g, x.data(), wt.data(), b.data(), y_ref.data(), batch);
+  std::vector<float> u(static_cast<std::size_t>(kernels::winograd::points * In * Out));
+  kernels::winograd::transform_kernel<In, Out>(wt.data(), u.data());
+  kernels::winograd::conv3d<In, Out>(g, x.data(), u.data(), b.data(), y.data(), batch);
+  CHECK(max_error_over_scale(y, y_ref) <= 1e-5);
+  CHECK(test::norm_relative_error(y, y_ref) <= 1e-5);
+  // accumulate: y += conv (no bias), onto what is there
+  std::vector<float> y_acc(y_ref.size(), 0.25f);
+  kernels::winograd::conv3d<In, Out>(g, x.data(), u.data(), b.data(), y_acc.data(), batch, true);
+  for (std::size_t i = 0; i < y_acc.size(); ++i) y_acc[i] += b[i % static_cast<std::size_t>(Out)] - 0.25f;
+  CHECK(max_error_over_scale(y_acc, y_ref) <= 1e-5);
+  if (p <= 2) {
+    // The input gradient: dx += conv^T(dy, w), and dx = conv^T(dy, w) over garbage.
+    const auto dy = random(batch * g.out_size());
+    std::vector<float> dx_ref(x.size(), 0.5f), dx(x.size(), 0.5f);
+    kernels::conv3d_backward_data_ref(g, dy.data(), wt.data(), dx_ref.data(), batch);
+    kernels::winograd::backward_data<In, Out>(g, dy.data(), wt.data(), dx.data(), batch);
+    CHECK(max_error_over_scale(dx, dx_ref) <= 1e-5);
+    std::vector<float> dx_written(x.size(), std::numeric_limits<float>::quiet_NaN());
+    kernels::winograd::backward_data<In, Out>(g, dy.data(), wt.data(), dx_written.data(), batch, true);
+    for (auto& v : dx_ref) v -= 0.5f;
+    CHECK(max_error_over_scale(dx_written, dx_ref) <= 1e-5);
+  }
+}
+
+}  // namespace
+
+TEST_CASE("Winograd F(2x2x2, 3x3x3) equals the direct reference: paper shapes, padding, odd sizes") {
+  compare_winograd<32, 32>(2, 8, 8, 8, 0);
+  compare_winograd<32, 64>(2, 14, 14, 14, 0);  // conv3 of the paper
+  compare_winograd<64, 64>(2, 12, 12, 12, 0);  // conv4
+  compare_winograd<64, 32>(2, 10, 10, 10, 2);  // backward-data of conv3 as a forward (padding K - 1)
+  compare_winograd<32, 32>(3, 7, 9, 6, 0);     // odd output sizes: partial tiles
+  compare_winograd<16, 32>(2, 7, 8, 5, 1);     // padding 1, odd sizes
+  compare_winograd<8, 16>(1, 5, 5, 5, 2);      // narrow channels (AVX2 / SSE widths)
 }

@@ -65,6 +65,7 @@ GradientCheckResult<Arch> check_gradients(const GradientCheckOptions& opt = {}) 
   run.state = state.data();
   run.arena = arena.data();
   run.seed = 12345;
+  run.fuse = false;  // backward needs every layer's own output, which a fused evaluation pass skips
   const auto loss = [&]() {
     std::copy(state_copy.begin(), state_copy.end(), state.begin());  // BN running stats must not drift
     const float* y = Arch::forward(x.data(), run);

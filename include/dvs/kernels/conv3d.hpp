@@ -10,8 +10,13 @@
 /// Work is split over output rows (forward, data) or samples (weights) by the global ThreadPool;
 /// per-thread weight gradients are summed in thread order, so results are reproducible for a
 /// given thread count. Shapes the fast path does not cover fall back to the reference loops.
+///
+/// The forward kernels take an epilogue applied to every output value as it is stored
+/// (NoEpilogue by default, which compiles to the plain store): a per-channel layer that follows
+/// the convolution then runs in the same pass, without reading and writing the output again.
 #include <algorithm>
 #include <array>
+#include <type_traits>
 #include <vector>
 
 #include <xsimd/xsimd.hpp>
@@ -26,6 +31,28 @@
 
 namespace dvs::kernels {
 
+/// The forward kernels' default epilogue: store the convolution itself.
+struct NoEpilogue {
+  template <class T>
+  T operator()(const T& value, index_t) const {
+    return value;
+  }
+};
+
+/// PReLU as a convolution epilogue (Sequential's Conv -> BatchNorm -> PReLU fusion): the same
+/// select as kernels::prelu, on a float or on a SIMD batch of the channels from `channel` on.
+struct PReLUEpilogue {
+  const float* slopes = nullptr;  ///< one per output channel
+
+  template <class T>
+  T operator()(const T& value, index_t channel) const {
+    if constexpr (std::is_same_v<T, float>)
+      return value > 0.0f ? value : slopes[channel] * value;
+    else
+      return xsimd::select(value > T(0.0f), value, value * T::load_unaligned(slopes + channel));
+  }
+};
+
 namespace detail {
 
 constexpr index_t register_budget = 24;
@@ -35,9 +62,10 @@ constexpr index_t wide_block(index_t nv) { return std::clamp<index_t>(register_b
 
 /// R consecutive output voxels of one row, all of whose inputs lie inside the input row (no
 /// bounds checks, accumulators stay in registers across every tap).
-template <class Arch, index_t Out, index_t R>
+template <class Arch, index_t Out, index_t R, class Epilogue = NoEpilogue>
 inline void conv_block_interior(const ConvGeometry& g, const float* x, const float* w, const float* b, float* yout,
-                                index_t n, index_t od, index_t oh, index_t ow0, bool accumulate) {
+                                index_t n, index_t od, index_t oh, index_t ow0, bool accumulate,
+                                const Epilogue& epilogue = {}) {
   using V = xsimd::batch<float, Arch>;
   constexpr index_t L = static_cast<index_t>(V::size);
   constexpr index_t NV = Out / L;
@@ -70,13 +98,14 @@ inline void conv_block_interior(const ConvGeometry& g, const float* x, const flo
     }
   }
   for (index_t j = 0; j < R; ++j)
-    for (index_t v = 0; v < NV; ++v) acc[j][v].store_unaligned(yout + j * Out + v * L);
+    for (index_t v = 0; v < NV; ++v) epilogue(acc[j][v], v * L).store_unaligned(yout + j * Out + v * L);
 }
 
 /// One output voxel with bounds checks on every tap (the edges of padded convolutions).
-template <class Arch, index_t Out>
+template <class Arch, index_t Out, class Epilogue = NoEpilogue>
 inline void conv_voxel_checked(const ConvGeometry& g, const float* x, const float* w, const float* b, float* yout,
-                               index_t n, index_t od, index_t oh, index_t ow, bool accumulate) {
+                               index_t n, index_t od, index_t oh, index_t ow, bool accumulate,
+                               const Epilogue& epilogue = {}) {
   using V = xsimd::batch<float, Arch>;
   constexpr index_t L = static_cast<index_t>(V::size);
   constexpr index_t NV = Out / L;
@@ -101,23 +130,26 @@ inline void conv_voxel_checked(const ConvGeometry& g, const float* x, const floa
       }
     }
   }
-  for (index_t v = 0; v < NV; ++v) acc[v].store_unaligned(yout + v * L);
+  for (index_t v = 0; v < NV; ++v) epilogue(acc[v], v * L).store_unaligned(yout + v * L);
 }
 
 /// Interior voxels [lo, hi) of a row in blocks of R, the rest in halving block sizes.
-template <class Arch, index_t Out, index_t R>
+template <class Arch, index_t Out, index_t R, class Epilogue = NoEpilogue>
 inline void conv_interior_span(const ConvGeometry& g, const float* x, const float* w, const float* b, float* yrow,
-                               index_t n, index_t od, index_t oh, index_t lo, index_t hi, bool accumulate) {
+                               index_t n, index_t od, index_t oh, index_t lo, index_t hi, bool accumulate,
+                               const Epilogue& epilogue = {}) {
   index_t ow = lo;
   for (; ow + R <= hi; ow += R)
-    conv_block_interior<Arch, Out, R>(g, x, w, b, yrow + ow * Out, n, od, oh, ow, accumulate);
-  if constexpr (R > 1) conv_interior_span<Arch, Out, R / 2>(g, x, w, b, yrow, n, od, oh, ow, hi, accumulate);
+    conv_block_interior<Arch, Out, R>(g, x, w, b, yrow + ow * Out, n, od, oh, ow, accumulate, epilogue);
+  if constexpr (R > 1)
+    conv_interior_span<Arch, Out, R / 2>(g, x, w, b, yrow, n, od, oh, ow, hi, accumulate, epilogue);
 }
 
-/// y rows [row_begin, row_end) (row = (n * OD + od) * OH + oh); y = b + conv, or y += conv.
-template <class Arch, index_t Out>
+/// y rows [row_begin, row_end) (row = (n * OD + od) * OH + oh); y = epilogue(b + conv), or
+/// y = epilogue(y + conv).
+template <class Arch, index_t Out, class Epilogue = NoEpilogue>
 void conv_forward_rows(const ConvGeometry& g, const float* x, const float* w, const float* b, float* y,
-                       index_t row_begin, index_t row_end, bool accumulate) {
+                       index_t row_begin, index_t row_end, bool accumulate, const Epilogue& epilogue = {}) {
   constexpr index_t L = static_cast<index_t>(xsimd::batch<float, Arch>::size);
   static_assert(Out % L == 0);
   constexpr index_t R = wide_block(Out / L);
@@ -128,19 +160,21 @@ void conv_forward_rows(const ConvGeometry& g, const float* x, const float* w, co
     const index_t n = row / (g.out_d * g.out_h), od = (row / g.out_h) % g.out_d, oh = row % g.out_h;
     float* yrow = y + row * g.out_w * Out;
     for (index_t ow = 0; ow < lo; ++ow)
-      conv_voxel_checked<Arch, Out>(g, x, w, b, yrow + ow * Out, n, od, oh, ow, accumulate);
-    conv_interior_span<Arch, Out, R>(g, x, w, b, yrow, n, od, oh, lo, hi, accumulate);
+      conv_voxel_checked<Arch, Out>(g, x, w, b, yrow + ow * Out, n, od, oh, ow, accumulate, epilogue);
+    conv_interior_span<Arch, Out, R>(g, x, w, b, yrow, n, od, oh, lo, hi, accumulate, epilogue);
     for (index_t ow = hi; ow < g.out_w; ++ow)
-      conv_voxel_checked<Arch, Out>(g, x, w, b, yrow + ow * Out, n, od, oh, ow, accumulate);
+      conv_voxel_checked<Arch, Out>(g, x, w, b, yrow + ow * Out, n, od, oh, ow, accumulate, epilogue);
   }
 }
 
 /// As conv_forward_rows, but output voxels the mask marks inactive get the background output
-/// `background_out[n][o]` without computing their windows.
-template <class Arch, index_t Out>
+/// `background_out[n][o]` without computing their windows (copied as is: the epilogue, if any,
+/// must have been applied to it already).
+template <class Arch, index_t Out, class Epilogue = NoEpilogue>
 void conv_forward_rows_masked(const ConvGeometry& g, const float* x, const float* w, const float* b, float* y,
                               index_t row_begin, index_t row_end, const mask_t* out_mask,
-                              const std::vector<float>& background_out, const std::vector<char>& has_background) {
+                              const std::vector<float>& background_out, const std::vector<char>& has_background,
+                              const Epilogue& epilogue = {}) {
   constexpr index_t L = static_cast<index_t>(xsimd::batch<float, Arch>::size);
   constexpr index_t R = wide_block(Out / L);
   const index_t lo = std::min(g.out_w, (g.pad + g.stride - 1) / g.stride);
@@ -148,7 +182,7 @@ void conv_forward_rows_masked(const ConvGeometry& g, const float* x, const float
   for (index_t row = row_begin; row < row_end; ++row) {
     const index_t n = row / (g.out_d * g.out_h), od = (row / g.out_h) % g.out_d, oh = row % g.out_h;
     if (!has_background[static_cast<std::size_t>(n)]) {
-      conv_forward_rows<Arch, Out>(g, x, w, b, y, row, row + 1, false);
+      conv_forward_rows<Arch, Out>(g, x, w, b, y, row, row + 1, false, epilogue);
       continue;
     }
     float* yrow = y + row * g.out_w * Out;
@@ -164,10 +198,10 @@ void conv_forward_rows_masked(const ConvGeometry& g, const float* x, const float
       } else {
         const index_t a = std::max(ow, lo), z = std::min(end, hi);
         for (index_t v = ow; v < std::min(end, a); ++v)
-          conv_voxel_checked<Arch, Out>(g, x, w, b, yrow + v * Out, n, od, oh, v, false);
-        if (a < z) conv_interior_span<Arch, Out, R>(g, x, w, b, yrow, n, od, oh, a, z, false);
+          conv_voxel_checked<Arch, Out>(g, x, w, b, yrow + v * Out, n, od, oh, v, false, epilogue);
+        if (a < z) conv_interior_span<Arch, Out, R>(g, x, w, b, yrow, n, od, oh, a, z, false, epilogue);
         for (index_t v = std::max(a, z); v < end; ++v)
-          conv_voxel_checked<Arch, Out>(g, x, w, b, yrow + v * Out, n, od, oh, v, false);
+          conv_voxel_checked<Arch, Out>(g, x, w, b, yrow + v * Out, n, od, oh, v, false, epilogue);
       }
       ow = end;
     }
@@ -273,11 +307,14 @@ constexpr index_t input_block(index_t in_channels) {
 
 namespace detail {
 /// The kernel flipped and transposed, [tap][out][in]: backward-data as a forward convolution.
-inline std::vector<float> flipped_kernel(const float* w, index_t in, index_t out, index_t taps) {
-  std::vector<float> flipped(static_cast<std::size_t>(taps * in * out));
+inline void flip_kernel(const float* w, index_t in, index_t out, index_t taps, float* flipped) {
   for (index_t t = 0; t < taps; ++t)
     for (index_t i = 0; i < in; ++i)
-      for (index_t o = 0; o < out; ++o) flipped[static_cast<std::size_t>(((taps - 1 - t) * out + o) * in + i)] = w[(t * in + i) * out + o];
+      for (index_t o = 0; o < out; ++o) flipped[((taps - 1 - t) * out + o) * in + i] = w[(t * in + i) * out + o];
+}
+inline std::vector<float> flipped_kernel(const float* w, index_t in, index_t out, index_t taps) {
+  std::vector<float> flipped(static_cast<std::size_t>(taps * in * out));
+  flip_kernel(w, in, out, taps, flipped.data());
   return flipped;
 }
 
@@ -290,6 +327,54 @@ inline std::vector<double> tap_sums(const float* w, index_t in, index_t out, ind
 }
 }  // namespace detail
 
+namespace detail {
+/// What a masked convolution writes at its inactive outputs: per sample, epilogue(b + sum over
+/// taps and input channels of background * w), the background being the value of the sample's
+/// inactive input voxels (has_background[n] = 0 for a sample without any).
+template <class Epilogue>
+void background_outputs(const ConvGeometry& g, const float* x, const float* w, const float* b, index_t batch,
+                        const mask_t* in_mask, const Epilogue& epilogue, std::vector<float>& background_out,
+                        std::vector<char>& has_background) {
+  const index_t ci_n = g.in_channels, out = g.out_channels, taps = g.kernel * g.kernel * g.kernel;
+  const index_t in_voxels = g.in_d * g.in_h * g.in_w;
+  const std::vector<double> tap_sum = tap_sums(w, ci_n, out, taps);
+  background_out.assign(static_cast<std::size_t>(batch * out), 0.0f);
+  has_background.assign(static_cast<std::size_t>(batch), 0);
+  for (index_t n = 0; n < batch; ++n) {
+    const index_t q = first_inactive(in_mask + n * in_voxels, in_voxels);
+    if (q < 0) continue;
+    has_background[static_cast<std::size_t>(n)] = 1;
+    const float* bg = x + (n * in_voxels + q) * ci_n;
+    for (index_t o = 0; o < out; ++o) {
+      double acc = b[o];
+      for (index_t ci = 0; ci < ci_n; ++ci) acc += static_cast<double>(bg[ci]) * tap_sum[static_cast<std::size_t>(ci * out + o)];
+      background_out[static_cast<std::size_t>(n * out + o)] = epilogue(static_cast<float>(acc), o);
+    }
+  }
+}
+
+/// The inactive sums of the sparse backward pass's input gradient (conv3d_backward_data_masked),
+/// from dx holding the input gradient at the active voxels and 0 elsewhere.
+template <index_t In, index_t Out>
+void inactive_input_gradient(const ConvGeometry& g, const float* dy, const float* w, const float* dx, index_t batch,
+                             double* dx_inactive) {
+  const std::vector<double> tap_sum = tap_sums(w, In, Out, g.kernel * g.kernel * g.kernel);
+  const index_t in_voxels = g.in_d * g.in_h * g.in_w, out_voxels = g.out_d * g.out_h * g.out_w;
+  parallel_for(batch, [&](index_t first, index_t last, int) {
+    double dy_total[Out], dx_active[In];
+    for (index_t n = first; n < last; ++n) {
+      sample_sums<Out>(dy + n * out_voxels * Out, nullptr, out_voxels, dy_total);
+      sample_sums<In>(dx + n * in_voxels * In, nullptr, in_voxels, dx_active);  // zeros elsewhere
+      for (index_t i = 0; i < In; ++i) {
+        double total = 0.0;
+        for (index_t o = 0; o < Out; ++o) total += tap_sum[static_cast<std::size_t>(i * Out + o)] * dy_total[o];
+        dx_inactive[n * In + i] = total - dx_active[i];
+      }
+    }
+  });
+}
+}  // namespace detail
+
 /// True when the fast kernels handle this many output channels (a multiple of the SIMD width).
 template <class Arch = simd_arch>
 constexpr bool conv_fast_channels(index_t out_channels) {
@@ -297,14 +382,27 @@ constexpr bool conv_fast_channels(index_t out_channels) {
   return out_channels % lanes == 0 && out_channels / lanes <= detail::register_budget;
 }
 
-/// y = conv(x, w) + b, as conv3d_forward_ref. Out is the layer's output channel count.
-template <index_t Out, class Arch = arch_for<Out>>
-void conv3d_forward(const ConvGeometry& g, const float* x, const float* w, const float* b, float* y, index_t batch) {
+namespace detail {
+/// The reference path's epilogue: a second pass over y (the fast kernels apply it as they store).
+template <index_t Out, class Epilogue>
+void apply_epilogue(float* y, index_t voxels, const Epilogue& epilogue) {
+  if constexpr (!std::is_same_v<Epilogue, NoEpilogue>)
+    for (index_t v = 0; v < voxels; ++v)
+      for (index_t o = 0; o < Out; ++o) y[v * Out + o] = epilogue(y[v * Out + o], o);
+}
+}  // namespace detail
+
+/// y = epilogue(conv(x, w) + b), as conv3d_forward_ref (then the epilogue). Out is the layer's
+/// output channel count.
+template <index_t Out, class Arch = arch_for<Out>, class Epilogue = NoEpilogue>
+void conv3d_forward(const ConvGeometry& g, const float* x, const float* w, const float* b, float* y, index_t batch,
+                    const Epilogue& epilogue = {}) {
   if constexpr (!conv_fast_channels<Arch>(Out)) {
     conv3d_forward_ref(g, x, w, b, y, batch);
+    detail::apply_epilogue<Out>(y, batch * g.out_d * g.out_h * g.out_w, epilogue);
   } else {
     parallel_for(batch * g.out_d * g.out_h, [&](index_t begin, index_t end, int) {
-      detail::conv_forward_rows<Arch, Out>(g, x, w, b, y, begin, end, false);
+      detail::conv_forward_rows<Arch, Out>(g, x, w, b, y, begin, end, false, epilogue);
     });
   }
 }
@@ -312,31 +410,22 @@ void conv3d_forward(const ConvGeometry& g, const float* x, const float* w, const
 
 /// y = conv(x, w) + b using activity masks (activity.hpp): in_mask / out_mask hold one byte per
 /// input / output voxel and sample. Inactive outputs get b + sum over taps and input channels of
-/// background * w, the background being the value of the sample's inactive input voxels.
-template <index_t Out, class Arch = arch_for<Out>>
+/// background * w, the background being the value of the sample's inactive input voxels; the
+/// epilogue applies to them too.
+template <index_t Out, class Arch = arch_for<Out>, class Epilogue = NoEpilogue>
 void conv3d_forward_masked(const ConvGeometry& g, const float* x, const float* w, const float* b, float* y,
-                           index_t batch, const mask_t* in_mask, const mask_t* out_mask) {
+                           index_t batch, const mask_t* in_mask, const mask_t* out_mask,
+                           const Epilogue& epilogue = {}) {
   if constexpr (!conv_fast_channels<Arch>(Out)) {
     conv3d_forward_ref(g, x, w, b, y, batch);
+    detail::apply_epilogue<Out>(y, batch * g.out_d * g.out_h * g.out_w, epilogue);
   } else {
-    const index_t ci_n = g.in_channels, taps = g.kernel * g.kernel * g.kernel;
-    const index_t in_voxels = g.in_d * g.in_h * g.in_w;
-    const std::vector<double> tap_sum = detail::tap_sums(w, ci_n, Out, taps);
-    std::vector<float> background_out(static_cast<std::size_t>(batch * Out));
-    std::vector<char> has_background(static_cast<std::size_t>(batch), 0);
-    for (index_t n = 0; n < batch; ++n) {
-      const index_t q = first_inactive(in_mask + n * in_voxels, in_voxels);
-      if (q < 0) continue;
-      has_background[static_cast<std::size_t>(n)] = 1;
-      const float* bg = x + (n * in_voxels + q) * ci_n;
-      for (index_t o = 0; o < Out; ++o) {
-        double acc = b[o];
-        for (index_t ci = 0; ci < ci_n; ++ci) acc += static_cast<double>(bg[ci]) * tap_sum[static_cast<std::size_t>(ci * Out + o)];
-        background_out[static_cast<std::size_t>(n * Out + o)] = static_cast<float>(acc);
-      }
-    }
+    std::vector<float> background_out;
+    std::vector<char> has_background;
+    detail::background_outputs(g, x, w, b, batch, in_mask, epilogue, background_out, has_background);
     parallel_for(batch * g.out_d * g.out_h, [&](index_t begin, index_t end, int) {
-      detail::conv_forward_rows_masked<Arch, Out>(g, x, w, b, y, begin, end, out_mask, background_out, has_background);
+      detail::conv_forward_rows_masked<Arch, Out>(g, x, w, b, y, begin, end, out_mask, background_out, has_background,
+                                                  epilogue);
     });
   }
 }
@@ -388,20 +477,7 @@ void conv3d_backward_data_masked(const ConvGeometry& g, const float* dy, const f
     detail::conv_forward_rows_masked<Arch, In>(back, dy, flipped.data(), zeros.data(), dx, begin, end, in_mask, zeros,
                                                all_masked);
   });
-  const std::vector<double> tap_sum = detail::tap_sums(w, In, Out, taps);
-  const index_t in_voxels = g.in_d * g.in_h * g.in_w, out_voxels = g.out_d * g.out_h * g.out_w;
-  parallel_for(batch, [&](index_t first, index_t last, int) {
-    double dy_total[Out], dx_active[In];
-    for (index_t n = first; n < last; ++n) {
-      sample_sums<Out>(dy + n * out_voxels * Out, nullptr, out_voxels, dy_total);
-      sample_sums<In>(dx + n * in_voxels * In, nullptr, in_voxels, dx_active);  // zeros elsewhere
-      for (index_t i = 0; i < In; ++i) {
-        double total = 0.0;
-        for (index_t o = 0; o < Out; ++o) total += tap_sum[static_cast<std::size_t>(i * Out + o)] * dy_total[o];
-        dx_inactive[n * In + i] = total - dx_active[i];
-      }
-    }
-  });
+  detail::inactive_input_gradient<In, Out>(g, dy, w, dx, batch, dx_inactive);
 }
 
 /// dw, db = weight and bias gradients (overwritten), as conv3d_backward_weights_ref.
@@ -420,7 +496,13 @@ void conv3d_backward_weights(const ConvGeometry& g, const float* x, const float*
     constexpr index_t CB = detail::input_block<NV>(In);
     const index_t count = g.kernel * g.kernel * g.kernel * In * Out;
     const int threads = static_cast<int>(std::min<index_t>(ThreadPool::global().size(), batch));
-    std::vector<AlignedBuffer<float>> partial(static_cast<std::size_t>(threads));
+    // Kept from call to call (resize zeroes them): a fresh 0.1-0.5 MB per thread and call costs
+    // page faults.
+    // (The pool threads reach them through this reference: a thread_local named in the lambda
+    // would be each thread's own.)
+    thread_local std::vector<AlignedBuffer<float>> kept_partial;
+    std::vector<AlignedBuffer<float>>& partial = kept_partial;
+    partial.resize(static_cast<std::size_t>(threads));
     for (auto& buffer : partial) buffer.resize(count + Out);
     parallel_for(batch, [&](index_t begin, index_t end, int thread) {
       float* mine = partial[static_cast<std::size_t>(thread)].data();

@@ -81,6 +81,16 @@ struct BatchNormLayer : LayerBase<In, In> {
     kernels::affine<C>(x, y, count, scale, shift);
   }
 
+  /// The evaluation transform y = x * scale + shift from the running statistics, computed as
+  /// forward does in Mode::eval; Sequential folds it into a preceding convolution's weights.
+  static void eval_affine(const float* params, const float* state, float* scale, float* shift) {
+    for (index_t c = 0; c < C; ++c) {
+      const auto inv_std = static_cast<float>(1.0 / std::sqrt(static_cast<double>(state[C + c]) + eps));
+      scale[c] = inv_std * params[c];
+      shift[c] = params[C + c] - state[c] * scale[c];
+    }
+  }
+
   static void backward(const float* x, const float*, const float* dy, float* dx, const float* params,
                        float* dparams, const LayerContext& ctx) {
     const float* mean = reinterpret_cast<const float*>(ctx.workspace);

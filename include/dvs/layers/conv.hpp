@@ -11,6 +11,7 @@
 #include <string_view>
 
 #include "dvs/kernels/conv3d.hpp"
+#include "dvs/kernels/winograd.hpp"
 #include "dvs/layers/layer.hpp"
 #include "dvs/layers/shape_error.hpp"
 
@@ -62,12 +63,51 @@ struct ConvLayer
     init_uniform_fan_in(params + weight_count, Out, fan_in, rng);
   }
 
+  /// Winograd F(2x2x2, 3x3x3) (kernels/winograd.hpp) for 3x3x3 stride-1 layers with SIMD-friendly
+  /// channels, unless LayerContext::winograd is off: 1.8-2.8x faster than the direct kernels on
+  /// the paper's layers (docs/performance.md).
+  static constexpr bool winograd_forward = K == 3 && S == 1 && P <= 2 && kernels::winograd::fast_channels<In::channels, Out>;
+  static constexpr bool winograd_backward = K == 3 && S == 1 && P <= 2 && kernels::winograd::fast_channels<Out, In::channels>;
+
   static void forward(const float* x, float* y, const float* params, float*, const LayerContext& ctx) {
-    if (ctx.in_mask != nullptr && ctx.out_mask != nullptr)
-      kernels::conv3d_forward_masked<Out>(geometry, x, params, params + weight_count, y, ctx.batch, ctx.in_mask,
-                                          ctx.out_mask);
+    convolve(x, params, params + weight_count, y, ctx, kernels::NoEpilogue{});
+  }
+
+  /// Evaluation-mode Conv -> BatchNorm -> PReLU in one pass (Sequential's fusion): the
+  /// BatchNorm transform x * scale[o] + shift[o] folded into the weights and bias, PReLU applied
+  /// as the kernels store, so the convolution's output is written once, already activated.
+  /// With masks, the inactive outputs' background goes through the same fold and PReLU.
+  static void forward_batch_norm_prelu(const float* x, float* y, const float* params, const float* scale,
+                                       const float* shift, const float* slopes, const LayerContext& ctx) {
+    // Folded per call: K^3 * In * Out multiplies, against that many multiply-adds per output voxel.
+    AlignedBuffer<float> folded(num_params);
+    for (index_t t = 0; t < weight_count; t += Out)
+      for (index_t o = 0; o < Out; ++o) folded[t + o] = params[t + o] * scale[o];
+    const float* bias = params + weight_count;
+    float* folded_bias = folded.data() + weight_count;
+    for (index_t o = 0; o < Out; ++o) folded_bias[o] = bias[o] * scale[o] + shift[o];
+    convolve(x, folded.data(), folded_bias, y, ctx, kernels::PReLUEpilogue{slopes});
+  }
+
+  /// y = epilogue(conv(x, w) + b): Winograd or direct, masked or dense.
+  template <class Epilogue>
+  static void convolve(const float* x, const float* w, const float* b, float* y, const LayerContext& ctx,
+                       const Epilogue& epilogue) {
+    const bool masked = ctx.in_mask != nullptr && ctx.out_mask != nullptr;
+    if constexpr (winograd_forward) {
+      if (ctx.winograd) {
+        if (masked)
+          kernels::winograd::forward_masked<In::channels, Out>(geometry, x, w, b, y, ctx.batch, ctx.in_mask,
+                                                               ctx.out_mask, epilogue);
+        else
+          kernels::winograd::forward<In::channels, Out>(geometry, x, w, b, y, ctx.batch, epilogue);
+        return;
+      }
+    }
+    if (masked)
+      kernels::conv3d_forward_masked<Out>(geometry, x, w, b, y, ctx.batch, ctx.in_mask, ctx.out_mask, epilogue);
     else
-      kernels::conv3d_forward<Out>(geometry, x, params, params + weight_count, y, ctx.batch);
+      kernels::conv3d_forward<Out>(geometry, x, w, b, y, ctx.batch, epilogue);
   }
 
   /// Roles in Sequential's sparse backward pass (LayerContext::dy_inactive): as its first layer
@@ -90,8 +130,21 @@ struct ConvLayer
     if (dx == nullptr) return;
     if constexpr (sparse_top) {
       if (ctx.dx_inactive != nullptr) {
+        if constexpr (winograd_backward) {
+          if (ctx.winograd) {
+            kernels::winograd::backward_data_masked<In::channels, Out>(geometry, dy, params, dx, ctx.batch,
+                                                                       ctx.in_mask, ctx.dx_inactive);
+            return;
+          }
+        }
         kernels::conv3d_backward_data_masked<In::channels, Out>(geometry, dy, params, dx, ctx.batch, ctx.in_mask,
                                                                 ctx.dx_inactive);
+        return;
+      }
+    }
+    if constexpr (winograd_backward) {
+      if (ctx.winograd) {
+        kernels::winograd::backward_data<In::channels, Out>(geometry, dy, params, dx, ctx.batch, ctx.overwrite_dx);
         return;
       }
     }

@@ -62,6 +62,8 @@ struct LayerContext {
   const std::uint8_t* out_mask = nullptr;
   /// dx holds garbage: write it rather than add into it (only for layers with can_overwrite_dx).
   bool overwrite_dx = false;
+  /// Convolutions may use Winograd F(2x2x2, 3x3x3) where it applies (Run::winograd).
+  bool winograd = true;
   /// The sparse backward pass (Sequential, for the layers under the second convolution): dy (and
   /// the dx written) hold values only at the voxels in_mask marks active; what the inactive
   /// voxels carry travels as one sum per sample and channel: dy_inactive [batch][out channels]

@@ -71,6 +71,8 @@ class Network {
     run_.arena = arena_.data();
     run_.seed = seed_ ^ (0x9E3779B97F4A7C15ULL * ++step_);
     run_.sparse = sparse_;
+    run_.fuse = fuse_;
+    run_.winograd = winograd_;
     last_input_ = grids;
     return Arch::forward(grids, run_);
   }
@@ -123,6 +125,14 @@ class Network {
   /// comparison: both give the same numbers to float rounding).
   void set_sparse(bool on) { sparse_ = on; }
   bool sparse() const { return sparse_; }
+  /// Run Conv -> BatchNorm -> PReLU as one pass in evaluation (on by default; see Sequential).
+  /// Off computes layer by layer, for comparison, and lets backward follow an evaluation forward.
+  void set_fuse(bool on) { fuse_ = on; }
+  bool fuse() const { return fuse_; }
+  /// Let 3x3x3 stride-1 convolutions use Winograd F(2x2x2, 3x3x3) (on by default; off: the
+  /// direct kernels, for comparison: both give the same numbers to float rounding).
+  void set_winograd(bool on) { winograd_ = on; }
+  bool winograd() const { return winograd_; }
   /// Bytes of activation memory a batch needs.
   static constexpr index_t arena_bytes(index_t batch) { return Arch::arena_bytes(batch); }
 
@@ -146,6 +156,8 @@ class Network {
   const float* last_input_ = nullptr;
   std::uint64_t seed_ = 1, step_ = 0;
   bool sparse_ = true;
+  bool fuse_ = true;
+  bool winograd_ = true;
   ModelInfo info_;
 };
 

@@ -12,6 +12,13 @@
 /// compile-time offset. Activations live in one arena of arena_bytes(batch) bytes: every layer's
 /// output, every layer's workspace, and two ping-pong buffers for the backward pass.
 ///
+/// Fusion: in evaluation (Run::fuse, on by default), each Conv -> BatchNorm -> PReLU run whose
+/// convolution takes the fast kernels is one pass: BatchNorm's running-statistics transform is
+/// folded into the convolution's weights and bias, PReLU is applied as the kernels store, and the
+/// result goes straight into the PReLU's output buffer. The Conv and BatchNorm outputs, the
+/// largest maps of the network, are then neither written nor read again: two read+write passes
+/// saved per block. Those outputs are left unwritten, so backward refuses to follow such a pass.
+///
 /// Checkpoint names: every Conv/DeConv/FC opens the next `block{j}` (j from 1); the layers that
 /// follow it take the names `block{j}.bn`, `block{j}.prelu`, `block{j}.se`.
 #include <algorithm>
@@ -27,12 +34,16 @@
 
 #include "dvs/core/aligned_buffer.hpp"
 #include "dvs/core/assert.hpp"
+#include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
 #include "dvs/core/shape.hpp"
 #include "dvs/kernels/activity.hpp"
+#include "dvs/layers/batch_norm.hpp"
+#include "dvs/layers/conv.hpp"
 #include "dvs/layers/layer.hpp"
 #include "dvs/layers/max_pool.hpp"
 #include "dvs/layers/max_unpool.hpp"
+#include "dvs/layers/prelu.hpp"
 
 namespace dvs {
 
@@ -50,10 +61,16 @@ struct Run {
   /// Use activity masks (kernels/activity.hpp) to skip the empty parts of sparse grids; the
   /// results are the dense path's to float rounding.
   bool sparse = true;
+  /// Let 3x3x3 stride-1 convolutions use Winograd F(2x2x2, 3x3x3) (kernels/winograd.hpp); off:
+  /// the direct kernels (tests and benchmarks compare the two).
+  bool winograd = true;
   /// Where the two backward ping-pong buffers live (gradient_bytes(batch) bytes); null: inside
   /// the arena. MultiScale hands every scale the same ones, since the scales' backward passes
   /// run one after the other.
   std::byte* gradients = nullptr;
+  /// In evaluation, run Conv -> BatchNorm -> PReLU as one pass (see the file comment); off: layer
+  /// by layer, for comparison and for a backward pass after an evaluation forward.
+  bool fuse = true;
 };
 
 namespace detail {
@@ -115,6 +132,35 @@ constexpr index_t partner_of() {
     return -1;
 }
 
+
+template <class L>
+struct is_conv_layer : std::false_type {};
+template <ShapeType In, index_t Position, index_t Out, index_t K, index_t S, index_t P>
+struct is_conv_layer<ConvLayer<In, Position, Out, K, S, P>> : std::true_type {};
+template <class L>
+struct is_batch_norm_layer : std::false_type {};
+template <ShapeType In, index_t Position>
+struct is_batch_norm_layer<BatchNormLayer<In, Position>> : std::true_type {};
+template <class L>
+struct is_prelu_layer : std::false_type {};
+template <ShapeType In, index_t Position>
+struct is_prelu_layer<PReLULayer<In, Position>> : std::true_type {};
+
+/// Layers I, I + 1, I + 2 are Conv, BatchNorm, PReLU and the convolution takes the fast kernels
+/// (the ones with a store epilogue worth fusing into).
+template <class Layers, std::size_t I>
+constexpr bool conv_batch_norm_prelu_at() {
+  if constexpr (I + 2 >= std::tuple_size_v<Layers>) {
+    return false;
+  } else {
+    using C = std::tuple_element_t<I, Layers>;
+    if constexpr (is_conv_layer<C>::value && is_batch_norm_layer<std::tuple_element_t<I + 1, Layers>>::value &&
+                  is_prelu_layer<std::tuple_element_t<I + 2, Layers>>::value)
+      return kernels::conv_fast_channels<kernels::arch_for<C::out_channels>>(C::out_channels);
+    else
+      return false;
+  }
+}
 
 /// One value per bound layer of a tuple, computed by f.template operator()<Layer>().
 template <class Layers, class F>
@@ -210,6 +256,11 @@ class Sequential {
     }
     return index_t{-1};
   }();
+  /// For each layer, whether it starts a Conv -> BatchNorm -> PReLU run fused in evaluation.
+  static constexpr auto fused_starts = []<std::size_t... I>(std::index_sequence<I...>) {
+    return std::array<bool, sizeof...(I)>{detail::conv_batch_norm_prelu_at<layers, I>()...};
+  }(std::make_index_sequence<sizeof...(Specs)>{});
+  static constexpr bool has_fusions = std::find(fused_starts.begin(), fused_starts.end(), true) != fused_starts.end();
   static constexpr index_t num_params = param_offsets.back();
   static constexpr index_t num_state = state_offsets.back();
   static constexpr index_t max_size = std::max(*std::max_element(out_sizes.begin(), out_sizes.end()), in_shape::size);
@@ -289,6 +340,12 @@ class Sequential {
   /// Given dout (the gradient of the output), writes every parameter gradient into `grads` and
   /// adds the input gradient into `din` unless it is null. Needs the arena of the forward pass.
   static void backward(const float* input, const float* dout, float* din, float* grads, const Run& run) {
+    if constexpr (has_fusions) {
+      if (fuses(run))
+        fail("Sequential::backward",
+             "the evaluation forward pass fused Conv, BatchNorm and PReLU and left their own outputs unwritten; "
+             "run it with Run::fuse = false (Network::set_fuse(false)) to take gradients in evaluation mode");
+    }
     const ArenaPlan plan = arena_plan(run.batch, run.gradients == nullptr);
     // Per (sample, channel) sums over the inactive voxels for the sparse backward pass, alternating
     // like the gradient buffers; empty when the pass is not used.
@@ -315,6 +372,17 @@ class Sequential {
 
  private:
   static std::byte* at(const Run& run, index_t offset) { return run.arena + offset; }
+  static bool fuses(const Run& run) { return run.fuse && run.mode == Mode::eval; }
+  /// Layer I is the BatchNorm or PReLU of a fused run: the pass at its Conv computes its output.
+  template <std::size_t I>
+  static constexpr bool fused_away() {
+    if constexpr (I == 0)
+      return false;
+    else if constexpr (I == 1)
+      return fused_starts[0];
+    else
+      return fused_starts[I - 1] || fused_starts[I - 2];
+  }
   static std::byte* gradient_at(const Run& run, const ArenaPlan& plan, std::size_t which) {
     return (plan.own_gradients ? run.arena : run.gradients) + plan.gradient[which];
   }
@@ -327,6 +395,7 @@ class Sequential {
     ctx.workspace = at(run, plan.workspace[I]);
     if constexpr (partners[I] >= 1) ctx.partner_workspace = at(run, plan.workspace[partners[I] - 1]);
     ctx.seed = run.seed ^ (0xD6E8FEB86659FD93ULL * (I + 1));
+    ctx.winograd = run.winograd;
     if (run.sparse) {
       ctx.in_mask = mask_of<(I == 0 ? detail::input_mask : out_masks[I == 0 ? 0 : I - 1])>(plan, run);
       if constexpr (out_masks[I] == static_cast<index_t>(I)) ctx.out_mask = mask_of<static_cast<index_t>(I)>(plan, run);
@@ -372,10 +441,24 @@ class Sequential {
 
   template <std::size_t I>
   static const float* forward_one(const float* x, const ArenaPlan& plan, const Run& run) {
+    if constexpr (fused_away<I>()) {
+      if (fuses(run)) return x;  // x is already this layer's output
+    }
     auto* y = reinterpret_cast<float*>(at(run, plan.output[I]));
     const LayerContext ctx = context<I>(plan, run);
     if constexpr (out_masks[I] == static_cast<index_t>(I)) {
       if (run.sparse) compute_mask<I>(plan, run, ctx);
+    }
+    if constexpr (fused_starts[I]) {
+      if (fuses(run)) {
+        using BN = layer<I + 1>;
+        alignas(64) float scale[BN::C], shift[BN::C];
+        BN::eval_affine(run.params + param_offsets[I + 1], run.state + state_offsets[I + 1], scale, shift);
+        auto* activated = reinterpret_cast<float*>(at(run, plan.output[I + 2]));
+        layer<I>::forward_batch_norm_prelu(x, activated, run.params + param_offsets[I], scale, shift,
+                                           run.params + param_offsets[I + 2], ctx);
+        return activated;
+      }
     }
     layer<I>::forward(x, y, run.params + param_offsets[I], run.state + state_offsets[I], ctx);
     return y;

@@ -1,0 +1,173 @@
+// Evaluation-mode fusion of Conv -> BatchNorm -> PReLU (Sequential, Run::fuse): the fused pass
+// gives the layer-by-layer numbers to float rounding, dense and with activity masks, on a small
+// network with non-trivial BatchNorm statistics and slopes and on the full MS1_DVS and MS3_DVS.
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <vector>
+
+#include "dvs/core/aligned_buffer.hpp"
+#include "dvs/core/error.hpp"
+#include "dvs/core/random.hpp"
+#include "dvs/net/models.hpp"
+#include "dvs/net/network.hpp"
+
+using namespace dvs;
+
+namespace {
+
+using Small = Sequential<Input<1, 12, 12, 12>,                    //
+                         Conv<16, 3>, BatchNorm, PReLU, SE<4>,    // 12 -> 10
+                         Conv<32, 3>, BatchNorm, PReLU>;          // 10 -> 8, ends on a fused PReLU
+static_assert(Small::fused_starts[0] && Small::fused_starts[4]);
+static_assert(std::count(Small::fused_starts.begin(), Small::fused_starts.end(), true) == 2);
+// FC -> BatchNorm -> PReLU and convolutions off the fast kernels stay layer by layer.
+static_assert(std::count(DVSExtractor<>::fused_starts.begin(), DVSExtractor<>::fused_starts.end(), true) == 4);
+static_assert(!Sequential<Input<1, 6, 6, 6>, Conv<3, 3>, BatchNorm, PReLU>::has_fusions);
+
+/// max |a - b| / max(1, |b|).
+double worst_scaled_error(const std::vector<float>& a, const std::vector<float>& b) {
+  REQUIRE(a.size() == b.size());
+  double worst = 0.0;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    worst = std::max(worst, std::fabs(double{a[i]} - b[i]) / std::max(1.0, std::fabs(double{b[i]})));
+  return worst;
+}
+
+/// BatchNorm statistics and affine, and PReLU slopes, away from their initial values (running
+/// mean 0, variance 1, gamma 1, beta 0, slope 0.25), so a fold that drops any of them shows.
+void randomize_norms_and_slopes(const TensorList& tensors, float* params, float* state, Rng& rng) {
+  for (const auto& t : tensors) {
+    float* values = (t.is_state ? state : params) + t.offset;
+    const bool bn = t.name.find(".bn.") != std::string::npos, prelu = t.name.find(".prelu.") != std::string::npos;
+    for (index_t i = 0; i < t.count; ++i) {
+      if (bn && t.name.ends_with("running_mean"))
+        values[i] = static_cast<float>(0.3 * rng.normal());
+      else if (bn && t.name.ends_with("running_var"))
+        values[i] = static_cast<float>(rng.uniform(0.3, 2.0));
+      else if (bn && t.name.ends_with("weight"))
+        values[i] = static_cast<float>(rng.uniform(0.5, 1.5) * (rng.bernoulli(0.2) ? -1.0 : 1.0));
+      else if (bn && t.name.ends_with("bias"))
+        values[i] = static_cast<float>(0.3 * rng.normal());
+      else if (prelu)
+        values[i] = static_cast<float>(rng.uniform(-0.3, 1.2));
+    }
+  }
+}
+
+/// Occupancy grids of `side`^3 per sample and scale: a ground plane with holes and a pole, at a
+/// height that varies; every `empty_every`-th sample is empty (all background).
+std::vector<float> occupancy_grids(index_t scales, index_t batch, index_t side, std::uint64_t seed,
+                                   index_t empty_every = 0) {
+  Rng rng(seed);
+  std::vector<float> g(static_cast<std::size_t>(scales * batch * side * side * side), 0.0f);
+  for (index_t s = 0; s < scales * batch; ++s) {
+    if (empty_every > 0 && (s % batch) % empty_every == empty_every - 1) continue;
+    float* grid = g.data() + s * side * side * side;
+    const auto z0 = static_cast<index_t>(rng.below(static_cast<std::uint64_t>(side / 2)));
+    const auto px = static_cast<index_t>(rng.below(static_cast<std::uint64_t>(side)));
+    const auto py = static_cast<index_t>(rng.below(static_cast<std::uint64_t>(side)));
+    for (index_t x = 0; x < side; ++x)
+      for (index_t y = 0; y < side; ++y)
+        if (rng.bernoulli(0.6)) grid[(x * side + y) * side + z0] = 1.0f;
+    for (index_t z = z0; z < side; ++z) grid[(px * side + py) * side + z] = 1.0f;
+  }
+  return g;
+}
+
+}  // namespace
+
+TEST_CASE("fused Conv, BatchNorm, PReLU equals the layer-by-layer evaluation: dense and sparse") {
+  constexpr index_t batch = 3;
+  AlignedBuffer<float> params(Small::num_params), state(Small::num_state);
+  Rng rng(5);
+  Small::init(params.data(), state.data(), rng);
+  TensorList tensors;
+  Small::describe("", tensors);
+  randomize_norms_and_slopes(tensors, params.data(), state.data(), rng);
+  AlignedBuffer<std::byte> arena(Small::arena_bytes(batch));
+  const auto plan = Small::arena_plan(batch);
+  Run run;
+  run.batch = batch;
+  run.mode = Mode::eval;
+  run.params = params.data();
+  run.state = state.data();
+  run.arena = arena.data();
+
+  // Both convolution paths take the epilogue: the direct kernels and Winograd.
+  for (const bool winograd : {false, true}) {
+    for (const bool sparse : {false, true}) {
+      CAPTURE(winograd);
+      CAPTURE(sparse);
+      run.winograd = winograd;
+      run.sparse = sparse;
+      std::vector<float> input;
+      if (sparse) {
+        input = occupancy_grids(1, batch, 12, 11, 2);  // sample 1 empty
+      } else {
+        input.resize(static_cast<std::size_t>(batch * Small::in_shape::size));
+        for (auto& v : input) v = static_cast<float>(rng.normal());
+      }
+      run.fuse = false;
+      const float* y = Small::forward(input.data(), run);
+      const std::vector<float> unfused(y, y + batch * Small::out_shape::size);
+
+      // NaN everywhere, so the outputs the fused pass must not need (Conv's, BatchNorm's) show.
+      std::memset(arena.data(), 0xFF, static_cast<std::size_t>(arena.size()));
+      run.fuse = true;
+      y = Small::forward(input.data(), run);
+      CHECK(reinterpret_cast<const std::byte*>(y) == arena.data() + plan.output[6]);  // PReLU's buffer
+      const std::vector<float> fused(y, y + batch * Small::out_shape::size);
+      CHECK(worst_scaled_error(fused, unfused) <= 1e-4);
+      for (const std::size_t skipped : {0, 1, 4, 5}) {
+        CAPTURE(skipped);
+        CHECK(std::isnan(*reinterpret_cast<const float*>(arena.data() + plan.output[skipped])));
+      }
+    }
+  }
+}
+
+TEST_CASE("backward after a fused evaluation pass is refused; unfused it runs") {
+  Network<Small> net(3);
+  const auto input = occupancy_grids(1, 2, 12, 4);
+  std::vector<float> dy(static_cast<std::size_t>(2 * Small::out_shape::size), 0.1f);
+  net.forward(input.data(), 2, Mode::eval);
+  CHECK_THROWS_AS(net.backward(dy.data()), dvs::error);
+  net.set_fuse(false);
+  net.forward(input.data(), 2, Mode::eval);
+  CHECK_NOTHROW(net.backward(dy.data()));
+  net.set_fuse(true);
+  net.forward(input.data(), 2, Mode::train);  // training never fuses
+  CHECK_NOTHROW(net.backward(dy.data()));
+}
+
+namespace {
+template <class Model>
+void check_model_fusion(bool dense_too) {
+  constexpr index_t batch = 2;
+  Network<Model> net(9);
+  Rng rng(21);
+  randomize_norms_and_slopes(net.tensors(), net.parameters().data(), net.state().data(), rng);
+  const auto grids = occupancy_grids(Model::num_scales, batch, 32, 13);
+  for (const bool sparse : {true, false}) {
+    if (!sparse && !dense_too) continue;
+    CAPTURE(sparse);
+    net.set_sparse(sparse);
+    net.set_fuse(false);
+    const float* logits = net.forward(grids.data(), batch, Mode::eval);
+    const std::vector<float> unfused(logits, logits + batch * Network<Model>::num_classes);
+    net.set_fuse(true);
+    logits = net.forward(grids.data(), batch, Mode::eval);
+    const std::vector<float> fused(logits, logits + batch * Network<Model>::num_classes);
+    CHECK(worst_scaled_error(fused, unfused) <= 1e-4);
+    CHECK(unfused[0] != unfused[1]);  // the logits carry the input, not only biases
+  }
+}
+}  // namespace
+
+TEST_CASE("MS1_DVS and MS3_DVS: fused evaluation equals the layer-by-layer one") {
+  SUBCASE("MS1_DVS") { check_model_fusion<MS1_DVS<9>>(true); }
+  SUBCASE("MS3_DVS") { check_model_fusion<MS3_DVS<9>>(false); }
+}
