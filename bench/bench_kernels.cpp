@@ -80,6 +80,8 @@ void conv(benchmark::State& state) {
       dvs::kernels::winograd::forward<In, Out>(l.g, l.x.data(), l.w.data(), l.b.data(), l.y.data(), 16);
     } else if constexpr (Direction == 4) {
       dvs::kernels::winograd::backward_data<In, Out>(l.g, l.dy.data(), l.w.data(), l.dx.data(), 16);
+    } else if constexpr (Direction == 5) {
+      dvs::kernels::winograd::backward_weights<In, Out>(l.g, l.x.data(), l.dy.data(), l.dw.data(), l.db.data(), 16);
     } else if constexpr (Direction == 1) {
       if constexpr (Reference) dvs::kernels::conv3d_backward_data_ref(l.g, l.dy.data(), l.w.data(), l.dx.data(), 16);
       else dvs::kernels::conv3d_backward_data<In, Out>(l.g, l.dy.data(), l.w.data(), l.dx.data(), 16);
@@ -114,4 +116,6 @@ BENCHMARK(conv<32, 64, 14, 3, false>)->Name("conv3_forward_winograd")->Unit(benc
 BENCHMARK(conv<64, 64, 12, 3, false>)->Name("conv4_forward_winograd")->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(conv<32, 32, 30, 4, false>)->Name("conv2_backward_data_winograd")->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(conv<64, 64, 12, 4, false>)->Name("conv4_backward_data_winograd")->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(conv<32, 32, 30, 5, false>)->Name("conv2_backward_weights_winograd")->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(conv<64, 64, 12, 5, false>)->Name("conv4_backward_weights_winograd")->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_MAIN();

@@ -252,6 +252,14 @@ TEST_CASE("masked conv3d (activity masks) equals the reference on inputs with a 
     kernels::conv3d_backward_weights<16, 32>(g, x.data(), dy.data(), dw.data(), db.data(), batch, in_mask.data());
     CHECK(test::norm_relative_error(dw, dw_ref) <= 1e-5);
     CHECK(test::norm_relative_error(db, db_ref) <= 1e-5);
+    // Winograd: windows without an active input skipped, x - background elsewhere, and the
+    // background term at every tap.
+    std::vector<float> dw_winograd(wt.size()), db_winograd(32);
+    kernels::winograd::backward_weights<16, 32>(g, x.data(), dy.data(), dw_winograd.data(), db_winograd.data(), batch,
+                                                in_mask.data());
+    CHECK(max_error_over_scale(dw_winograd, dw_ref) <= 1e-5);
+    CHECK(test::norm_relative_error(dw_winograd, dw_ref) <= 1e-5);
+    CHECK(test::norm_relative_error(db_winograd, db_ref) <= 1e-5);
   }
 }
 
@@ -386,9 +394,19 @@ void compare_winograd(index_t batch, index_t d, index_t h, index_t w, index_t p)
   kernels::winograd::conv3d<In, Out>(g, x.data(), u.data(), b.data(), y_acc.data(), batch, true);
   for (std::size_t i = 0; i < y_acc.size(); ++i) y_acc[i] += b[i % static_cast<std::size_t>(Out)] - 0.25f;
   CHECK(max_error_over_scale(y_acc, y_ref) <= 1e-5);
+  const auto dy = random(batch * g.out_size());
+  // Weight and bias gradients, overwritten (both start as garbage).
+  std::vector<float> dw_ref(wt.size()), db_ref(b.size()), dw(wt.size(), std::numeric_limits<float>::quiet_NaN()),
+      db(b.size(), std::numeric_limits<float>::quiet_NaN());
+  kernels::conv3d_backward_weights_ref(g, x.data(), dy.data(), dw_ref.data(), db_ref.data(), batch);
+  kernels::winograd::backward_weights<In, Out>(g, x.data(), dy.data(), dw.data(), db.data(), batch);
+  CHECK(max_error_over_scale(dw, dw_ref) <= 1e-5);
+  CHECK(test::norm_relative_error(dw, dw_ref) <= 1e-5);
+  // db: sums of batch x positions terms in float blocks, in another order than the reference.
+  CHECK(test::norm_relative_error(db, db_ref) <= 1e-5);
+  CHECK(test::max_relative_error(db, db_ref) <= 1e-4);
   if (p <= 2) {
     // The input gradient: dx += conv^T(dy, w), and dx = conv^T(dy, w) over garbage.
-    const auto dy = random(batch * g.out_size());
     std::vector<float> dx_ref(x.size(), 0.5f), dx(x.size(), 0.5f);
     kernels::conv3d_backward_data_ref(g, dy.data(), wt.data(), dx_ref.data(), batch);
     kernels::winograd::backward_data<In, Out>(g, dy.data(), wt.data(), dx.data(), batch);

@@ -120,7 +120,7 @@ inline void input_1d(V& x0, V& x1, V& x2, V& x3) {
 /// input: padding reads as 0). v points at slot 0 of point 0; point stride = block_tiles * In.
 template <class Arch, index_t In>
 inline void transform_input_tile(const ConvGeometry& g, const float* x, index_t n, index_t d0, index_t h0,
-                                 index_t w0, float* v) {
+                                 index_t w0, float* v, const mask_t* mask = nullptr, const float* background = nullptr) {
   using B = xsimd::batch<float, Arch>;
   constexpr index_t L = static_cast<index_t>(B::size);
   constexpr index_t point_stride = block_tiles * In;
@@ -131,10 +131,16 @@ inline void transform_input_tile(const ConvGeometry& g, const float* x, index_t 
       for (index_t b = 0; b < 4; ++b)
         for (index_t c = 0; c < 4; ++c) {
           const index_t id = d0 + a, ih = h0 + b, iw = w0 + c;
-          if (inside || (id >= 0 && id < g.in_d && ih >= 0 && ih < g.in_h && iw >= 0 && iw < g.in_w))
-            d[a][b][c] = B::load_unaligned(x + (((n * g.in_d + id) * g.in_h + ih) * g.in_w + iw) * In + c0);
-          else
+          if (inside || (id >= 0 && id < g.in_d && ih >= 0 && ih < g.in_h && iw >= 0 && iw < g.in_w)) {
+            const index_t voxel = ((n * g.in_d + id) * g.in_h + ih) * g.in_w + iw;
+            if (mask == nullptr)
+              d[a][b][c] = B::load_unaligned(x + voxel * In + c0);
+            else  // the weight gradient's x - background: 0 at the inactive voxels
+              d[a][b][c] = mask[voxel] != 0 ? B::load_unaligned(x + voxel * In + c0) - B::load_unaligned(background + c0)
+                                            : B(0.0f);
+          } else {
             d[a][b][c] = B(0.0f);
+          }
         }
     for (index_t a = 0; a < 4; ++a)
       for (index_t b = 0; b < 4; ++b) input_1d(d[a][b][0], d[a][b][1], d[a][b][2], d[a][b][3]);
@@ -219,6 +225,74 @@ inline void transform_output_tile(const ConvGeometry& g, const float* m, const f
           }
         }
   }
+}
+
+/// W[point][slot][o] = (A (x) A (x) A) dy over the tile's 2x2x2 outputs at (d0, h0, w0)
+/// (outputs beyond the map read 0), A = [1 0; 1 1; 1 -1; 0 -1]: the weight gradient's factor.
+template <class Arch, index_t Out>
+inline void transform_gradient_tile(const ConvGeometry& g, const float* dy, index_t n, index_t d0, index_t h0,
+                                    index_t w0, float* w) {
+  using B = xsimd::batch<float, Arch>;
+  constexpr index_t L = static_cast<index_t>(B::size);
+  constexpr index_t point_stride = block_tiles * Out;
+  const auto expand = [](const B& a, const B& b, B* out, index_t stride) {
+    out[0] = a;
+    out[stride] = a + b;
+    out[2 * stride] = a - b;
+    out[3 * stride] = -b;
+  };
+  for (index_t c0 = 0; c0 < Out; c0 += L) {
+    B t[2][2][2];
+    for (index_t a = 0; a < 2; ++a)
+      for (index_t b = 0; b < 2; ++b)
+        for (index_t c = 0; c < 2; ++c) {
+          const index_t od = d0 + a, oh = h0 + b, ow = w0 + c;
+          t[a][b][c] = od < g.out_d && oh < g.out_h && ow < g.out_w
+                           ? B::load_unaligned(dy + (((n * g.out_d + od) * g.out_h + oh) * g.out_w + ow) * Out + c0)
+                           : B(0.0f);
+        }
+    B along_w[2][2][4], along_h[2][4][4], along_d[4][4][4];
+    for (index_t a = 0; a < 2; ++a)
+      for (index_t b = 0; b < 2; ++b) expand(t[a][b][0], t[a][b][1], &along_w[a][b][0], 1);
+    for (index_t a = 0; a < 2; ++a)
+      for (index_t c = 0; c < 4; ++c) expand(along_w[a][0][c], along_w[a][1][c], &along_h[a][0][c], 4);
+    for (index_t b = 0; b < 4; ++b)
+      for (index_t c = 0; c < 4; ++c) expand(along_h[0][b][c], along_h[1][b][c], &along_d[0][b][c], 16);
+    for (index_t p = 0; p < points; ++p) along_d[p / 16][(p / 4) % 4][p % 4].store_unaligned(w + p * point_stride + c0);
+  }
+}
+
+/// m[i][o] += sum over `count` slots of v[slot][i] * w[slot][o]: IB input channels x the
+/// output-channel vectors in registers.
+template <class Arch, index_t In, index_t Out, index_t IB>
+inline void accumulate_outer_products(const float* v, const float* w, float* m, index_t count) {
+  using B = xsimd::batch<float, Arch>;
+  constexpr index_t L = static_cast<index_t>(B::size);
+  constexpr index_t NV = Out / L;
+  for (index_t i0 = 0; i0 < In; i0 += IB) {
+    B acc[IB][NV];
+    for (index_t j = 0; j < IB; ++j)
+      for (index_t k = 0; k < NV; ++k) acc[j][k] = B::load_unaligned(m + (i0 + j) * Out + k * L);
+    for (index_t s = 0; s < count; ++s) {
+      B wv[NV];
+      for (index_t k = 0; k < NV; ++k) wv[k] = B::load_unaligned(w + s * Out + k * L);
+      for (index_t j = 0; j < IB; ++j) {
+        const B xb(v[s * In + i0 + j]);
+        for (index_t k = 0; k < NV; ++k) acc[j][k] = xsimd::fma(xb, wv[k], acc[j][k]);
+      }
+    }
+    for (index_t j = 0; j < IB; ++j)
+      for (index_t k = 0; k < NV; ++k) acc[j][k].store_unaligned(m + (i0 + j) * Out + k * L);
+  }
+}
+
+/// Any input voxel of the 4x4x4 window at (d0, h0, w0) active?
+inline bool window_active(const ConvGeometry& g, const mask_t* mask, index_t n, index_t d0, index_t h0, index_t w0) {
+  for (index_t id = d0; id < std::min(d0 + 4, g.in_d); ++id)
+    for (index_t ih = h0; ih < std::min(h0 + 4, g.in_h); ++ih)
+      for (index_t iw = w0; iw < std::min(w0 + 4, g.in_w); ++iw)
+        if (mask[((n * g.in_d + id) * g.in_h + ih) * g.in_w + iw] != 0) return true;
+  return false;
 }
 
 /// Any output of the tile at (d0, h0, w0) active?
@@ -362,6 +436,123 @@ void backward_data_masked(const ConvGeometry& g, const float* dy, const float* w
   const ConvGeometry back{Out, In, g.out_d, g.out_h, g.out_w, g.in_d, g.in_h, g.in_w, 3, 1, 2};
   conv3d<Out, In>(back, dy, u, zeros.data(), dx, batch, false, in_mask, zeros.data(), all_masked.data());
   kernels::detail::inactive_input_gradient<In, Out>(g, dy, w, dx, batch, dx_inactive);
+}
+
+/// dw, db = weight and bias gradients (overwritten), as conv3d_backward_weights: the sum over
+/// output tiles of the transformed products, M[point][i][o] = sum_tiles V[point][i] W[point][o]
+/// (V the input tile's transform, W the dy tile's by A), then dw = (G^T (x) G^T (x) G^T) M. The
+/// 1D identity: y = A^T ((G g) . (B^T d)) gives dy/dg = G^T ((A dy) . (B^T d)).
+/// With in_mask (padding 0 only; ignored otherwise), as the direct kernel: active inputs count as
+/// x - background, windows without an active input are skipped, and background (x) sum_p dy is
+/// added at every tap. Per-thread sums are added in thread order (reproducible per thread count).
+template <index_t In, index_t Out>
+void backward_weights(const ConvGeometry& g, const float* x, const float* dy, float* dw, float* db, index_t batch,
+                      const mask_t* in_mask = nullptr) {
+  static_assert(fast_channels<In, Out>, "winograd::backward_weights needs SIMD-friendly channel counts");
+  DVS_ASSERT(applies(g) && g.in_channels == In && g.out_channels == Out);
+  using namespace detail;
+  using ArchIn = arch_for<In>;
+  using ArchOut = arch_for<Out>;
+  constexpr index_t NV = Out / kernels::detail::lanes_of<ArchOut>;
+  constexpr index_t IB = kernels::detail::input_block<NV>(In);
+  const mask_t* mask = g.pad == 0 ? in_mask : nullptr;
+  const index_t td = (g.out_d + 1) / 2, th = (g.out_h + 1) / 2, tw = (g.out_w + 1) / 2;
+  const index_t in_voxels = g.in_d * g.in_h * g.in_w, out_voxels = g.out_d * g.out_h * g.out_w;
+  const int threads = static_cast<int>(std::min<index_t>(ThreadPool::global().size(), batch));
+  // Per thread: M [64][In][Out], then the background term [In][Out] and the bias sums [Out] (in
+  // double). Kept from call to call (resize zeroes them); the pool threads reach them through
+  // this reference, as in conv3d_backward_weights.
+  constexpr index_t m_count = points * In * Out;
+  thread_local std::vector<AlignedBuffer<float>> kept_m;
+  thread_local std::vector<std::vector<double>> kept_sums;
+  std::vector<AlignedBuffer<float>>& partial_m = kept_m;
+  std::vector<std::vector<double>>& partial_sums = kept_sums;
+  partial_m.resize(static_cast<std::size_t>(threads));
+  partial_sums.resize(static_cast<std::size_t>(threads));
+  for (int t = 0; t < threads; ++t) {
+    partial_m[static_cast<std::size_t>(t)].resize(m_count);
+    partial_sums[static_cast<std::size_t>(t)].assign(static_cast<std::size_t>(In * Out + Out), 0.0);
+  }
+  parallel_for(batch, [&](index_t first, index_t last, int thread) {
+    thread_local AlignedBuffer<float> v_buffer, w_buffer;
+    if (v_buffer.size() < points * block_tiles * In) v_buffer.resize(points * block_tiles * In);
+    if (w_buffer.size() < points * block_tiles * Out) w_buffer.resize(points * block_tiles * Out);
+    float* v = v_buffer.data();
+    float* w = w_buffer.data();
+    float* m = partial_m[static_cast<std::size_t>(thread)].data();
+    double* background_term = partial_sums[static_cast<std::size_t>(thread)].data();
+    double* bias_sum = background_term + In * Out;
+    alignas(64) float background[In];
+    for (index_t n = first; n < last; ++n) {
+      double dy_sum[Out];
+      sample_sums<Out>(dy + n * out_voxels * Out, nullptr, out_voxels, dy_sum);
+      for (index_t o = 0; o < Out; ++o) bias_sum[o] += dy_sum[o];
+      const mask_t* sample_mask = nullptr;
+      if (mask != nullptr) {
+        const index_t q = first_inactive(mask + n * in_voxels, in_voxels);
+        if (q >= 0) {
+          sample_mask = mask;
+          std::copy_n(x + (n * in_voxels + q) * In, In, background);
+          for (index_t i = 0; i < In; ++i)
+            for (index_t o = 0; o < Out; ++o) background_term[i * Out + o] += double{background[i]} * dy_sum[o];
+        }
+      }
+      index_t count = 0;
+      const auto flush = [&] {
+        for (index_t p = 0; p < points; ++p)
+          accumulate_outer_products<ArchOut, In, Out, IB>(v + p * block_tiles * In, w + p * block_tiles * Out,
+                                                          m + p * In * Out, count);
+        count = 0;
+      };
+      for (index_t t = 0; t < td * th * tw; ++t) {
+        const index_t d0 = t / (th * tw) * 2, h0 = (t / tw) % th * 2, w0 = t % tw * 2;
+        if (sample_mask != nullptr && !window_active(g, sample_mask, n, d0, h0, w0)) continue;
+        transform_input_tile<ArchIn, In>(g, x, n, d0 - g.pad, h0 - g.pad, w0 - g.pad, v + count * In, sample_mask,
+                                         background);
+        transform_gradient_tile<ArchOut, Out>(g, dy, n, d0, h0, w0, w + count * Out);
+        if (++count == block_tiles) flush();
+      }
+      if (count > 0) flush();
+    }
+  });
+  // Thread order, then dw = G^T M G along each axis (G^T = [1 1/2 1/2 0; 0 1/2 -1/2 0; 0 1/2 1/2 1]).
+  float* m = partial_m[0].data();
+  for (int t = 1; t < threads; ++t) {
+    const float* other = partial_m[static_cast<std::size_t>(t)].data();
+    for (index_t i = 0; i < m_count; ++i) m[i] += other[i];
+  }
+  std::vector<double> sums(static_cast<std::size_t>(In * Out + Out), 0.0);
+  for (int t = 0; t < threads; ++t)
+    for (std::size_t i = 0; i < sums.size(); ++i) sums[i] += partial_sums[static_cast<std::size_t>(t)][i];
+  using B = xsimd::batch<float, ArchOut>;
+  constexpr index_t L = static_cast<index_t>(B::size);
+  const B half(0.5f);
+  const auto reduce = [&](const B& m0, const B& m1, const B& m2, const B& m3, B* out, index_t stride) {
+    const B inner = (m1 + m2) * half;
+    out[0] = m0 + inner;
+    out[stride] = (m1 - m2) * half;
+    out[2 * stride] = inner + m3;
+  };
+  for (index_t i = 0; i < In; ++i)
+    for (index_t o = 0; o < Out; o += L) {
+      B t[4][4][4];
+      for (index_t p = 0; p < points; ++p) t[p / 16][(p / 4) % 4][p % 4] = B::load_unaligned(m + p * In * Out + i * Out + o);
+      B along_w[4][4][3], along_h[4][3][3], along_d[3][3][3];
+      for (index_t a = 0; a < 4; ++a)
+        for (index_t b = 0; b < 4; ++b) reduce(t[a][b][0], t[a][b][1], t[a][b][2], t[a][b][3], &along_w[a][b][0], 1);
+      for (index_t a = 0; a < 4; ++a)
+        for (index_t c = 0; c < 3; ++c)
+          reduce(along_w[a][0][c], along_w[a][1][c], along_w[a][2][c], along_w[a][3][c], &along_h[a][0][c], 3);
+      for (index_t b = 0; b < 3; ++b)
+        for (index_t c = 0; c < 3; ++c)
+          reduce(along_h[0][b][c], along_h[1][b][c], along_h[2][b][c], along_h[3][b][c], &along_d[0][b][c], 9);
+      alignas(64) float background_add[L];
+      for (index_t k = 0; k < L; ++k) background_add[k] = static_cast<float>(sums[static_cast<std::size_t>(i * Out + o + k)]);
+      const B extra = B::load_aligned(background_add);
+      for (index_t tap = 0; tap < 27; ++tap)
+        (along_d[tap / 9][(tap / 3) % 3][tap % 3] + extra).store_unaligned(dw + (tap * In + i) * Out + o);
+    }
+  for (index_t o = 0; o < Out; ++o) db[o] = static_cast<float>(sums[static_cast<std::size_t>(In * Out + o)]);
 }
 
 }  // namespace winograd

@@ -80,7 +80,8 @@ struct ConvLayer
   static void forward_batch_norm_prelu(const float* x, float* y, const float* params, const float* scale,
                                        const float* shift, const float* slopes, const LayerContext& ctx) {
     // Folded per call: K^3 * In * Out multiplies, against that many multiply-adds per output voxel.
-    AlignedBuffer<float> folded(num_params);
+    thread_local AlignedBuffer<float> folded;  // kept: a fresh buffer per call costs page faults
+    if (folded.size() != num_params) folded.resize(num_params);
     for (index_t t = 0; t < weight_count; t += Out)
       for (index_t o = 0; o < Out; ++o) folded[t + o] = params[t + o] * scale[o];
     const float* bias = params + weight_count;
@@ -120,13 +121,24 @@ struct ConvLayer
   static void backward(const float* x, const float*, const float* dy, float* dx, const float* params,
                        float* dparams, const LayerContext& ctx) {
     const bool sparse_dy = ctx.dy_inactive != nullptr;
-    if constexpr (sparse_bottom)
-      kernels::conv3d_backward_weights<In::channels, Out>(geometry, x, dy, dparams, dparams + weight_count,
-                                                          ctx.batch, ctx.in_mask, sparse_dy ? ctx.out_mask : nullptr,
-                                                          ctx.dy_inactive);
-    else
-      kernels::conv3d_backward_weights<In::channels, Out>(geometry, x, dy, dparams, dparams + weight_count,
-                                                          ctx.batch, ctx.in_mask);
+    const auto direct_weights = [&] {
+      if constexpr (sparse_bottom)
+        kernels::conv3d_backward_weights<In::channels, Out>(geometry, x, dy, dparams, dparams + weight_count,
+                                                            ctx.batch, ctx.in_mask, sparse_dy ? ctx.out_mask : nullptr,
+                                                            ctx.dy_inactive);
+      else
+        kernels::conv3d_backward_weights<In::channels, Out>(geometry, x, dy, dparams, dparams + weight_count,
+                                                            ctx.batch, ctx.in_mask);
+    };
+    if constexpr (winograd_forward) {
+      if (ctx.winograd && !sparse_dy)
+        kernels::winograd::backward_weights<In::channels, Out>(geometry, x, dy, dparams, dparams + weight_count,
+                                                               ctx.batch, ctx.in_mask);
+      else
+        direct_weights();
+    } else {
+      direct_weights();
+    }
     if (dx == nullptr) return;
     if constexpr (sparse_top) {
       if (ctx.dx_inactive != nullptr) {
