@@ -64,8 +64,13 @@ struct Layer {
   }
 };
 
-void report(benchmark::State& state, double flops) {
+// GFLOP/s: the direct convolution's multiply-adds per second (dense-equivalent); executed: the
+// multiply-adds the kernel really performs (Winograd: 64 per 2x2x2 tile and channel pair instead
+// of 216; its transforms are additions and not counted).
+void report(benchmark::State& state, double flops, double executed_fraction = 1.0) {
   state.counters["GFLOP/s"] = benchmark::Counter(flops / 1e9, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["executed_GFLOP/s"] =
+      benchmark::Counter(flops * executed_fraction / 1e9, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["peak_GFLOP/s"] = fma_peak_gflops();
 }
 
@@ -93,7 +98,7 @@ void conv(benchmark::State& state) {
     }
     benchmark::ClobberMemory();
   }
-  report(state, l.flops);
+  report(state, l.flops, Direction >= 3 ? 64.0 / 216.0 : 1.0);
 }
 
 }  // namespace
