@@ -3,12 +3,15 @@
 #include <cmath>
 #include <cstdint>
 #include <algorithm>
+#include <chrono>
 #include <set>
+#include <thread>
 #include <vector>
 
 #include "dvs/core/aligned_buffer.hpp"
 #include "dvs/core/random.hpp"
 #include "dvs/core/shape.hpp"
+#include "dvs/core/thread_pool.hpp"
 
 using namespace dvs;
 
@@ -75,4 +78,21 @@ TEST_CASE("Rng: reproducible, independent streams, sane distributions") {
   CHECK(std::fabs(sum_sq / n - 1.0) < 0.02);
   CHECK(std::fabs(usum / n - 0.5) < 0.005);
   for (index_t count : below_counts) CHECK(std::fabs(count / double(n) - 0.2) < 0.005);
+}
+
+TEST_CASE("ThreadPool: resizing after a job leaves the new workers waiting for the next one") {
+  // Regression: workers created by a resize compared against generation 0 and took the finished
+  // job's null pointer as a new job as soon as they started.
+  std::vector<int> hits(64, 0);
+  dvs::ThreadPool::set_num_threads(2);
+  dvs::parallel_for(64, [&](dvs::index_t b, dvs::index_t e, int) {
+    for (dvs::index_t i = b; i < e; ++i) ++hits[static_cast<std::size_t>(i)];
+  });
+  dvs::ThreadPool::set_num_threads(3);
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));  // let the new workers reach their wait
+  dvs::parallel_for(64, [&](dvs::index_t b, dvs::index_t e, int) {
+    for (dvs::index_t i = b; i < e; ++i) ++hits[static_cast<std::size_t>(i)];
+  });
+  dvs::ThreadPool::set_num_threads(dvs::ThreadPool::default_threads());
+  for (int h : hits) CHECK(h == 2);
 }

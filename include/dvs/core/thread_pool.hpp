@@ -87,8 +87,15 @@ class ThreadPool {
 
  private:
   void start(int threads) {
-    quit_ = false;
-    for (int t = 1; t < threads; ++t) workers_.emplace_back([this, t] { work(t); });
+    unsigned long current = 0;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      quit_ = false;
+      current = generation_;
+    }
+    // New workers wait for the next job: a worker that compared against generation 0 after a
+    // resize would take the finished job's (null) pointer for a new one.
+    for (int t = 1; t < threads; ++t) workers_.emplace_back([this, t, current] { work(t, current); });
   }
   void stop() {
     {
@@ -99,8 +106,7 @@ class ThreadPool {
     for (auto& w : workers_) w.join();
     workers_.clear();
   }
-  void work(int thread) {
-    unsigned long seen = 0;
+  void work(int thread, unsigned long seen) {
     for (;;) {
       const std::function<void(index_t, index_t, int)>* job = nullptr;
       index_t n = 0;
