@@ -286,21 +286,14 @@ inline void accumulate_outer_products(const float* v, const float* w, float* m, 
   }
 }
 
-/// Any input voxel of the 4x4x4 window at (d0, h0, w0) active?
-inline bool window_active(const ConvGeometry& g, const mask_t* mask, index_t n, index_t d0, index_t h0, index_t w0) {
-  for (index_t id = d0; id < std::min(d0 + 4, g.in_d); ++id)
-    for (index_t ih = h0; ih < std::min(h0 + 4, g.in_h); ++ih)
-      for (index_t iw = w0; iw < std::min(w0 + 4, g.in_w); ++iw)
-        if (mask[((n * g.in_d + id) * g.in_h + ih) * g.in_w + iw] != 0) return true;
-  return false;
-}
-
-/// Any output of the tile at (d0, h0, w0) active?
-inline bool tile_active(const ConvGeometry& g, const mask_t* out_mask, index_t n, index_t d0, index_t h0, index_t w0) {
-  for (index_t od = d0; od < std::min(d0 + tile, g.out_d); ++od)
-    for (index_t oh = h0; oh < std::min(h0 + tile, g.out_h); ++oh)
-      for (index_t ow = w0; ow < std::min(w0 + tile, g.out_w); ++ow)
-        if (out_mask[((n * g.out_d + od) * g.out_h + oh) * g.out_w + ow] != 0) return true;
+/// Any voxel of the side^3 box at (d0, h0, w0) of sample n active in a d x h x w mask (the box
+/// clipped to the map): a tile's outputs (side 2) or an input window (side 4).
+inline bool box_active(const mask_t* mask, index_t n, index_t d, index_t h, index_t w, index_t d0, index_t h0,
+                       index_t w0, index_t side) {
+  for (index_t z = d0; z < std::min(d0 + side, d); ++z)
+    for (index_t y = h0; y < std::min(h0 + side, h); ++y)
+      for (index_t x = w0; x < std::min(w0 + side, w); ++x)
+        if (mask[((n * d + z) * h + y) * w + x] != 0) return true;
   return false;
 }
 
@@ -342,7 +335,7 @@ void conv3d(const ConvGeometry& g, const float* x, const float* u, const float* 
       const bool all = has_background[n] == 0;
       for (index_t t = 0; t < tiles_per_sample; ++t) {
         const index_t d0 = t / (th * tw) * 2, h0 = (t / tw) % th * 2, w0 = t % tw * 2;
-        if (all || tile_active(g, out_mask, n, d0, h0, w0)) {
+        if (all || box_active(out_mask, n, g.out_d, g.out_h, g.out_w, d0, h0, w0, tile)) {
           work.push_back(n * tiles_per_sample + t);
         } else {
           // every output of the tile is inactive
@@ -506,7 +499,7 @@ void backward_weights(const ConvGeometry& g, const float* x, const float* dy, fl
       };
       for (index_t t = 0; t < td * th * tw; ++t) {
         const index_t d0 = t / (th * tw) * 2, h0 = (t / tw) % th * 2, w0 = t % tw * 2;
-        if (sample_mask != nullptr && !window_active(g, sample_mask, n, d0, h0, w0)) continue;
+        if (sample_mask != nullptr && !box_active(sample_mask, n, g.in_d, g.in_h, g.in_w, d0, h0, w0, 4)) continue;
         transform_input_tile<ArchIn, In>(g, x, n, d0 - g.pad, h0 - g.pad, w0 - g.pad, v + count * In, sample_mask,
                                          background);
         transform_gradient_tile<ArchOut, Out>(g, dy, n, d0, h0, w0, w + count * Out);
