@@ -24,6 +24,7 @@ struct ClassifyCommand {
   std::string checkpoint, input, output;
   std::string png;        ///< top view, empty: none
   bool colour = false;    ///< add red/green/blue per class
+  bool probabilities = false;  ///< add the network's probability of every class (probability_field)
   std::string class_map;  ///< colours (and a check of the class names); empty: from the checkpoint's classes
   dvs::ClassifyConfig config;
   dvs::ReadOptions read;
@@ -31,6 +32,18 @@ struct ClassifyCommand {
 
 int run_train(const TrainCommand& command);
 int run_classify(const ClassifyCommand& command);
+
+/// The point field holding the network's probability of class `name` (dvs classify
+/// --probabilities): "prob_" and the name with every character other than a letter, digit or '_'
+/// replaced by '_' (field names of PLY and CSV files cannot hold spaces).
+inline std::string probability_field(const std::string& name) {
+  std::string out = "prob_";
+  for (const char ch : name) {
+    const bool plain = (ch >= 'a' && ch <= 'z') || (ch >= 'A' && ch <= 'Z') || (ch >= '0' && ch <= '9') || ch == '_';
+    out += plain ? ch : '_';
+  }
+  return out;
+}
 
 /// "ms3" -> "MS3_DVS", "ms1" -> "MS1_DVS", "voxnet" -> "VoxNet" (full names pass through).
 std::string model_type_from_name(const std::string& name);

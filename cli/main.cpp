@@ -17,6 +17,7 @@
 #include "class_colours.hpp"
 #include "commands.hpp"
 #include "dvs/data/label_smoothing.hpp"
+#include "dvs/data/prior_correction.hpp"
 #include "dvs/eval/confusion_matrix.hpp"
 #include "dvs/io/atomic_file.hpp"
 #include "dvs/io/safetensors.hpp"
@@ -159,6 +160,88 @@ int run_smooth(const SmoothCommand& c) {
   return 0;
 }
 
+struct ReweightCommand {
+  std::string input, output, class_map;
+  std::vector<double> weights;            ///< given directly, or
+  double exponent = -1.0;                 ///< with priors_from: w_c = f_c^exponent
+  std::vector<std::string> priors_from;   ///< labelled files giving the class frequencies f_c
+  dvs::ReadOptions priors_read;
+};
+
+std::string format_weights(const std::vector<double>& w) {
+  std::string out;
+  char buf[32];
+  for (const double v : w) {
+    std::snprintf(buf, sizeof buf, "%s%.6g", out.empty() ? "" : " ", v);
+    out += buf;
+  }
+  return out;
+}
+
+int run_reweight(const ReweightCommand& c) {
+  const dvs::ClassMap map = dvs::resolve_class_map(c.class_map);
+  const dvs::index_t classes = map.num_classes();
+  const bool from_priors = !c.priors_from.empty();
+  if (from_priors == !c.weights.empty())
+    dvs::fail("dvs reweight", "give either --class-weights or --priors-from with --prior-exponent");
+  if (from_priors && c.exponent < 0.0) dvs::fail("--priors-from", "needs --prior-exponent (a number >= 0)");
+  if (!from_priors && c.exponent >= 0.0) dvs::fail("--prior-exponent", "needs --priors-from");
+  std::vector<double> weights = c.weights;
+  if (from_priors) {
+    std::vector<std::int32_t> all;
+    for (const auto& path : c.priors_from) {
+      const dvs::PointCloud cloud = dvs::read_cloud(path, c.priors_read);
+      if (!cloud.has_labels()) dvs::fail(path, "has no labels to count class frequencies from");
+      const std::vector<std::int32_t> mapped = map.apply(cloud.labels);
+      all.insert(all.end(), mapped.begin(), mapped.end());
+    }
+    const std::vector<double> f = dvs::class_frequencies(all, classes);
+    std::printf("class frequencies of %zu file(s): %s\n", c.priors_from.size(), format_weights(f).c_str());
+    weights = dvs::prior_weights(f, c.exponent);
+  }
+  dvs::check_class_weights(weights, classes);
+  std::printf("class weights (for dvs classify --class-weights): %s\n", format_weights(weights).c_str());
+
+  dvs::ReadOptions read;
+  read.label_field = "class";
+  dvs::PointCloud cloud = dvs::read_cloud(c.input, read);
+  std::vector<const dvs::Attribute*> columns;
+  for (const auto& name : map.names()) {
+    const dvs::Attribute* a = cloud.find_attribute(probability_field(name));
+    if (a == nullptr)
+      dvs::fail(c.input, "has no field '" + probability_field(name) + "' (classify with --probabilities, same classes as " +
+                             c.class_map + ")");
+    columns.push_back(a);
+  }
+  const std::size_t n = static_cast<std::size_t>(cloud.size());
+  std::vector<std::int32_t> labels(n);
+  std::vector<float> confidence(n), row(static_cast<std::size_t>(classes));
+  long long changed = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t k = 0; k < columns.size(); ++k) row[k] = columns[k]->values[i];
+    const dvs::WeightedChoice choice = dvs::apply_class_weights(row.data(), weights);
+    labels[i] = choice.best;
+    confidence[i] = choice.confidence;
+    if (cloud.has_labels() && cloud.labels[i] != choice.best) ++changed;
+  }
+  cloud.labels = std::move(labels);
+  cloud.set_attribute("confidence", std::move(confidence));
+  if (cloud.find_attribute("red") != nullptr) {
+    const auto colours = class_colours(map.names(), classes, c.class_map);
+    for (int k = 0; k < 3; ++k) {
+      std::vector<float> channel(n);
+      for (std::size_t i = 0; i < n; ++i)
+        channel[i] = colours[static_cast<std::size_t>(cloud.labels[i])][static_cast<std::size_t>(k)];
+      cloud.set_attribute(k == 0 ? "red" : k == 1 ? "green" : "blue", std::move(channel));
+    }
+  }
+  dvs::WriteOptions write;
+  write.label_field = "class";
+  dvs::write_cloud(c.output, cloud, write);
+  std::printf("wrote %s: %lld of %zu points changed class\n", c.output.c_str(), changed, n);
+  return 0;
+}
+
 int info_checkpoint(const std::string& path) {
   const dvs::SafetensorsFile file = dvs::SafetensorsFile::read(path);
   const dvs::ModelInfo info = dvs::read_model_info(file);
@@ -292,6 +375,9 @@ int main(int argc, char** argv) {
   c->add_option("--tile", classify.config.tile_size, "tile edge in metres; bounds memory (default 40; 0: one tile)");
   c->add_option("--batch-size", classify.config.batch_size, "centres per network call (default 16)");
   c->add_option("--threads", classify.config.threads, "voxelizer threads (default 0: all)");
+  c->add_flag("--probabilities", classify.probabilities, "add the network's probability of every class (fields prob_<class>)");
+  c->add_option("--class-weights", classify.config.class_weights,
+                "one weight per class multiplying its probability before the argmax (see dvs reweight)");
   c->add_option("--label-field", classify.read.label_field, "label field of the input");
   c->add_option("--columns", classify.read.columns, "column spec of a text input");
 
@@ -316,6 +402,18 @@ int main(int argc, char** argv) {
   sm->add_option("--k", smooth.options.k, "neighbours that vote, the point itself included (default 10)");
   sm->add_option("--radius", smooth.options.radius, "neighbours farther than this (metres) do not vote (default: no limit)");
   sm->add_option("--pred-field", smooth.pred_field, "field of the predicted classes (default class)");
+
+  // reweight
+  ReweightCommand reweight;
+  auto* rw = app.add_subcommand("reweight", "relabel a classified file from its class probabilities times class weights (prior correction)");
+  rw->add_option("input", reweight.input, "file classified with dvs classify --probabilities")->required();
+  rw->add_option("-o,--out", reweight.output, "output point file; every other field is kept")->required();
+  rw->add_option("--class-map", reweight.class_map, "the model's classes (names the prob_ fields; maps --priors-from labels)")->required();
+  rw->add_option("--class-weights", reweight.weights, "one weight per class multiplying its probability");
+  rw->add_option("--priors-from", reweight.priors_from, "labelled files (e.g. the training files) giving class frequencies f");
+  rw->add_option("--prior-exponent", reweight.exponent, "with --priors-from: weights f^A (0: none, 1: full prior)");
+  rw->add_option("--label-field", reweight.priors_read.label_field, "label field of the --priors-from files");
+  rw->add_option("--columns", reweight.priors_read.columns, "column spec of text --priors-from files");
 
   // info
   std::string info_path;
@@ -402,6 +500,7 @@ int main(int argc, char** argv) {
     }
     if (e->parsed()) return run_eval(eval);
     if (sm->parsed()) return run_smooth(smooth);
+    if (rw->parsed()) return run_reweight(reweight);
     if (i->parsed()) return run_info(info_path, info_read);
     if (s->parsed()) return run_synth(synth_seed, synth_small, synth_length, synth_out);
     if (p->parsed()) return run_plot(plot_csv, plot_column, plot_out);

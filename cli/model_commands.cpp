@@ -86,8 +86,10 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   if (cloud.empty()) dvs::fail(command.input, "has no point");
   cloud.choose_offset();
   ProgressBar bar("classifying", "centres");
+  dvs::ClassifyConfig config = command.config;
+  config.keep_probabilities = command.probabilities;
   const dvs::Classification result =
-      dvs::classify_cloud(net, cloud, command.config, [&](dvs::index_t done, dvs::index_t total) { bar.update(done, total); });
+      dvs::classify_cloud(net, cloud, config, [&](dvs::index_t done, dvs::index_t total) { bar.update(done, total); });
   std::fprintf(stderr, "classified %lld centres in %lld tile(s); labelled %lld points\n",
                static_cast<long long>(result.centres), static_cast<long long>(result.tiles),
                static_cast<long long>(cloud.size()));
@@ -102,6 +104,17 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   std::erase_if(out.attributes, [](const dvs::Attribute& a) { return a.name == "class"; });
   out.labels = result.classes;
   out.set_attribute("confidence", result.confidence);
+  const auto class_name = [&](dvs::index_t c) {
+    return c < static_cast<dvs::index_t>(net.info().class_names.size()) ? net.info().class_names[static_cast<std::size_t>(c)]
+                                                                          : "class_" + std::to_string(c);
+  };
+  if (command.probabilities)
+    for (dvs::index_t c = 0; c < classes; ++c) {
+      std::vector<float> column(out.labels.size());
+      for (std::size_t i = 0; i < column.size(); ++i)
+        column[i] = result.probabilities[i * static_cast<std::size_t>(classes) + static_cast<std::size_t>(c)];
+      out.set_attribute(probability_field(class_name(c)), std::move(column));
+    }
   if (command.colour) {
     std::vector<float> channel[3];
     for (auto& c : channel) c.reserve(out.labels.size());
@@ -122,9 +135,7 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   std::vector<long long> histogram(classes, 0);
   for (const auto c : out.labels) ++histogram[static_cast<std::size_t>(c)];
   for (dvs::index_t c = 0; c < classes; ++c) {
-    const std::string name = c < static_cast<dvs::index_t>(net.info().class_names.size())
-                                 ? net.info().class_names[static_cast<std::size_t>(c)]
-                                 : "class_" + std::to_string(c);
+    const std::string name = class_name(c);
     std::printf("  %-20s %12lld  %6.2f%%\n", name.c_str(), histogram[static_cast<std::size_t>(c)],
                 100.0 * static_cast<double>(histogram[static_cast<std::size_t>(c)]) / static_cast<double>(out.size()));
   }

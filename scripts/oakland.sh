@@ -21,13 +21,21 @@
 #                         test data (an optimistic score); it is there to compare, not to report.
 #   --val-cell S          train: validation classifies one centre per cell of S metres (default:
 #                         dvs train's, the finest voxel size; each epoch then classifies all of ai)
+#   --prior-exponent A    correct the class-balanced network's probabilities for the class
+#                         frequencies f of the training files: class = argmax p_c f_c^A (dvs
+#                         reweight; 0: none, 1: Bayes' full prior). "tune" picks A from 0, 0.1 .. 1,
+#                         1.25, 1.5 by the mean IoU on the training files, classified for this
+#                         (never on the scoring files): OUT/prior_tuning.txt. The network's own scores are kept as
+#                         OUT/eval_unweighted.*. Default: none.
 #   --smooth K            smooth the labels by a K-nearest-neighbour vote before scoring (default:
-#                         none); the unsmoothed scores are kept as OUT/eval_raw.*
+#                         none; after the prior correction); the unsmoothed scores are kept as
+#                         OUT/eval_raw.*
 #   --threads T           threads of the network (DVS_THREADS) and of the voxelizer (dvs --threads);
 #                         default: all cores. A run is reproducible for a given seed and thread count.
 #   --dvs PATH            the dvs program (default build/cli/dvs)
 #
-# Writes OUT/run/ (the training run), OUT/classified/*.ply, OUT/eval.{txt,json,csv} (per-file
+# Writes OUT/run/ (the training run), OUT/classified/*.ply (with the network's probability of
+# every class, prob_<class>, so that a prior correction can be applied later), OUT/eval.{txt,json,csv} (per-file
 # lines, then the metrics of all five files), OUT/learning_curve.png (validation mIoU per epoch),
 # OUT/timings.txt (seconds per stage), OUT/checkpoint.txt (sha256sum and dvs info of
 # the checkpoint used) and OUT/settings.txt. Run again with the same --out to continue: an
@@ -47,6 +55,7 @@ input_cell=""
 val_cell=""
 checkpoint=last
 smooth=""
+prior=""
 threads=""
 dvs="$root/build/cli/dvs"
 usage() { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | sed '$d; s/^# \{0,1\}//'; }
@@ -64,6 +73,7 @@ while [ $# -gt 0 ]; do
     --val-cell) val_cell=${2:?--val-cell needs metres}; shift 2 ;;
     --checkpoint) checkpoint=${2:?--checkpoint needs last or best}; shift 2 ;;
     --smooth) smooth=${2:?--smooth needs a neighbour count}; shift 2 ;;
+    --prior-exponent) prior=${2:?--prior-exponent needs a number or tune}; shift 2 ;;
     --threads) threads=${2:?--threads needs a number}; shift 2 ;;
     --dvs) dvs=${2:?--dvs needs the program}; shift 2 ;;
     -h|--help) usage; exit 0 ;;
@@ -129,28 +139,36 @@ best="$out/run/$checkpoint.safetensors"
 [ -f "$best" ] || die "$best: missing after training"
 best_sha=$(sha256sum "$best" | cut -d' ' -f1)
 
-classify_args=()
+classify_args=(--probabilities)
 [ -n "$cell" ] && classify_args+=(--cell "$cell")
 [ -n "$input_cell" ] && classify_args+=(--input-cell "$input_cell")
-mkdir -p "$out/classified"
-preds=()
-for f in "${score_files[@]}"; do
-  name=$(basename "$f" .xyz_label_conf)
-  pred="$out/classified/$name.ply"
-  # A .key beside each output records what made it, so a rerun skips only what would not change.
-  key="$best_sha ${classify_args[*]}"
-  t=$(now)
-  if [ -f "$pred" ] && [ "$(cat "$pred.key" 2>/dev/null)" = "$key" ]; then
-    echo "== $name: already classified with this checkpoint"
-  else
-    echo "== classifying $name"
-    rm -f "$pred.key"
-    "$dvs" classify --model "$best" "$f" -o "$pred" "${classify_args[@]}" "${thread_args[@]}"
-    write_output "$pred.key" echo "$key"
-  fi
-  stage_done "classify_$name" "$t"
-  preds+=("$pred")
-done
+# classify_files FOLDER FILE...: classifies each FILE into FOLDER/NAME.ply; the outputs are listed
+# in the array `classified`.
+classify_files() {
+  local folder=$1; shift
+  mkdir -p "$folder"
+  classified=()
+  local f name pred key t
+  for f in "$@"; do
+    name=$(basename "$f" .xyz_label_conf)
+    pred="$folder/$name.ply"
+    # A .key beside each output records what made it, so a rerun skips only what would not change.
+    key="$best_sha ${classify_args[*]}"
+    t=$(now)
+    if [ -f "$pred" ] && [ "$(cat "$pred.key" 2>/dev/null)" = "$key" ]; then
+      echo "== $name: already classified with this checkpoint"
+    else
+      echo "== classifying $name"
+      rm -f "$pred.key"
+      "$dvs" classify --model "$best" "$f" -o "$pred" "${classify_args[@]}" "${thread_args[@]}"
+      write_output "$pred.key" echo "$key"
+    fi
+    stage_done "classify_$name" "$t"
+    classified+=("$pred")
+  done
+}
+classify_files "$out/classified" "${score_files[@]}"
+preds=("${classified[@]}")
 
 # Scores all pairs together into OUT/$1.{txt,json,csv}.
 evaluate() {
@@ -161,6 +179,50 @@ evaluate() {
     --json "$out/$prefix.json" --csv "$out/$prefix.csv"
   stage_done "$prefix" "$t"
 }
+# reweight_files A SUFFIX PRED...: the prior-corrected copies PRED%.ply.SUFFIX.ply, listed in `reweighted`.
+reweight_files() {
+  local a=$1 suffix=$2; shift 2
+  reweighted=()
+  local pred
+  for pred in "$@"; do
+    "$dvs" reweight "$pred" -o "${pred%.ply}.$suffix.ply" --class-map oakland3d-5 \
+      --priors-from "${train_files[@]}" --prior-exponent "$a" > /dev/null
+    reweighted+=("${pred%.ply}.$suffix.ply")
+  done
+}
+# The mean IoU of the last line of a dvs eval table.
+miou_of() { sed -n 's/.*  mIoU \([0-9.]*\).*/\1/p' "$1" | tail -n 1; }
+if [ -n "$prior" ]; then
+  if [ "$prior" = tune ]; then
+    t=$(now)
+    classify_files "$out/classified_train" "${train_files[@]}"
+    train_preds=("${classified[@]}")
+    echo "== tuning the prior exponent on the training files"
+    tuning="exponent training_mIoU"
+    best_a="" best_miou=-1
+    for a in 0 0.1 0.2 0.3 0.4 0.5 0.6 0.7 0.8 0.9 1 1.25 1.5; do
+      reweight_files "$a" tuning "${train_preds[@]}"
+      "$dvs" eval --class-map oakland3d-5 --pred "${reweighted[@]}" --truth "${train_files[@]}" > "$out/tuning.tmp.$$"
+      m=$(miou_of "$out/tuning.tmp.$$")
+      echo "   exponent $a: training mIoU $m"
+      tuning+=$'\n'"$a $m"
+      if awk -v m="$m" -v b="$best_miou" 'BEGIN { exit !(m > b) }'; then best_a=$a best_miou=$m; fi
+    done
+    rm -f "$out/tuning.tmp.$$" "$out"/classified_train/*.tuning.ply
+    write_output "$out/prior_tuning.txt" printf '%s\nchosen %s\n' "$tuning" "$best_a"
+    echo "== prior exponent $best_a (training mIoU $best_miou)"
+    prior=$best_a
+    stage_done tune_prior "$t"
+  fi
+  awk -v a="$prior" 'BEGIN { exit !(a + 0 == a && a >= 0) }' || die "--prior-exponent: expected a number >= 0 or tune, got '$prior'"
+  evaluate eval_unweighted "${preds[@]}"
+  t=$(now)
+  reweight_files "$prior" prior "${preds[@]}"
+  stage_done reweight "$t"
+  preds=("${reweighted[@]}")
+else  # no prior correction this time: results of an earlier run with it would mislead
+  rm -f "$out"/eval_unweighted.{txt,json,csv} "$out"/prior_tuning.txt "$out"/classified/*.prior*.ply
+fi
 if [ -n "$smooth" ]; then
   evaluate eval_raw "${preds[@]}"
   smoothed=()
@@ -194,6 +256,7 @@ settings_text() {
   echo "val_cell ${val_cell:-default}"
   echo "cell ${cell:-default}"
   echo "input_cell ${input_cell:-default}"
+  echo "prior_exponent ${prior:-none}"
   echo "smooth_k ${smooth:-none}"
   echo "checkpoint $checkpoint"
   echo "threads ${DVS_THREADS:-all}"

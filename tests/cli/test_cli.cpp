@@ -86,11 +86,12 @@ const char* const train_args =
 TEST_CASE("dvs --help and every subcommand's --help list their options") {
   const Result top = dvs("--help");
   CHECK(top.status == 0);
-  for (const char* sub : {"train", "classify", "eval", "smooth", "info", "synth", "plot"}) CHECK(contains(top.out, sub));
+  for (const char* sub : {"train", "classify", "eval", "smooth", "reweight", "info", "synth", "plot"}) CHECK(contains(top.out, sub));
   CHECK(contains(dvs("train --help").out, "--points-per-class"));
   CHECK(contains(dvs("classify --help").out, "--png"));
   CHECK(contains(dvs("eval --help").out, "--truth"));
   CHECK(contains(dvs("smooth --help").out, "--radius"));
+  CHECK(contains(dvs("reweight --help").out, "--prior-exponent"));
   CHECK(dvs("").status != 0);  // a subcommand is required
 }
 
@@ -176,6 +177,68 @@ TEST_CASE("dvs classify labels every point; dvs eval scores it") {
   CHECK(points_line(smoothed_info.out) == points_line(truth.out));
   for (const char* a : {"confidence", "red", "green", "blue", "label "}) CHECK_MESSAGE(contains(smoothed_info.out, a), a);
   CHECK(dvs("eval --pred smoothed.ply --truth val.ply --class-map synthetic_street").status == 0);
+}
+
+TEST_CASE("dvs classify --probabilities, then dvs reweight relabels from the probabilities") {
+  prepare();
+  const Result r = dvs("classify --model run/best.safetensors val.ply -o probs.ply --probabilities --cell 1");
+  REQUIRE_MESSAGE(r.status == 0, r.err);
+  const Result info = dvs("info probs.ply");
+  for (const char* a : {"prob_ground", "prob_trash_can", "prob_vegetation", "confidence"}) CHECK_MESSAGE(contains(info.out, a), a);
+
+  // All-one weights keep every class; the scores against the unweighted labels are perfect.
+  const Result ones = dvs("reweight probs.ply -o ones.ply --class-map synthetic_street --class-weights 1 1 1 1 1 1 1 1 1");
+  REQUIRE_MESSAGE(ones.status == 0, ones.err);
+  CHECK(contains(ones.out, " 0 of "));
+  const Result same = dvs("eval --pred ones.ply --truth probs.ply --truth-field class");
+  REQUIRE_MESSAGE(same.status == 0, same.err);
+  CHECK(contains(same.out, "OA 1.0000"));
+  // The same weights given to classify give the same file's classes.
+  REQUIRE(dvs("classify --model run/best.safetensors val.ply -o ones_direct.ply --cell 1 --class-weights 1 1 1 1 1 1 1 1 1").status == 0);
+  CHECK(contains(dvs("eval --pred ones_direct.ply --truth probs.ply --truth-field class").out, "OA 1.0000"));
+
+  // Only class 2 (pole) weighted: every point becomes a pole, with confidence 1.
+  const Result pole = dvs("reweight probs.ply -o pole.csv --class-map synthetic_street --class-weights 0 0 1 0 0 0 0 0 0");
+  REQUIRE_MESSAGE(pole.status == 0, pole.err);
+  std::stringstream lines(slurp(at("pole.csv")));
+  std::string header;
+  std::getline(lines, header);
+  std::vector<std::string> names;
+  std::stringstream hs(header);
+  for (std::string cell; std::getline(hs, cell, ',');) names.push_back(cell);
+  const auto column = std::find(names.begin(), names.end(), "class") - names.begin();
+  const auto conf_column = std::find(names.begin(), names.end(), "confidence") - names.begin();
+  REQUIRE(column < static_cast<long>(names.size()));
+  REQUIRE(conf_column < static_cast<long>(names.size()));
+  int rows = 0;
+  for (std::string line; std::getline(lines, line); ++rows) {
+    std::vector<std::string> cells;
+    std::stringstream ls(line);
+    for (std::string cell; std::getline(ls, cell, ',');) cells.push_back(cell);
+    REQUIRE(cells.size() == names.size());
+    REQUIRE(cells[static_cast<std::size_t>(column)] == "2");
+    REQUIRE(cells[static_cast<std::size_t>(conf_column)] == "1");
+  }
+  CHECK(rows > 100);
+
+  // Weights from class frequencies: printed, so they can be given to classify.
+  const Result prior = dvs("reweight probs.ply -o prior.ply --class-map synthetic_street --priors-from train.ply --prior-exponent 0.5");
+  REQUIRE_MESSAGE(prior.status == 0, prior.err);
+  CHECK(contains(prior.out, "class frequencies of 1 file(s): "));
+  CHECK(contains(prior.out, "class weights (for dvs classify --class-weights): "));
+  CHECK(contains(prior.out, "wrote prior.ply"));
+
+  check_one_line_failure(dvs("reweight val.ply -o bad.ply --class-map synthetic_street --class-weights 1 1 1 1 1 1 1 1 1"),
+                         "prob_ground");
+  check_one_line_failure(dvs("reweight probs.ply -o bad.ply --class-map synthetic_street --class-weights 1 1"), "2 weight(s) for 9");
+  check_one_line_failure(dvs("reweight probs.ply -o bad.ply --class-map synthetic_street --class-weights 1 1 1 1 1 1 1 1 1 "
+                             "--priors-from train.ply --prior-exponent 1"),
+                         "either");
+  check_one_line_failure(dvs("reweight probs.ply -o bad.ply --class-map synthetic_street --priors-from train.ply"),
+                         "--prior-exponent");
+  CHECK_FALSE(fs::exists(at("bad.ply")));
+  check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o bad.ply --class-weights 1 2"), "2 weight(s) for 9");
+  CHECK_FALSE(fs::exists(at("bad.ply")));
 }
 
 namespace {

@@ -6,4 +6,5 @@ dvs_add_test(test_data
   test_augment.cpp
   test_voxelizer.cpp
   test_label_transfer.cpp
-  test_label_smoothing.cpp)
+  test_label_smoothing.cpp
+  test_prior_correction.cpp)

@@ -15,14 +15,20 @@ dvs::Network<TinyStreetNet> tiny_network() {
   return net;
 }
 
+/// 0.5 m classification cells over a 5 cm input: a few hundred centres of the tiny street.
+dvs::ClassifyConfig coarse_config() {
+  dvs::ClassifyConfig config;
+  config.cell = 0.5;
+  config.input_cell = 0.05;
+  return config;
+}
+
 }  // namespace
 
 TEST_CASE("classify_cloud labels every point, and small tiles give exactly the single-pass labels") {
   const dvs::PointCloud cloud = dvs_test::tiny_street(3, 10.0);
   auto net = tiny_network();
-  dvs::ClassifyConfig config;
-  config.cell = 0.5;
-  config.input_cell = 0.05;
+  dvs::ClassifyConfig config = coarse_config();
   config.tile_size = 0.0;
   const dvs::Classification single = dvs::classify_cloud(net, cloud, config);
   REQUIRE(single.classes.size() == static_cast<std::size_t>(cloud.size()));
@@ -64,4 +70,43 @@ TEST_CASE("classify_cloud rejects an empty cloud and a network without voxel siz
   net.info().voxel_sizes = {0.1};
   const dvs::PointCloud cloud = dvs_test::tiny_street(3, 10.0);
   CHECK_THROWS_WITH_AS(dvs::classify_cloud(net, cloud), doctest::Contains("voxel sizes"), dvs::error);
+}
+
+TEST_CASE("classify_cloud keeps the probability rows on request and applies class weights to them") {
+  const dvs::PointCloud cloud = dvs_test::tiny_street(3, 10.0);
+  auto net = tiny_network();
+  dvs::ClassifyConfig config = coarse_config();
+  const dvs::Classification plain = dvs::classify_cloud(net, cloud, config);
+  CHECK(plain.probabilities.empty());
+  config.keep_probabilities = true;
+  const dvs::Classification kept = dvs::classify_cloud(net, cloud, config);
+  REQUIRE(kept.probabilities.size() == kept.classes.size() * 9);
+  CHECK(kept.classes == plain.classes);
+  for (std::size_t i = 0; i < kept.classes.size(); ++i) {
+    const float* row = kept.probabilities.data() + 9 * i;
+    double sum = 0.0;
+    for (int c = 0; c < 9; ++c) sum += row[c];
+    REQUIRE(sum == doctest::Approx(1.0).epsilon(1e-5));
+    REQUIRE(row[kept.classes[i]] == kept.confidence[i]);
+  }
+
+  // All-one weights change nothing; other weights give argmax(p * w) of the kept rows.
+  config.class_weights.assign(9, 1.0);
+  const dvs::Classification ones = dvs::classify_cloud(net, cloud, config);
+  CHECK(ones.classes == plain.classes);
+  CHECK(ones.confidence == plain.confidence);
+  config.class_weights = {1.0, 0.5, 3.0, 0.0, 1.0, 2.0, 0.1, 1.0, 0.0};
+  const dvs::Classification weighted = dvs::classify_cloud(net, cloud, config);
+  CHECK(weighted.probabilities == kept.probabilities);  // the network's rows, before the weights
+  std::size_t changed = 0;
+  for (std::size_t i = 0; i < weighted.classes.size(); ++i) {
+    const dvs::WeightedChoice expect = dvs::apply_class_weights(kept.probabilities.data() + 9 * i, config.class_weights);
+    REQUIRE(weighted.classes[i] == expect.best);
+    REQUIRE(weighted.confidence[i] == expect.confidence);
+    REQUIRE(weighted.classes[i] != 3);
+    changed += weighted.classes[i] != plain.classes[i] ? 1 : 0;
+  }
+  CHECK(changed > 0);  // the weights were strong enough to matter on this cloud
+  config.class_weights = {1.0, 1.0};
+  CHECK_THROWS_WITH_AS(dvs::classify_cloud(net, cloud, config), doctest::Contains("2 weight(s) for 9 classes"), dvs::error);
 }

@@ -6,7 +6,9 @@
 /// point is a *centre*; the network sees the cloud subsampled at `input_cell` (the training
 /// subsampling, 2 cm), through a SpatialIndex and a Voxelizer; centres go through predict() in
 /// batches; every original point then takes the class and confidence (top probability) of its
-/// cell's centre (transfer_labels).
+/// cell's centre (transfer_labels). Optional class weights correct the posteriors of a
+/// class-balanced network for the scene's priors before the argmax (prior_correction.hpp), and the
+/// network's probability rows can be kept per point, for such a correction later.
 ///
 /// Tiles bound the memory: centres are grouped by square xy tiles of `tile_size`, and for each
 /// tile only the points within `margin()` of it are subsampled and indexed. The margin is the
@@ -33,6 +35,7 @@
 #include "dvs/data/spatial_index.hpp"
 #include "dvs/data/subsample.hpp"
 #include "dvs/data/label_transfer.hpp"
+#include "dvs/data/prior_correction.hpp"
 #include "dvs/data/voxelizer.hpp"
 #include "dvs/net/network.hpp"
 
@@ -48,12 +51,18 @@ struct ClassifyConfig {
   double tile_size = 40.0;
   index_t batch_size = 16;
   int threads = 0;  ///< voxelizer worker threads; 0: all hardware threads
+  /// One weight per class multiplying the network's probabilities before the argmax (empty: none).
+  std::vector<double> class_weights;
+  /// Keep every point's probability row (the network's, before class_weights).
+  bool keep_probabilities = false;
 };
 
 /// Per-point result of classify_cloud().
 struct Classification {
   std::vector<std::int32_t> classes;  ///< class index of every original point
-  std::vector<float> confidence;      ///< top class probability of every original point
+  std::vector<float> confidence;      ///< top class probability of every original point (after class_weights)
+  /// With keep_probabilities: the network's probabilities, row-major [point][class]; else empty.
+  std::vector<float> probabilities;
   index_t centres = 0;                ///< points the network classified
   index_t tiles = 0;                  ///< tiles processed
 };
@@ -108,6 +117,8 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
   if (config.batch_size < 1) fail("classify_cloud", "batch_size must be at least 1");
   if (!(config.cell >= 0.0) || !(config.input_cell >= 0.0) || !(config.tile_size >= 0.0))
     fail("classify_cloud", "cell, input_cell and tile_size must be non-negative");
+  const bool weighted = !config.class_weights.empty();
+  if (weighted) check_class_weights(config.class_weights, num_classes);
   const double cell =
       config.cell > 0.0 ? config.cell : *std::min_element(info.voxel_sizes.begin(), info.voxel_sizes.end());
   const double margin = classify_margin(info.voxel_sizes, info.grid_size, config.input_cell);
@@ -141,6 +152,8 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
 
   std::vector<std::int32_t> centre_class(static_cast<std::size_t>(total), 0);
   std::vector<float> centre_confidence(static_cast<std::size_t>(total), 0.0f);
+  std::vector<float> centre_probabilities;
+  if (config.keep_probabilities) centre_probabilities.resize(static_cast<std::size_t>(total * num_classes));
   Classification result;
   index_t done = 0;
   std::vector<float> grids;
@@ -188,10 +201,18 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
       const std::vector<float> p = net.predict(grids.data(), batch);
       for (index_t n = 0; n < batch; ++n) {
         const float* row = p.data() + n * num_classes;
+        const auto j = static_cast<std::size_t>(members[b + static_cast<std::size_t>(n)]);
+        if (config.keep_probabilities)
+          std::copy(row, row + num_classes, centre_probabilities.data() + j * static_cast<std::size_t>(num_classes));
+        if (weighted) {
+          const WeightedChoice choice = apply_class_weights(row, config.class_weights);
+          centre_class[j] = choice.best;
+          centre_confidence[j] = choice.confidence;
+          continue;
+        }
         index_t best = 0;
         for (index_t c = 1; c < num_classes; ++c)
           if (row[c] > row[best]) best = c;
-        const auto j = static_cast<std::size_t>(members[b + static_cast<std::size_t>(n)]);
         centre_class[j] = static_cast<std::int32_t>(best);
         centre_confidence[j] = row[best];
       }
@@ -206,6 +227,7 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
   result.confidence.resize(centres.representative.size());
   for (std::size_t i = 0; i < centres.representative.size(); ++i)
     result.confidence[i] = centre_confidence[static_cast<std::size_t>(centres.representative[i])];
+  if (config.keep_probabilities) result.probabilities = transfer_probabilities(centres, centre_probabilities, num_classes);
   return result;
 }
 
