@@ -311,7 +311,7 @@ int run_plot(const std::string& csv_path, const std::string& column, const std::
     }
   }
   if (values.empty()) dvs::fail(csv_path, "has no epoch rows");
-  write_png(out, dvs::render_curve(values));
+  write_png(out, dvs::render_curve(values, 640, 400, column));
   std::printf("wrote %s (%zu epochs of %s)\n", out.c_str(), values.size(), column.c_str());
   return 0;
 }

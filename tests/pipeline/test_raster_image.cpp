@@ -44,6 +44,39 @@ TEST_CASE("render_confusion darkens with the row-normalised count; render_curve 
   CHECK_THROWS_AS(dvs::render_curve(std::vector<double>{}), dvs::error);
 }
 
+TEST_CASE("RasterImage::text draws 3 x 5 glyphs; render_curve numbers its axes and shows the title") {
+  dvs::RasterImage image(16, 8);
+  image.text(1, 1, "1", 1, {0, 0, 0});
+  // '1' is rows 010 110 010 010 111.
+  const char* expect[5] = {".#.", "##.", ".#.", ".#.", "###"};
+  for (int r = 0; r < 5; ++r)
+    for (int c = 0; c < 3; ++c) {
+      CAPTURE(r);
+      CAPTURE(c);
+      CHECK((image.at(1 + c, 1 + r) == dvs::Rgb{0, 0, 0}) == (expect[r][c] == '#'));
+    }
+  CHECK(image.at(0, 0) == dvs::Rgb{255, 255, 255});
+  CHECK(dvs::RasterImage::text_width("0.5", 2) == 22);
+  dvs::RasterImage blank(16, 8);
+  blank.text(1, 1, "a a", 1, {0, 0, 0});  // lower case as capitals, a space as a blank
+  CHECK(blank.at(2, 1) == dvs::Rgb{0, 0, 0});
+  CHECK(blank.at(6, 1) == dvs::Rgb{255, 255, 255});
+
+  const auto dark_in = [](const dvs::RasterImage& im, dvs::index_t x0, dvs::index_t y0, dvs::index_t x1, dvs::index_t y1) {
+    int n = 0;
+    for (dvs::index_t y = y0; y < y1; ++y)
+      for (dvs::index_t x = x0; x < x1; ++x) n += im.at(x, y) == dvs::Rgb{0, 0, 0} ? 1 : 0;
+    return n;
+  };
+  const std::vector<double> values{0.2, 0.5, 0.7};
+  const dvs::RasterImage plain = dvs::render_curve(values, 300, 200);
+  const dvs::RasterImage titled = dvs::render_curve(values, 300, 200, "val_miou");
+  CHECK(dark_in(plain, 0, 0, 300, 17) == 0);   // no title band without a title
+  CHECK(dark_in(titled, 0, 0, 300, 17) > 20);  // the title's glyphs
+  CHECK(dark_in(plain, 0, 20, 34, 170) > 40);  // y-axis numbers left of the axis
+  CHECK(dark_in(plain, 40, 166, 300, 200) > 40);  // epoch numbers and "epoch" under it
+}
+
 TEST_CASE("describe_cloud lists points, bbox, attributes and the label histogram") {
   dvs::PointCloud cloud;
   cloud.push_back(512345.5, 2.0, 3.0);

@@ -9,6 +9,8 @@
 #include <cstdint>
 #include <limits>
 #include <span>
+#include <string>
+#include <string_view>
 #include <vector>
 
 #include "dvs/core/error.hpp"
@@ -19,6 +21,31 @@
 namespace dvs {
 
 using Rgb = std::array<std::uint8_t, 3>;
+
+namespace detail {
+
+/// A 3 x 5 pixel glyph: five rows of three bits, most significant bit on the left. Letters are
+/// drawn as capitals; characters without a glyph as blanks. Enough for axis numbers and labels
+/// without a font dependency.
+inline std::array<std::uint8_t, 5> glyph(char ch) {
+  static constexpr std::string_view chars = "0123456789.-_:ABCDEFGHIJKLMNOPQRSTUVWXYZ";
+  static constexpr std::uint8_t rows[][5] = {
+      {7, 5, 5, 5, 7}, {2, 6, 2, 2, 7}, {7, 1, 7, 4, 7}, {7, 1, 7, 1, 7}, {5, 5, 7, 1, 1},  // 0-4
+      {7, 4, 7, 1, 7}, {7, 4, 7, 5, 7}, {7, 1, 1, 1, 1}, {7, 5, 7, 5, 7}, {7, 5, 7, 1, 7},  // 5-9
+      {0, 0, 0, 0, 2}, {0, 0, 7, 0, 0}, {0, 0, 0, 0, 7}, {0, 2, 0, 2, 0},                   // . - _ :
+      {2, 5, 7, 5, 5}, {6, 5, 6, 5, 6}, {3, 4, 4, 4, 3}, {6, 5, 5, 5, 6}, {7, 4, 6, 4, 7},  // A-E
+      {7, 4, 6, 4, 4}, {3, 4, 5, 5, 3}, {5, 5, 7, 5, 5}, {7, 2, 2, 2, 7}, {1, 1, 1, 5, 2},  // F-J
+      {5, 5, 6, 5, 5}, {4, 4, 4, 4, 7}, {5, 7, 7, 5, 5}, {6, 5, 5, 5, 5}, {2, 5, 5, 5, 2},  // K-O
+      {6, 5, 6, 4, 4}, {2, 5, 5, 6, 3}, {6, 5, 6, 5, 5}, {3, 4, 2, 1, 6}, {7, 2, 2, 2, 2},  // P-T
+      {5, 5, 5, 5, 7}, {5, 5, 5, 5, 2}, {5, 5, 7, 7, 5}, {5, 5, 2, 5, 5}, {5, 5, 2, 2, 2},  // U-Y
+      {7, 1, 2, 4, 7}};                                                                     // Z
+  const char up = ch >= 'a' && ch <= 'z' ? static_cast<char>(ch - 'a' + 'A') : ch;
+  const std::size_t k = chars.find(up);
+  if (k == std::string_view::npos) return {0, 0, 0, 0, 0};
+  return {rows[k][0], rows[k][1], rows[k][2], rows[k][3], rows[k][4]};
+}
+
+}  // namespace detail
 
 class RasterImage {
  public:
@@ -47,6 +74,22 @@ class RasterImage {
   void fill_rect(index_t x0, index_t y0, index_t x1, index_t y1, Rgb c) {
     for (index_t y = y0; y < y1; ++y)
       for (index_t x = x0; x < x1; ++x) set(x, y, c);
+  }
+  /// Width in pixels of `text` drawn by text() at `scale`: 4 * scale per character, less the last gap.
+  static index_t text_width(std::string_view text, index_t scale) {
+    return text.empty() ? 0 : static_cast<index_t>(4 * text.size() - 1) * scale;
+  }
+  /// Writes `text` with its top-left corner at (x, y), each glyph pixel a scale x scale square
+  /// (glyphs 3 x 5, one column apart), clipped.
+  void text(index_t x, index_t y, std::string_view text, index_t scale, Rgb c) {
+    for (const char ch : text) {
+      const auto g = detail::glyph(ch);
+      for (index_t r = 0; r < 5; ++r)
+        for (index_t col = 0; col < 3; ++col)
+          if ((g[static_cast<std::size_t>(r)] >> (2 - col)) & 1)
+            fill_rect(x + col * scale, y + r * scale, x + (col + 1) * scale, y + (r + 1) * scale, c);
+      x += 4 * scale;
+    }
   }
   /// A line of width 1 (DDA), clipped.
   void line(double xa, double ya, double xb, double yb, Rgb c) {
@@ -136,20 +179,39 @@ inline RasterImage render_confusion(const ConfusionMatrix& cm, std::span<const R
 }
 
 /// A line chart of `values` (NaN: gap) against 1..N on a [0, 1] vertical axis with grid lines at
-/// tenths; for validation mIoU per epoch.
-inline RasterImage render_curve(std::span<const double> values, index_t width = 640, index_t height = 400) {
+/// tenths, numbered 0.0, 0.2 .. 1.0, the epochs numbered below, "epoch" under the x axis and an
+/// optional `title` above; for validation mIoU per epoch.
+inline RasterImage render_curve(std::span<const double> values, index_t width = 640, index_t height = 400,
+                               std::string_view title = {}) {
   if (values.empty()) fail("render_curve", "no value to plot");
   RasterImage image(width, height);
-  const index_t left = 40, right = 20, top = 20, bottom = 30;
+  const index_t left = 40, right = 20, top = 24, bottom = 40, scale = 2;
   const double pw = static_cast<double>(width - left - right), ph = static_cast<double>(height - top - bottom);
+  const Rgb black{0, 0, 0};
   for (int g = 0; g <= 10; ++g) {
     const double y = static_cast<double>(top) + ph * (1.0 - g / 10.0);
-    image.line(static_cast<double>(left), y, static_cast<double>(width - right), y, g == 0 ? Rgb{0, 0, 0} : Rgb{225, 225, 225});
+    image.line(static_cast<double>(left), y, static_cast<double>(width - right), y, g == 0 ? black : Rgb{225, 225, 225});
+    if (g % 2 == 0) {  // y axis: 0.0, 0.2 .. 1.0, right-aligned left of the axis, centred on the line
+      const char label[4] = {static_cast<char>('0' + g / 10), '.', static_cast<char>('0' + g % 10), '\0'};
+      image.text(left - 6 - RasterImage::text_width(label, scale), static_cast<index_t>(std::lround(y)) - 5, label, scale, black);
+    }
   }
-  image.line(static_cast<double>(left), static_cast<double>(top), static_cast<double>(left), static_cast<double>(top) + ph, {0, 0, 0});
+  image.line(static_cast<double>(left), static_cast<double>(top), static_cast<double>(left), static_cast<double>(top) + ph, black);
   const auto n = static_cast<double>(values.size());
   const auto px = [&](std::size_t i) { return static_cast<double>(left) + (n > 1 ? pw * static_cast<double>(i) / (n - 1) : pw / 2); };
   const auto py = [&](double v) { return static_cast<double>(top) + ph * (1.0 - std::clamp(v, 0.0, 1.0)); };
+  // x axis: the epoch (1-based) under its point, every k-th so that at most ~12 labels show.
+  const std::size_t every = std::max<std::size_t>(1, (values.size() + 11) / 12);
+  const auto axis_y = static_cast<index_t>(std::lround(static_cast<double>(top) + ph));
+  for (std::size_t i = 0; i < values.size(); i += every) {
+    const std::string label = std::to_string(i + 1);
+    const auto cx = static_cast<index_t>(std::lround(px(i)));
+    image.line(static_cast<double>(cx), static_cast<double>(axis_y), static_cast<double>(cx), static_cast<double>(axis_y + 3), black);
+    image.text(cx - RasterImage::text_width(label, scale) / 2, axis_y + 6, label, scale, black);
+  }
+  const std::string_view x_label = "epoch";
+  image.text(left + static_cast<index_t>(pw) / 2 - RasterImage::text_width(x_label, scale) / 2, axis_y + 22, x_label, scale, black);
+  if (!title.empty()) image.text(left, 6, title, scale, black);
   const Rgb blue{31, 119, 180};
   for (std::size_t i = 0; i < values.size(); ++i) {
     if (std::isnan(values[i])) continue;
