@@ -226,15 +226,7 @@ int run_reweight(const ReweightCommand& c) {
   }
   cloud.labels = std::move(labels);
   cloud.set_attribute("confidence", std::move(confidence));
-  if (cloud.find_attribute("red") != nullptr) {
-    const auto colours = class_colours(map.names(), classes, c.class_map);
-    for (int k = 0; k < 3; ++k) {
-      std::vector<float> channel(n);
-      for (std::size_t i = 0; i < n; ++i)
-        channel[i] = colours[static_cast<std::size_t>(cloud.labels[i])][static_cast<std::size_t>(k)];
-      cloud.set_attribute(k == 0 ? "red" : k == 1 ? "green" : "blue", std::move(channel));
-    }
-  }
+  if (cloud.find_attribute("red") != nullptr) set_class_colours(cloud, class_colours(map.names(), classes, c.class_map));
   dvs::WriteOptions write;
   write.label_field = "class";
   dvs::write_cloud(c.output, cloud, write);

@@ -115,15 +115,7 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
         column[i] = result.probabilities[i * static_cast<std::size_t>(classes) + static_cast<std::size_t>(c)];
       out.set_attribute(probability_field(class_name(c)), std::move(column));
     }
-  if (command.colour) {
-    std::vector<float> channel[3];
-    for (auto& c : channel) c.reserve(out.labels.size());
-    for (const auto c : out.labels)
-      for (int k = 0; k < 3; ++k) channel[k].push_back(colours[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)]);
-    out.set_attribute("red", std::move(channel[0]));
-    out.set_attribute("green", std::move(channel[1]));
-    out.set_attribute("blue", std::move(channel[2]));
-  }
+  if (command.colour) set_class_colours(out, colours);
   dvs::WriteOptions options;
   options.label_field = "class";
   dvs::write_cloud(command.output, out, options);
