@@ -370,6 +370,9 @@ int main(int argc, char** argv) {
   c->add_flag("--probabilities", classify.probabilities, "add the network's probability of every class (fields prob_<class>)");
   c->add_option("--class-weights", classify.config.class_weights,
                 "one weight per class multiplying its probability before the argmax (see dvs reweight)");
+  c->add_option("--views", classify.config.views,
+                "test-time augmentation: mean probabilities over 1, 2, 4 or 8 views of each grid (quarter turns "
+                "about z, then mirror images), at that many times the cost (default 1)");
   c->add_option("--label-field", classify.read.label_field, "label field of the input");
   c->add_option("--columns", classify.read.columns, "column spec of a text input");
 
@@ -482,6 +485,9 @@ int main(int argc, char** argv) {
       return run_train(train);
     }
     if (c->parsed()) {
+      const dvs::index_t views = classify.config.views;
+      if (views != 1 && views != 2 && views != 4 && views != 8)
+        dvs::fail("--views", "expected 1, 2, 4 or 8, got " + std::to_string(views));
       // Refuse outputs that cannot be written before the long classification.
       for (const std::string* path : {&classify.output, &classify.png}) {
         if (path->empty()) continue;

@@ -16,6 +16,9 @@
 #   --input-cell S        classify: subsampling of the network's input (default: dvs classify's,
 #                         0.02 m, which is training's --subsample: the network sees the density it
 #                         was trained on)
+#   --views V             classify: test-time augmentation, the mean probabilities over V = 1, 2, 4
+#                         or 8 symmetric views of each grid (dvs classify --views; default 1, none);
+#                         V times the classification time
 #   --checkpoint C        last (default) or best: which checkpoint classifies the scoring files.
 #                         Validation runs on ai, itself a scoring file, so "best" picks the epoch on
 #                         test data (an optimistic score); it is there to compare, not to report.
@@ -55,6 +58,7 @@ input_cell=""
 val_cell=""
 checkpoint=last
 smooth=""
+views=""
 prior=""
 threads=""
 dvs="$root/build/cli/dvs"
@@ -71,6 +75,7 @@ while [ $# -gt 0 ]; do
     --cell) cell=${2:?--cell needs metres}; shift 2 ;;
     --input-cell) input_cell=${2:?--input-cell needs metres}; shift 2 ;;
     --val-cell) val_cell=${2:?--val-cell needs metres}; shift 2 ;;
+    --views) views=${2:?--views needs 1, 2, 4 or 8}; shift 2 ;;
     --checkpoint) checkpoint=${2:?--checkpoint needs last or best}; shift 2 ;;
     --smooth) smooth=${2:?--smooth needs a neighbour count}; shift 2 ;;
     --prior-exponent) prior=${2:?--prior-exponent needs a number or tune}; shift 2 ;;
@@ -81,6 +86,7 @@ while [ $# -gt 0 ]; do
   esac
 done
 case "$checkpoint" in last|best) ;; *) die "--checkpoint: expected last or best, got '$checkpoint'" ;; esac
+case "${views:-1}" in 1|2|4|8) ;; *) die "--views: expected 1, 2, 4 or 8, got '$views'" ;; esac
 case "$model" in
   ms3) model_type=MS3_DVS ;; ms1) model_type=MS1_DVS ;; voxnet) model_type=VoxNet ;;
   *) die "--model: unknown model '$model' (expected ms3, ms1 or voxnet)" ;;
@@ -142,6 +148,7 @@ best_sha=$(sha256sum "$best" | cut -d' ' -f1)
 classify_args=(--probabilities)
 [ -n "$cell" ] && classify_args+=(--cell "$cell")
 [ -n "$input_cell" ] && classify_args+=(--input-cell "$input_cell")
+[ -n "$views" ] && classify_args+=(--views "$views")
 # classify_files FOLDER FILE...: classifies each FILE into FOLDER/NAME.ply; the outputs are listed
 # in the array `classified`.
 classify_files() {
@@ -256,6 +263,7 @@ settings_text() {
   echo "val_cell ${val_cell:-default}"
   echo "cell ${cell:-default}"
   echo "input_cell ${input_cell:-default}"
+  echo "views ${views:-1}"
   echo "prior_exponent ${prior:-none}"
   echo "smooth_k ${smooth:-none}"
   echo "checkpoint $checkpoint"

@@ -241,6 +241,20 @@ TEST_CASE("dvs classify --probabilities, then dvs reweight relabels from the pro
   CHECK_FALSE(fs::exists(at("bad.ply")));
 }
 
+TEST_CASE("dvs classify --views averages symmetric views of each grid; other counts are refused") {
+  prepare();
+  const Result r = dvs("classify --model run/best.safetensors val.ply -o views.ply --views 8 --cell 1 --probabilities --colour");
+  REQUIRE_MESSAGE(r.status == 0, r.err);
+  const Result info = dvs("info views.ply");
+  for (const char* a : {"prob_ground", "confidence", "red", "green", "blue"}) CHECK_MESSAGE(contains(info.out, a), a);
+  CHECK(dvs("eval --pred views.ply --truth val.ply --class-map synthetic_street").status == 0);
+  for (const char* bad : {"3", "0", "16"}) {
+    check_one_line_failure(dvs(std::string("classify --model run/best.safetensors val.ply -o bad.ply --views ") + bad),
+                           "--views: expected 1, 2, 4 or 8, got " + std::string(bad));
+    CHECK_FALSE(fs::exists(at("bad.ply")));
+  }
+}
+
 namespace {
 
 /// Writes `rows` (one "x,y,z,value" text per line) under a header "x,y,z,FIELD".

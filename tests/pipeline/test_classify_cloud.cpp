@@ -1,5 +1,6 @@
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "dvs/pipeline/classify_cloud.hpp"
@@ -109,4 +110,59 @@ TEST_CASE("classify_cloud keeps the probability rows on request and applies clas
   CHECK(changed > 0);  // the weights were strong enough to matter on this cloud
   config.class_weights = {1.0, 1.0};
   CHECK_THROWS_WITH_AS(dvs::classify_cloud(net, cloud, config), doctest::Contains("2 weight(s) for 9 classes"), dvs::error);
+}
+
+TEST_CASE("classify_cloud with views averages the network's probabilities over the turned grids") {
+  const dvs::PointCloud cloud = dvs_test::tiny_street(3, 10.0);
+  auto net = tiny_network();
+  // Sharpen the untrained network (near-uniform outputs hardly depend on the view).
+  for (float& w : net.parameters()) w *= 3.0f;
+  dvs::ClassifyConfig config = coarse_config();
+  config.tile_size = 0.0;
+  config.keep_probabilities = true;
+  config.views = 4;
+  const dvs::Classification averaged = dvs::classify_cloud(net, cloud, config);
+  config.views = 1;
+  const dvs::Classification single = dvs::classify_cloud(net, cloud, config);
+
+  // The same by hand for the first centres: one tile, so the network's input is the whole cloud
+  // subsampled at input_cell, and each centre's own row is its probabilities.
+  const dvs::Subsample centres = dvs::subsample(cloud, config.cell);
+  const dvs::Subsample input = dvs::subsample(cloud, config.input_cell);
+  const dvs::SpatialIndex index(dvs::detail::local_positions_of(cloud, input.kept), 1.0f);
+  dvs::VoxelizerConfig vc;
+  vc.voxel_sizes = {0.1f, 0.25f};
+  vc.grid = 16;
+  vc.threads = 1;
+  const dvs::Voxelizer voxelizer(index, vc);
+  const dvs::index_t batch = 12;
+  std::vector<std::array<float, 3>> positions;
+  for (dvs::index_t j = 0; j < batch; ++j) positions.push_back(cloud.local(centres.kept[static_cast<std::size_t>(j)]));
+  std::vector<float> grids(static_cast<std::size_t>(voxelizer.output_size(batch))), turned(grids.size());
+  voxelizer.voxelize(std::span<const std::array<float, 3>>(positions), grids);
+  std::vector<double> expected(static_cast<std::size_t>(batch * 9), 0.0);
+  for (const auto& view : dvs::test_time_views(4)) {
+    dvs::apply_grid_view(grids, turned, vc.grid, view);
+    const std::vector<float> p = net.predict(turned.data(), batch);
+    for (std::size_t i = 0; i < p.size(); ++i) expected[i] += p[i] / 4.0;
+  }
+  double worst = 0.0, moved = 0.0;
+  for (dvs::index_t j = 0; j < batch; ++j) {
+    const auto point = static_cast<std::size_t>(centres.kept[static_cast<std::size_t>(j)]);
+    for (std::size_t c = 0; c < 9; ++c) {
+      const float got = averaged.probabilities[point * 9 + c];
+      worst = std::max(worst, std::abs(got - expected[static_cast<std::size_t>(j) * 9 + c]));
+      moved = std::max(moved, std::abs(static_cast<double>(got) - single.probabilities[point * 9 + c]));
+    }
+  }
+  CHECK(worst <= 1e-6);
+  CHECK(moved > 1e-3);  // the views did change the rows, so the check above tells averaging from none
+  for (std::size_t i = 0; i < averaged.classes.size(); ++i) {
+    const float* row = averaged.probabilities.data() + 9 * i;
+    REQUIRE(row[averaged.classes[i]] == averaged.confidence[i]);
+    REQUIRE(*std::max_element(row, row + 9) == averaged.confidence[i]);
+  }
+
+  config.views = 3;
+  CHECK_THROWS_WITH_AS(dvs::classify_cloud(net, cloud, config), doctest::Contains("1, 2, 4 or 8 views"), dvs::error);
 }

@@ -8,7 +8,10 @@
 /// batches; every original point then takes the class and confidence (top probability) of its
 /// cell's centre (transfer_labels). Optional class weights correct the posteriors of a
 /// class-balanced network for the scene's priors before the argmax (prior_correction.hpp), and the
-/// network's probability rows can be kept per point, for such a correction later.
+/// network's probability rows can be kept per point, for such a correction later. With `views` > 1
+/// (test-time augmentation) each centre's probabilities are the mean over that many symmetric views
+/// of its grids (quarter turns about z and mirror images, grid_view.hpp), at that many times the
+/// network's cost.
 ///
 /// Tiles bound the memory: centres are grouped by square xy tiles of `tile_size`, and for each
 /// tile only the points within `margin()` of it are subsampled and indexed. The margin is the
@@ -34,6 +37,7 @@
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/data/spatial_index.hpp"
 #include "dvs/data/subsample.hpp"
+#include "dvs/data/grid_view.hpp"
 #include "dvs/data/label_transfer.hpp"
 #include "dvs/data/prior_correction.hpp"
 #include "dvs/data/voxelizer.hpp"
@@ -55,6 +59,8 @@ struct ClassifyConfig {
   std::vector<double> class_weights;
   /// Keep every point's probability row (the network's, before class_weights).
   bool keep_probabilities = false;
+  /// Test-time augmentation: average the probabilities over 1, 2, 4 or 8 views (test_time_views).
+  index_t views = 1;
 };
 
 /// Per-point result of classify_cloud().
@@ -119,6 +125,7 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
     fail("classify_cloud", "cell, input_cell and tile_size must be non-negative");
   const bool weighted = !config.class_weights.empty();
   if (weighted) check_class_weights(config.class_weights, num_classes);
+  const std::vector<GridView> views = test_time_views(config.views);
   const double cell =
       config.cell > 0.0 ? config.cell : *std::min_element(info.voxel_sizes.begin(), info.voxel_sizes.end());
   const double margin = classify_margin(info.voxel_sizes, info.grid_size, config.input_cell);
@@ -156,7 +163,7 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
   if (config.keep_probabilities) centre_probabilities.resize(static_cast<std::size_t>(total * num_classes));
   Classification result;
   index_t done = 0;
-  std::vector<float> grids;
+  std::vector<float> grids, view_grids;
   std::vector<std::array<float, 3>> batch_centres;
   for (const auto& [key, members] : tile_centres) {
     // Every point within the margin of this tile, in increasing index (so the subsample below
@@ -198,7 +205,17 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
       const auto batch = static_cast<index_t>(batch_centres.size());
       grids.resize(static_cast<std::size_t>(voxelizer.output_size(batch)));
       voxelizer.voxelize(std::span<const std::array<float, 3>>(batch_centres), std::span<float>(grids));
-      const std::vector<float> p = net.predict(grids.data(), batch);
+      std::vector<float> p = net.predict(grids.data(), batch);
+      if (views.size() > 1) {
+        view_grids.resize(grids.size());
+        for (std::size_t v = 1; v < views.size(); ++v) {
+          apply_grid_view(grids, view_grids, info.grid_size, views[v]);
+          const std::vector<float> q = net.predict(view_grids.data(), batch);
+          for (std::size_t i = 0; i < p.size(); ++i) p[i] += q[i];
+        }
+        const float share = 1.0f / static_cast<float>(views.size());
+        for (float& x : p) x *= share;
+      }
       for (index_t n = 0; n < batch; ++n) {
         const float* row = p.data() + n * num_classes;
         const auto j = static_cast<std::size_t>(members[b + static_cast<std::size_t>(n)]);
