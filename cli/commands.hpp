@@ -17,6 +17,7 @@ struct TrainCommand {
   std::string out_dir;
   std::string resume_dir;  ///< non-empty: resume this run (config from its config.json)
   dvs::index_t resume_epochs = 0;  ///< with resume: new total of epochs (0: keep)
+  double resume_lr_decay = 0.0;   ///< with resume: new learning-rate factor per epoch (0: keep)
   dvs::index_t stop_after = 0;     ///< stop after this epoch (as an interruption would); 0: never
 };
 

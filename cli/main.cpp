@@ -335,14 +335,14 @@ int main(int argc, char** argv) {
   auto* o_map = t->add_option("--class-map", tc.class_map, "built-in class map name or CSV file (default synthetic_street)");
   auto* o_train = t->add_option("--train", tc.train_files, "labelled training files");
   auto* o_val = t->add_option("--val", tc.val_files, "labelled validation files (classified after every epoch)");
-  t->add_option("--out", train.out_dir, "run folder to create");
+  auto* o_out = t->add_option("--out", train.out_dir, "run folder to create");
   t->add_option("--resume", train.resume_dir, "continue the run in this folder (its config.json is used)");
-  t->add_option("--config", config_file, "JSON file of settings (keys as in RUN/config.json); flags override it");
+  auto* o_config = t->add_option("--config", config_file, "JSON file of settings (keys as in RUN/config.json); flags override it");
   auto* o_epochs = t->add_option("--epochs", tc.epochs, "epochs (default 20; with --resume: new total)");
   auto* o_ppc = t->add_option("--points-per-class", tc.points_per_class, "training centres per class and epoch (default 1000)");
   auto* o_batch = t->add_option("--batch-size", tc.batch_size, "batch size (default 16)");
   auto* o_lr = t->add_option("--lr", tc.learning_rate, "Adam learning rate (default 1e-3)");
-  auto* o_decay = t->add_option("--lr-decay", tc.lr_decay, "learning rate factor per epoch (default 1: none)");
+  auto* o_decay = t->add_option("--lr-decay", tc.lr_decay, "learning rate factor per epoch (default 1: none; with --resume: from now on)");
   auto* o_noaug = t->add_flag("--no-augment", no_augment, "switch the six augmentations off");
   auto* o_cell = t->add_option("--subsample", tc.subsample_cell, "training subsampling cell in metres (default 0.02)");
   auto* o_vs = t->add_option("--voxel-sizes", voxel_sizes, "voxel size per scale in metres (default: the model's)");
@@ -442,9 +442,16 @@ int main(int argc, char** argv) {
   try {
     if (t->parsed()) {
       if (!train.resume_dir.empty()) {
-        if (!train.out_dir.empty() || !config_file.empty() || o_train->count() > 0)
-          dvs::fail("dvs train", "--resume takes its settings from the run folder; give only --epochs");
+        // Any other setting would be ignored silently: refuse it, naming it.
+        for (const CLI::Option* o : {o_out, o_config, o_model, o_map, o_train, o_val, o_ppc, o_batch, o_lr, o_noaug, o_cell,
+                                     o_vs, o_valcell, o_seed, o_threads, o_field, o_cols})
+          if (o->count() > 0)
+            dvs::fail("dvs train", "--resume takes its settings from the run folder; give only --epochs and --lr-decay, not " +
+                                       o->get_name());
         train.resume_epochs = o_epochs->count() > 0 ? tc.epochs : 0;
+        train.resume_lr_decay = o_decay->count() > 0 ? tc.lr_decay : 0.0;
+        if (o_decay->count() > 0 && !(tc.lr_decay > 0.0 && tc.lr_decay <= 1.0))
+          dvs::fail("--lr-decay", "must lie in (0, 1], got " + std::to_string(tc.lr_decay));
         return run_train(train);
       }
       // Precedence: defaults < --config file < flags. Flags were parsed into `tc` already, so

@@ -67,7 +67,8 @@ int train(const TrainCommand& command, const dvs::TrainConfig& config) {
   if (command.stop_after > 0) hooks.stop_after_epoch = [&](dvs::index_t e) { return e >= command.stop_after; };
   const dvs::TrainResult result = command.resume_dir.empty()
                                       ? dvs::train_network<Arch>(config, command.out_dir, hooks)
-                                      : dvs::resume_training<Arch>(command.resume_dir, hooks, command.resume_epochs);
+                                      : dvs::resume_training<Arch>(command.resume_dir, hooks, command.resume_epochs,
+                                                                                 command.resume_lr_decay);
   const std::string& run = command.resume_dir.empty() ? command.out_dir : command.resume_dir;
   std::printf("%s after %lld epoch(s); best epoch %lld; run folder %s\n", result.finished ? "done" : "stopped",
               static_cast<long long>(result.epochs_done), static_cast<long long>(result.best_epoch), run.c_str());

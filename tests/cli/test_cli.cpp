@@ -148,6 +148,16 @@ TEST_CASE("dvs train --stop-after 1 then --resume gives the uninterrupted run's 
   CHECK(contains(extended.out, "epoch 3/3"));
   CHECK_FALSE(contains(extended.out + extended.err, "epoch 3/2"));
   CHECK(contains(slurp(at("cut/metrics.csv")), "\n3,"));
+
+  // A new decay for the later epochs is accepted and recorded; other settings are refused, named.
+  const Result decayed = dvs("train --resume cut --epochs 4 --lr-decay 0.5");
+  CHECK_MESSAGE(decayed.status == 0, decayed.err);
+  CHECK(contains(slurp(at("cut/config.json")), "\"lr_decay\": 0.5"));
+  CHECK(contains(slurp(at("cut/metrics.csv")), "\n4,"));
+  check_one_line_failure(dvs("train --resume cut --epochs 5 --lr 0.01"), "give only --epochs and --lr-decay, not --lr");
+  check_one_line_failure(dvs("train --resume cut --epochs 5 --seed 3"), "not --seed");
+  check_one_line_failure(dvs("train --resume cut --epochs 5 --lr-decay 2"), "--lr-decay: must lie in (0, 1]");
+  CHECK_FALSE(contains(slurp(at("cut/metrics.csv")), "\n5,"));
 }
 
 TEST_CASE("dvs classify labels every point; dvs eval scores it") {

@@ -115,6 +115,31 @@ TEST_CASE("a run stopped after epoch 1 and resumed ends exactly like the uninter
   CHECK(dvs::resume_training<TinyStreetNet>(cut, {}, 4).epochs_done == 4);
 }
 
+TEST_CASE("a resume may set a new learning-rate decay: it acts from the rate reached, and config.json records it") {
+  dvs::TrainConfig config = tiny_config();
+  config.lr_decay = 1.0;  // constant rate for the first epoch
+  const std::string run = dvs_test::fresh_folder("run_new_decay");
+  dvs::TrainHooks stop;
+  stop.stop_after_epoch = [](dvs::index_t epoch) { return epoch == 1; };
+  REQUIRE(dvs::train_network<TinyStreetNet>(config, run, stop).epochs_done == 1);
+
+  CHECK_THROWS_WITH_AS(dvs::resume_training<TinyStreetNet>(run, {}, 3, 1.5), doctest::Contains("lr_decay"), dvs::error);
+  CHECK(dvs::read_run_config(run).lr_decay == 1.0);  // a refused change leaves the run as it was
+  CHECK(dvs::read_run_config(run).epochs == 3);
+
+  const dvs::TrainResult r = dvs::resume_training<TinyStreetNet>(run, {}, 4, 0.5);
+  REQUIRE(r.history.size() == 4);
+  const double lr = config.learning_rate;
+  CHECK(r.history[0].learning_rate == doctest::Approx(lr));
+  CHECK(r.history[1].learning_rate == doctest::Approx(lr));  // decayed after each epoch from here on
+  CHECK(r.history[2].learning_rate == doctest::Approx(lr * 0.5));
+  CHECK(r.history[3].learning_rate == doctest::Approx(lr * 0.25));
+  const dvs::TrainConfig recorded = dvs::read_run_config(run);
+  CHECK(recorded.lr_decay == 0.5);
+  CHECK(recorded.epochs == 4);
+  CHECK(slurp(run + "/metrics.csv").find("\n4,") != std::string::npos);
+}
+
 TEST_CASE("resume detects a run folder torn between its checkpoint and its state") {
   dvs::TrainConfig config = tiny_config();
   config.val_files.clear();

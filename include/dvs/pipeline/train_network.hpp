@@ -356,12 +356,19 @@ inline TrainConfig read_run_config(const std::string& run_dir) {
 }
 
 /// Continues the run in `run_dir` from its last finished epoch, up to `epochs` in total
-/// (0: the number its config.json says; a larger number extends the run).
+/// (0: the number its config.json says; a larger number extends the run). `lr_decay` > 0 sets a
+/// new learning-rate factor per epoch from here on (the rate reached so far is kept; 0: keep the
+/// run's), e.g. to decay the later epochs of a run trained at a constant rate. Changes are written
+/// to config.json, and metrics.csv records every epoch's rate, so the run stays self-describing.
 template <class Arch>
-TrainResult resume_training(const std::string& run_dir, const TrainHooks& hooks = {}, index_t epochs = 0) {
+TrainResult resume_training(const std::string& run_dir, const TrainHooks& hooks = {}, index_t epochs = 0,
+                            double lr_decay = 0.0) {
   TrainConfig config = read_run_config(run_dir);
-  if (epochs > 0 && epochs != config.epochs) {
-    config.epochs = epochs;
+  const TrainConfig recorded = config;
+  if (epochs > 0) config.epochs = epochs;
+  if (lr_decay != 0.0) config.lr_decay = lr_decay;
+  if (config.epochs != recorded.epochs || config.lr_decay != recorded.lr_decay) {
+    config.check();
     detail::write_text_atomically(run_dir + "/config.json", to_json(config).dump(2) + "\n");
   }
   return detail::run_training<Arch>(config, run_dir, hooks, true);
