@@ -373,6 +373,10 @@ int main(int argc, char** argv) {
   c->add_option("--views", classify.config.views,
                 "test-time augmentation: mean probabilities over 1, 2, 4 or 8 views of each grid (quarter turns "
                 "about z, then mirror images), at that many times the cost (default 1)");
+  c->add_option("--refine", classify.config.refine_cells,
+                "finer cells, comma-separated, each finer than the one before (e.g. 0.5,0.25): after the pass "
+                "at --cell, points near a class boundary are classified again from one centre per such cell")
+      ->delimiter(',');
   c->add_option("--label-field", classify.read.label_field, "label field of the input");
   c->add_option("--columns", classify.read.columns, "column spec of a text input");
 
@@ -495,6 +499,13 @@ int main(int argc, char** argv) {
       const dvs::index_t views = classify.config.views;
       if (views != 1 && views != 2 && views != 4 && views != 8)
         dvs::fail("--views", "expected 1, 2, 4 or 8, got " + std::to_string(views));
+      double coarser = classify.config.cell;  // 0: the checkpoint's finest voxel size, checked later
+      for (const double r : classify.config.refine_cells) {
+        if (!(r > 0.0) || (coarser > 0.0 && !(r < coarser)))
+          dvs::fail("--refine", "each cell must be positive and finer than the one before it, got " + format_weights({r}) +
+                                    " m after " + (coarser > 0.0 ? format_weights({coarser}) + " m" : "the finest voxel size"));
+        coarser = r;
+      }
       // Refuse outputs that cannot be written before the long classification.
       for (const std::string* path : {&classify.output, &classify.png}) {
         if (path->empty()) continue;

@@ -19,6 +19,11 @@
 #   --views V             classify: test-time augmentation, the mean probabilities over V = 1, 2, 4
 #                         or 8 symmetric views of each grid (dvs classify --views; default 1, none);
 #                         V times the classification time
+#   --refine R1[,R2..]    classify: after the pass at --cell, classify the points near a class
+#                         boundary again from one centre per finer cell R1, then R2 (dvs classify
+#                         --refine; default none). The boundaries are those of the network's own
+#                         classes: the files are classified without the prior correction, which
+#                         dvs reweight applies afterwards to every point's probabilities
 #   --checkpoint C        last (default) or best: which checkpoint classifies the scoring files.
 #                         Validation runs on ai, itself a scoring file, so "best" picks the epoch on
 #                         test data (an optimistic score); it is there to compare, not to report.
@@ -59,6 +64,7 @@ val_cell=""
 checkpoint=last
 smooth=""
 views=""
+refine=""
 prior=""
 threads=""
 dvs="$root/build/cli/dvs"
@@ -76,6 +82,7 @@ while [ $# -gt 0 ]; do
     --input-cell) input_cell=${2:?--input-cell needs metres}; shift 2 ;;
     --val-cell) val_cell=${2:?--val-cell needs metres}; shift 2 ;;
     --views) views=${2:?--views needs 1, 2, 4 or 8}; shift 2 ;;
+    --refine) refine=${2:?--refine needs cells in metres, comma-separated}; shift 2 ;;
     --checkpoint) checkpoint=${2:?--checkpoint needs last or best}; shift 2 ;;
     --smooth) smooth=${2:?--smooth needs a neighbour count}; shift 2 ;;
     --prior-exponent) prior=${2:?--prior-exponent needs a number or tune}; shift 2 ;;
@@ -149,6 +156,7 @@ classify_args=(--probabilities)
 [ -n "$cell" ] && classify_args+=(--cell "$cell")
 [ -n "$input_cell" ] && classify_args+=(--input-cell "$input_cell")
 [ -n "$views" ] && classify_args+=(--views "$views")
+[ -n "$refine" ] && classify_args+=(--refine "$refine")
 # classify_files FOLDER FILE...: classifies each FILE into FOLDER/NAME.ply; the outputs are listed
 # in the array `classified`.
 classify_files() {
@@ -264,6 +272,7 @@ settings_text() {
   echo "cell ${cell:-default}"
   echo "input_cell ${input_cell:-default}"
   echo "views ${views:-1}"
+  echo "refine ${refine:-none}"
   echo "prior_exponent ${prior:-none}"
   echo "smooth_k ${smooth:-none}"
   echo "checkpoint $checkpoint"

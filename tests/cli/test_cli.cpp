@@ -265,6 +265,19 @@ TEST_CASE("dvs classify --views averages symmetric views of each grid; other cou
   }
 }
 
+TEST_CASE("dvs classify --refine classifies again near class boundaries; cells not finer are refused") {
+  prepare();
+  const Result r = dvs("classify --model run/best.safetensors val.ply -o refined.ply --cell 1 --refine 0.5,0.25 --probabilities");
+  REQUIRE_MESSAGE(r.status == 0, r.err);
+  CHECK(contains(r.err, "point labels made again near class boundaries"));
+  CHECK(dvs("eval --pred refined.ply --truth val.ply --class-map synthetic_street").status == 0);
+  check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o bad.ply --cell 1 --refine 1"),
+                         "--refine: each cell must be positive and finer than the one before it, got 1 m after 1 m");
+  check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o bad.ply --cell 1 --refine 0.5,0.5"),
+                         "got 0.5 m after 0.5 m");
+  CHECK_FALSE(fs::exists(at("bad.ply")));
+}
+
 namespace {
 
 /// Writes `rows` (one "x,y,z,value" text per line) under a header "x,y,z,FIELD".

@@ -166,3 +166,56 @@ TEST_CASE("classify_cloud with views averages the network's probabilities over t
   config.views = 3;
   CHECK_THROWS_WITH_AS(dvs::classify_cloud(net, cloud, config), doctest::Contains("1, 2, 4 or 8 views"), dvs::error);
 }
+
+TEST_CASE("classify_cloud with refine cells relabels the boundary points as a pass at the finer cell does") {
+  const dvs::PointCloud cloud = dvs_test::tiny_street(3, 10.0);
+  auto net = tiny_network();
+  for (float& w : net.parameters()) w *= 3.0f;  // sharpen, so the untrained network predicts several classes
+  dvs::ClassifyConfig config = coarse_config();
+  config.tile_size = 3.0;
+  config.keep_probabilities = true;
+  const dvs::Classification coarse = dvs::classify_cloud(net, cloud, config);
+  config.cell = 0.25;
+  const dvs::Classification fine = dvs::classify_cloud(net, cloud, config);
+  config.cell = 0.5;
+  config.refine_cells = {0.25};
+  dvs::index_t last_done = 0, last_total = 0;
+  const dvs::Classification refined = dvs::classify_cloud(net, cloud, config, [&](dvs::index_t done, dvs::index_t total) {
+    last_done = done;
+    last_total = total;
+  });
+
+  const std::vector<std::uint8_t> near = dvs::class_boundary_points_ref(cloud, coarse.classes, 0.25);
+  const dvs::Subsample fine_cells = dvs::subsample(cloud, 0.25);
+  dvs::index_t marked = 0, fine_centres_near = 0;
+  for (const auto f : near) marked += f;
+  for (const dvs::index_t k : fine_cells.kept) fine_centres_near += near[static_cast<std::size_t>(k)];
+  REQUIRE(marked > 0);
+  REQUIRE(marked < cloud.size());
+  CHECK(refined.refined_points == marked);
+  CHECK(refined.centres == coarse.centres + fine_centres_near);
+  CHECK(last_done == refined.centres);
+  CHECK(last_total == refined.centres);
+
+  std::size_t wrong = 0, differ = 0;
+  float worst = 0.0f;
+  for (std::size_t i = 0; i < near.size(); ++i) {
+    const dvs::Classification& expected = near[i] != 0 ? fine : coarse;
+    wrong += refined.classes[i] != expected.classes[i] ? 1 : 0;
+    differ += fine.classes[i] != coarse.classes[i] ? 1 : 0;
+    worst = std::max(worst, std::abs(refined.confidence[i] - expected.confidence[i]));
+    for (std::size_t c = 0; c < 9; ++c)
+      worst = std::max(worst, std::abs(refined.probabilities[9 * i + c] - expected.probabilities[9 * i + c]));
+  }
+  CHECK(wrong == 0);
+  CHECK(worst <= 1e-5f);
+  CHECK(differ > 0);  // the two passes disagree somewhere, so the check above can tell them apart
+  CHECK(refined.classes != coarse.classes);
+
+  config.refine_cells = {0.25, 0.25};
+  CHECK_THROWS_WITH_AS(dvs::classify_cloud(net, cloud, config), doctest::Contains("finer than the cell before it"),
+                       dvs::error);
+  config.refine_cells = {0.5};
+  CHECK_THROWS_WITH_AS(dvs::classify_cloud(net, cloud, config), doctest::Contains("0.500000 m after 0.500000 m"),
+                       dvs::error);
+}

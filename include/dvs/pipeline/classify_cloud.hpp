@@ -11,7 +11,11 @@
 /// network's probability rows can be kept per point, for such a correction later. With `views` > 1
 /// (test-time augmentation) each centre's probabilities are the mean over that many symmetric views
 /// of its grids (quarter turns about z and mirror images, grid_view.hpp), at that many times the
-/// network's cost.
+/// network's cost. With `refine_cells` the labels are made finer only where they change: after the
+/// pass at `cell`, the points whose refine cell or a neighbouring one holds another class are
+/// classified again from one centre per refine cell (class_boundary.hpp); these are the same centres
+/// and results a pass at that cell over the whole cloud gives them (tested), at the cost of the
+/// boundary zones only.
 ///
 /// Tiles bound the memory: centres are grouped by square xy tiles of `tile_size`, and for each
 /// tile only the points within `margin()` of it are subsampled and indexed. The margin is the
@@ -34,6 +38,7 @@
 
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
+#include "dvs/data/class_boundary.hpp"
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/data/spatial_index.hpp"
 #include "dvs/data/subsample.hpp"
@@ -61,6 +66,10 @@ struct ClassifyConfig {
   bool keep_probabilities = false;
   /// Test-time augmentation: average the probabilities over 1, 2, 4 or 8 views (test_time_views).
   index_t views = 1;
+  /// Finer cells, each finer than the one before (metres; empty: none): after the pass at `cell`,
+  /// the points near a class boundary at each of these cells (class_boundary_points) are
+  /// classified again from one centre per such cell.
+  std::vector<double> refine_cells;
 };
 
 /// Per-point result of classify_cloud().
@@ -69,11 +78,13 @@ struct Classification {
   std::vector<float> confidence;      ///< top class probability of every original point (after class_weights)
   /// With keep_probabilities: the network's probabilities, row-major [point][class]; else empty.
   std::vector<float> probabilities;
-  index_t centres = 0;                ///< points the network classified
-  index_t tiles = 0;                  ///< tiles processed
+  index_t centres = 0;                ///< points the network classified (every pass)
+  index_t refined_points = 0;         ///< points labelled again by the refine passes (counted per pass)
+  index_t tiles = 0;                  ///< tiles processed (every pass)
 };
 
-/// Called after each batch with the centres classified so far and their total.
+/// Called after each batch with the centres classified so far and their total (which grows when a
+/// refine pass starts).
 using ClassifyProgress = std::function<void(index_t done, index_t total)>;
 
 /// Half-width of the context a tile needs around it: n/2 * d_max plus one input cell, with a
@@ -109,47 +120,49 @@ inline std::vector<float> local_positions_of(const PointCloud& cloud, std::span<
 
 }  // namespace detail
 
-/// Classifies every point of `cloud` (see the file comment). The network's info() gives the voxel
-/// sizes and grid; throws dvs::error for an empty cloud or inconsistent settings.
+namespace detail {
+
+/// Points of the cloud by square xy tile of `tile_size` (one tile when it is 0), local frame.
+using TileKey = std::pair<std::int64_t, std::int64_t>;
+
+struct Tiling {
+  double size = 0.0;
+  std::map<TileKey, std::vector<index_t>> points;
+
+  Tiling(const PointCloud& cloud, double tile_size) : size(tile_size) {
+    for (index_t i = 0; i < cloud.size(); ++i) points[tile_of(cloud, i)].push_back(i);
+  }
+  TileKey tile_of(const PointCloud& cloud, index_t i) const {
+    if (size <= 0.0) return {0, 0};
+    const auto k = static_cast<std::size_t>(i);
+    return {static_cast<std::int64_t>(std::floor((cloud.x[k] - cloud.offset[0]) / size)),
+            static_cast<std::int64_t>(std::floor((cloud.y[k] - cloud.offset[1]) / size))};
+  }
+};
+
+/// The network's results for some centres (indices into the cloud), in their order.
+struct CentreResults {
+  std::vector<std::int32_t> classes;
+  std::vector<float> confidence;
+  std::vector<float> probabilities;  ///< with keep_probabilities: [centre][class]
+  index_t tiles = 0;
+};
+
+/// Classifies the given centres tile by tile (see the file comment); `on_batch` gets the number
+/// of centres each batch classified.
 template <class Arch>
-Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const ClassifyConfig& config = {},
-                              const ClassifyProgress& progress = {}) {
+CentreResults classify_centres(Network<Arch>& net, const PointCloud& cloud, const Tiling& tiling,
+                               std::span<const index_t> centre_points, const ClassifyConfig& config,
+                               const std::vector<GridView>& views, const std::function<void(index_t)>& on_batch) {
   constexpr index_t num_classes = Network<Arch>::num_classes;
   const ModelInfo& info = net.info();
-  if (static_cast<index_t>(info.voxel_sizes.size()) != Network<Arch>::num_scales)
-    fail("classify_cloud", "the network lists " + std::to_string(info.voxel_sizes.size()) + " voxel sizes for " +
-                               std::to_string(Network<Arch>::num_scales) + " scales");
-  if (cloud.empty()) fail("classify_cloud", "the cloud has no point");
-  if (config.batch_size < 1) fail("classify_cloud", "batch_size must be at least 1");
-  if (!(config.cell >= 0.0) || !(config.input_cell >= 0.0) || !(config.tile_size >= 0.0))
-    fail("classify_cloud", "cell, input_cell and tile_size must be non-negative");
   const bool weighted = !config.class_weights.empty();
-  if (weighted) check_class_weights(config.class_weights, num_classes);
-  const std::vector<GridView> views = test_time_views(config.views);
-  const double cell =
-      config.cell > 0.0 ? config.cell : *std::min_element(info.voxel_sizes.begin(), info.voxel_sizes.end());
   const double margin = classify_margin(info.voxel_sizes, info.grid_size, config.input_cell);
-
-  const Subsample centres = subsample(cloud, cell);
-  const index_t total = centres.size();
-
-  // Tile of each point (and so of each centre), in the cloud's local frame.
-  const bool tiled = config.tile_size > 0.0;
-  const double t = config.tile_size;
-  using TileKey = std::pair<std::int64_t, std::int64_t>;
-  const auto tile_of = [&](double lx, double ly) -> TileKey {
-    if (!tiled) return {0, 0};
-    return {static_cast<std::int64_t>(std::floor(lx / t)), static_cast<std::int64_t>(std::floor(ly / t))};
-  };
-  std::map<TileKey, std::vector<index_t>> tile_points, tile_centres;
-  for (index_t i = 0; i < cloud.size(); ++i) {
-    const auto k = static_cast<std::size_t>(i);
-    tile_points[tile_of(cloud.x[k] - cloud.offset[0], cloud.y[k] - cloud.offset[1])].push_back(i);
-  }
-  for (index_t j = 0; j < total; ++j) {
-    const auto k = static_cast<std::size_t>(centres.kept[static_cast<std::size_t>(j)]);
-    tile_centres[tile_of(cloud.x[k] - cloud.offset[0], cloud.y[k] - cloud.offset[1])].push_back(j);
-  }
+  const bool tiled = tiling.size > 0.0;
+  const double t = tiling.size;
+  std::map<TileKey, std::vector<index_t>> tile_centres;  // positions in centre_points
+  for (std::size_t j = 0; j < centre_points.size(); ++j)
+    tile_centres[tiling.tile_of(cloud, centre_points[j])].push_back(static_cast<index_t>(j));
   const std::int64_t reach = tiled ? static_cast<std::int64_t>(std::ceil(margin / t)) : 0;
 
   VoxelizerConfig vc;
@@ -157,12 +170,11 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
   vc.grid = info.grid_size;
   vc.threads = config.threads;
 
-  std::vector<std::int32_t> centre_class(static_cast<std::size_t>(total), 0);
-  std::vector<float> centre_confidence(static_cast<std::size_t>(total), 0.0f);
-  std::vector<float> centre_probabilities;
-  if (config.keep_probabilities) centre_probabilities.resize(static_cast<std::size_t>(total * num_classes));
-  Classification result;
-  index_t done = 0;
+  const std::size_t total = centre_points.size();
+  CentreResults out;
+  out.classes.assign(total, 0);
+  out.confidence.assign(total, 0.0f);
+  if (config.keep_probabilities) out.probabilities.resize(total * static_cast<std::size_t>(num_classes));
   std::vector<float> grids, view_grids;
   std::vector<std::array<float, 3>> batch_centres;
   for (const auto& [key, members] : tile_centres) {
@@ -177,8 +189,8 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
       const double y0 = static_cast<double>(key.second) * t - margin, y1 = static_cast<double>(key.second + 1) * t + margin;
       for (std::int64_t ix = key.first - reach; ix <= key.first + reach; ++ix)
         for (std::int64_t iy = key.second - reach; iy <= key.second + reach; ++iy) {
-          const auto it = tile_points.find({ix, iy});
-          if (it == tile_points.end()) continue;
+          const auto it = tiling.points.find({ix, iy});
+          if (it == tiling.points.end()) continue;
           for (const index_t i : it->second) {
             const auto k = static_cast<std::size_t>(i);
             const double lx = cloud.x[k] - cloud.offset[0], ly = cloud.y[k] - cloud.offset[1];
@@ -189,19 +201,20 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
     }
     std::vector<index_t> input_points;
     if (config.input_cell > 0.0) {
-      const Subsample s = subsample(detail::coordinates_of(cloud, region), config.input_cell);
+      const Subsample s = subsample(coordinates_of(cloud, region), config.input_cell);
       input_points.reserve(s.kept.size());
       for (const index_t k : s.kept) input_points.push_back(region[static_cast<std::size_t>(k)]);
     } else {
       input_points = std::move(region);
     }
-    const SpatialIndex index(detail::local_positions_of(cloud, input_points),
+    const SpatialIndex index(local_positions_of(cloud, input_points),
                              static_cast<float>(classify_margin(info.voxel_sizes, info.grid_size, 0.0) / 2.0));
     const Voxelizer voxelizer(index, vc);
     for (std::size_t b = 0; b < members.size(); b += static_cast<std::size_t>(config.batch_size)) {
       const std::size_t e = std::min(members.size(), b + static_cast<std::size_t>(config.batch_size));
       batch_centres.clear();
-      for (std::size_t m = b; m < e; ++m) batch_centres.push_back(cloud.local(centres.kept[static_cast<std::size_t>(members[m])]));
+      for (std::size_t m = b; m < e; ++m)
+        batch_centres.push_back(cloud.local(centre_points[static_cast<std::size_t>(members[m])]));
       const auto batch = static_cast<index_t>(batch_centres.size());
       grids.resize(static_cast<std::size_t>(voxelizer.output_size(batch)));
       voxelizer.voxelize(std::span<const std::array<float, 3>>(batch_centres), std::span<float>(grids));
@@ -220,31 +233,101 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
         const float* row = p.data() + n * num_classes;
         const auto j = static_cast<std::size_t>(members[b + static_cast<std::size_t>(n)]);
         if (config.keep_probabilities)
-          std::copy(row, row + num_classes, centre_probabilities.data() + j * static_cast<std::size_t>(num_classes));
+          std::copy(row, row + num_classes, out.probabilities.data() + j * static_cast<std::size_t>(num_classes));
         if (weighted) {
           const WeightedChoice choice = apply_class_weights(row, config.class_weights);
-          centre_class[j] = choice.best;
-          centre_confidence[j] = choice.confidence;
+          out.classes[j] = choice.best;
+          out.confidence[j] = choice.confidence;
           continue;
         }
         index_t best = 0;
         for (index_t c = 1; c < num_classes; ++c)
           if (row[c] > row[best]) best = c;
-        centre_class[j] = static_cast<std::int32_t>(best);
-        centre_confidence[j] = row[best];
+        out.classes[j] = static_cast<std::int32_t>(best);
+        out.confidence[j] = row[best];
       }
-      done += batch;
-      if (progress) progress(done, total);
+      if (on_batch) on_batch(batch);
     }
-    ++result.tiles;
+    ++out.tiles;
   }
+  return out;
+}
 
+}  // namespace detail
+
+/// Classifies every point of `cloud` (see the file comment). The network's info() gives the voxel
+/// sizes and grid; throws dvs::error for an empty cloud or inconsistent settings.
+template <class Arch>
+Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const ClassifyConfig& config = {},
+                              const ClassifyProgress& progress = {}) {
+  constexpr index_t num_classes = Network<Arch>::num_classes;
+  const ModelInfo& info = net.info();
+  if (static_cast<index_t>(info.voxel_sizes.size()) != Network<Arch>::num_scales)
+    fail("classify_cloud", "the network lists " + std::to_string(info.voxel_sizes.size()) + " voxel sizes for " +
+                               std::to_string(Network<Arch>::num_scales) + " scales");
+  if (cloud.empty()) fail("classify_cloud", "the cloud has no point");
+  if (config.batch_size < 1) fail("classify_cloud", "batch_size must be at least 1");
+  if (!(config.cell >= 0.0) || !(config.input_cell >= 0.0) || !(config.tile_size >= 0.0))
+    fail("classify_cloud", "cell, input_cell and tile_size must be non-negative");
+  if (!config.class_weights.empty()) check_class_weights(config.class_weights, num_classes);
+  const std::vector<GridView> views = test_time_views(config.views);
+  const double cell =
+      config.cell > 0.0 ? config.cell : *std::min_element(info.voxel_sizes.begin(), info.voxel_sizes.end());
+  double coarser = cell;
+  for (const double r : config.refine_cells) {
+    if (!(r > 0.0) || !(r < coarser))
+      fail("classify_cloud", "each refine cell must be positive and finer than the cell before it: " +
+                                 std::to_string(r) + " m after " + std::to_string(coarser) + " m");
+    coarser = r;
+  }
+  const detail::Tiling tiling(cloud, config.tile_size);
+  const auto c = static_cast<std::size_t>(num_classes);
+
+  const Subsample centres = subsample(cloud, cell);
+  index_t done = 0, total = centres.size();
+  const auto on_batch = [&](index_t batch) {
+    done += batch;
+    if (progress) progress(done, total);
+  };
+  const detail::CentreResults coarse =
+      detail::classify_centres(net, cloud, tiling, centres.kept, config, views, on_batch);
+
+  Classification result;
   result.centres = total;
-  result.classes = transfer_labels(centres, centre_class);
+  result.tiles = coarse.tiles;
+  result.classes = transfer_labels(centres, coarse.classes);
   result.confidence.resize(centres.representative.size());
   for (std::size_t i = 0; i < centres.representative.size(); ++i)
-    result.confidence[i] = centre_confidence[static_cast<std::size_t>(centres.representative[i])];
-  if (config.keep_probabilities) result.probabilities = transfer_probabilities(centres, centre_probabilities, num_classes);
+    result.confidence[i] = coarse.confidence[static_cast<std::size_t>(centres.representative[i])];
+  if (config.keep_probabilities) result.probabilities = transfer_probabilities(centres, coarse.probabilities, num_classes);
+
+  // Each refinement classifies again, from one centre per finer cell, the points near a boundary
+  // of the classes so far; they take the finer centre's result.
+  for (const double r : config.refine_cells) {
+    const std::vector<std::uint8_t> near = class_boundary_points(cloud, result.classes, r);
+    std::vector<index_t> marked;
+    for (std::size_t i = 0; i < near.size(); ++i)
+      if (near[i] != 0) marked.push_back(static_cast<index_t>(i));
+    if (marked.empty()) continue;
+    const Subsample fine = subsample(detail::coordinates_of(cloud, marked), r);
+    std::vector<index_t> fine_points(fine.kept.size());
+    for (std::size_t j = 0; j < fine.kept.size(); ++j)
+      fine_points[j] = marked[static_cast<std::size_t>(fine.kept[j])];
+    total += fine.size();
+    const detail::CentreResults refined =
+        detail::classify_centres(net, cloud, tiling, fine_points, config, views, on_batch);
+    for (std::size_t q = 0; q < marked.size(); ++q) {
+      const auto i = static_cast<std::size_t>(marked[q]);
+      const auto j = static_cast<std::size_t>(fine.representative[q]);
+      result.classes[i] = refined.classes[j];
+      result.confidence[i] = refined.confidence[j];
+      if (config.keep_probabilities)
+        std::copy_n(refined.probabilities.data() + j * c, c, result.probabilities.data() + i * c);
+    }
+    result.centres += fine.size();
+    result.refined_points += static_cast<index_t>(marked.size());
+    result.tiles += refined.tiles;
+  }
   return result;
 }
 
