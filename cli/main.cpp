@@ -178,6 +178,22 @@ std::string format_weights(const std::vector<double>& w) {
   return out;
 }
 
+/// Class weights f^exponent from the class frequencies f of labelled files (mapped by `map`);
+/// prints the frequencies.
+std::vector<double> weights_from_priors(const std::vector<std::string>& files, const dvs::ReadOptions& read,
+                                        const dvs::ClassMap& map, double exponent) {
+  std::vector<std::int32_t> all;
+  for (const auto& path : files) {
+    const dvs::PointCloud cloud = dvs::read_cloud(path, read);
+    if (!cloud.has_labels()) dvs::fail(path, "has no labels to count class frequencies from");
+    const std::vector<std::int32_t> mapped = map.apply(cloud.labels);
+    all.insert(all.end(), mapped.begin(), mapped.end());
+  }
+  const std::vector<double> f = dvs::class_frequencies(all, map.num_classes());
+  std::printf("class frequencies of %zu file(s): %s\n", files.size(), format_weights(f).c_str());
+  return dvs::prior_weights(f, exponent);
+}
+
 int run_reweight(const ReweightCommand& c) {
   const dvs::ClassMap map = dvs::resolve_class_map(c.class_map);
   const dvs::index_t classes = map.num_classes();
@@ -187,18 +203,7 @@ int run_reweight(const ReweightCommand& c) {
   if (from_priors && c.exponent < 0.0) dvs::fail("--priors-from", "needs --prior-exponent (a number >= 0)");
   if (!from_priors && c.exponent >= 0.0) dvs::fail("--prior-exponent", "needs --priors-from");
   std::vector<double> weights = c.weights;
-  if (from_priors) {
-    std::vector<std::int32_t> all;
-    for (const auto& path : c.priors_from) {
-      const dvs::PointCloud cloud = dvs::read_cloud(path, c.priors_read);
-      if (!cloud.has_labels()) dvs::fail(path, "has no labels to count class frequencies from");
-      const std::vector<std::int32_t> mapped = map.apply(cloud.labels);
-      all.insert(all.end(), mapped.begin(), mapped.end());
-    }
-    const std::vector<double> f = dvs::class_frequencies(all, classes);
-    std::printf("class frequencies of %zu file(s): %s\n", c.priors_from.size(), format_weights(f).c_str());
-    weights = dvs::prior_weights(f, c.exponent);
-  }
+  if (from_priors) weights = weights_from_priors(c.priors_from, c.priors_read, map, c.exponent);
   dvs::check_class_weights(weights, classes);
   std::printf("class weights (for dvs classify --class-weights): %s\n", format_weights(weights).c_str());
 
@@ -377,6 +382,12 @@ int main(int argc, char** argv) {
                 "finer cells, comma-separated, each finer than the one before (e.g. 0.5,0.25): after the pass "
                 "at --cell, points near a class boundary are classified again from one centre per such cell")
       ->delimiter(',');
+  std::vector<std::string> classify_priors_from;
+  double classify_exponent = -1.0;
+  c->add_option("--priors-from", classify_priors_from,
+                "labelled files (e.g. the training files) whose class frequencies f give --class-weights f^A; "
+                "needs --class-map and --prior-exponent; read as the input (see dvs reweight)");
+  c->add_option("--prior-exponent", classify_exponent, "with --priors-from: weights f^A (0: none, 1: full prior)");
   c->add_option("--label-field", classify.read.label_field, "label field of the input");
   c->add_option("--columns", classify.read.columns, "column spec of a text input");
 
@@ -499,6 +510,16 @@ int main(int argc, char** argv) {
       const dvs::index_t views = classify.config.views;
       if (views != 1 && views != 2 && views != 4 && views != 8)
         dvs::fail("--views", "expected 1, 2, 4 or 8, got " + std::to_string(views));
+      if (!classify_priors_from.empty()) {
+        if (!classify.config.class_weights.empty()) dvs::fail("--priors-from", "give it or --class-weights, not both");
+        if (classify_exponent < 0.0) dvs::fail("--priors-from", "needs --prior-exponent (a number >= 0)");
+        if (classify.class_map.empty()) dvs::fail("--priors-from", "needs --class-map to map the files' labels to classes");
+        classify.config.class_weights =
+            weights_from_priors(classify_priors_from, classify.read, dvs::resolve_class_map(classify.class_map), classify_exponent);
+        std::printf("class weights: %s\n", format_weights(classify.config.class_weights).c_str());
+      } else if (classify_exponent >= 0.0) {
+        dvs::fail("--prior-exponent", "needs --priors-from");
+      }
       double coarser = classify.config.cell;  // 0: the checkpoint's finest voxel size, checked later
       for (const double r : classify.config.refine_cells) {
         if (!(r > 0.0) || (coarser > 0.0 && !(r < coarser)))

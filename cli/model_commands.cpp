@@ -95,8 +95,8 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
                static_cast<long long>(result.centres), static_cast<long long>(result.tiles),
                static_cast<long long>(cloud.size()));
   if (!config.refine_cells.empty())
-    std::fprintf(stderr, "refined: %lld point labels made again near class boundaries\n",
-                 static_cast<long long>(result.refined_points));
+    std::fprintf(stderr, "refined: %lld point labels made again near class boundaries, from %lld of the centres\n",
+                 static_cast<long long>(result.refined_points), static_cast<long long>(result.refined_centres));
 
   // The output keeps every input attribute; input labels become the attribute `label` (or
   // `input_label`), the prediction is the integer field `class`.

@@ -21,9 +21,9 @@
 #                         V times the classification time
 #   --refine R1[,R2..]    classify: after the pass at --cell, classify the points near a class
 #                         boundary again from one centre per finer cell R1, then R2 (dvs classify
-#                         --refine; default none). The boundaries are those of the network's own
-#                         classes: the files are classified without the prior correction, which
-#                         dvs reweight applies afterwards to every point's probabilities
+#                         --refine; default none). With --prior-exponent the scoring files' boundaries
+#                         are those of the corrected classes (dvs classify --priors-from); the
+#                         training files classified for "tune" follow the network's own classes
 #   --checkpoint C        last (default) or best: which checkpoint classifies the scoring files.
 #                         Validation runs on ai, itself a scoring file, so "best" picks the epoch on
 #                         test data (an optimistic score); it is there to compare, not to report.
@@ -94,6 +94,9 @@ while [ $# -gt 0 ]; do
 done
 case "$checkpoint" in last|best) ;; *) die "--checkpoint: expected last or best, got '$checkpoint'" ;; esac
 case "${views:-1}" in 1|2|4|8) ;; *) die "--views: expected 1, 2, 4 or 8, got '$views'" ;; esac
+if [ -n "$prior" ] && [ "$prior" != tune ]; then
+  awk -v a="$prior" 'BEGIN { exit !(a + 0 == a && a >= 0) }' || die "--prior-exponent: expected a number >= 0 or tune, got '$prior'"
+fi
 case "$model" in
   ms3) model_type=MS3_DVS ;; ms1) model_type=MS1_DVS ;; voxnet) model_type=VoxNet ;;
   *) die "--model: unknown model '$model' (expected ms3, ms1 or voxnet)" ;;
@@ -157,8 +160,9 @@ classify_args=(--probabilities)
 [ -n "$input_cell" ] && classify_args+=(--input-cell "$input_cell")
 [ -n "$views" ] && classify_args+=(--views "$views")
 [ -n "$refine" ] && classify_args+=(--refine "$refine")
-# classify_files FOLDER FILE...: classifies each FILE into FOLDER/NAME.ply; the outputs are listed
-# in the array `classified`.
+# classify_files FOLDER FILE...: classifies each FILE into FOLDER/NAME.ply (with classify_args and
+# extra_args); the outputs are listed in the array `classified`.
+extra_args=()
 classify_files() {
   local folder=$1; shift
   mkdir -p "$folder"
@@ -168,22 +172,20 @@ classify_files() {
     name=$(basename "$f" .xyz_label_conf)
     pred="$folder/$name.ply"
     # A .key beside each output records what made it, so a rerun skips only what would not change.
-    key="$best_sha ${classify_args[*]}"
+    key="$best_sha ${classify_args[*]}${extra_args[*]:+ ${extra_args[*]}}"
     t=$(now)
     if [ -f "$pred" ] && [ "$(cat "$pred.key" 2>/dev/null)" = "$key" ]; then
       echo "== $name: already classified with this checkpoint"
     else
       echo "== classifying $name"
       rm -f "$pred.key"
-      "$dvs" classify --model "$best" "$f" -o "$pred" "${classify_args[@]}" "${thread_args[@]}"
+      "$dvs" classify --model "$best" "$f" -o "$pred" "${classify_args[@]}" "${extra_args[@]}" "${thread_args[@]}"
       write_output "$pred.key" echo "$key"
     fi
     stage_done "classify_$name" "$t"
     classified+=("$pred")
   done
 }
-classify_files "$out/classified" "${score_files[@]}"
-preds=("${classified[@]}")
 
 # Scores all pairs together into OUT/$1.{txt,json,csv}.
 evaluate() {
@@ -207,30 +209,42 @@ reweight_files() {
 }
 # The mean IoU of the last line of a dvs eval table.
 miou_of() { sed -n 's/.*  mIoU \([0-9.]*\).*/\1/p' "$1" | tail -n 1; }
+# The exponent is chosen first, so that the scoring files can be refined at the corrected classes'
+# boundaries.
+if [ "$prior" = tune ]; then
+  t=$(now)
+  classify_files "$out/classified_train" "${train_files[@]}"
+  train_preds=("${classified[@]}")
+  echo "== tuning the prior exponent on the training files"
+  tuning="exponent training_mIoU"
+  best_a="" best_miou=-1
+  for a in 0 0.1 0.2 0.3 0.4 0.5 0.6 0.7 0.8 0.9 1 1.25 1.5; do
+    reweight_files "$a" tuning "${train_preds[@]}"
+    "$dvs" eval --class-map oakland3d-5 --pred "${reweighted[@]}" --truth "${train_files[@]}" > "$out/tuning.tmp.$$"
+    m=$(miou_of "$out/tuning.tmp.$$")
+    echo "   exponent $a: training mIoU $m"
+    tuning+=$'\n'"$a $m"
+    if awk -v m="$m" -v b="$best_miou" 'BEGIN { exit !(m > b) }'; then best_a=$a best_miou=$m; fi
+  done
+  rm -f "$out/tuning.tmp.$$" "$out"/classified_train/*.tuning.ply
+  write_output "$out/prior_tuning.txt" printf '%s\nchosen %s\n' "$tuning" "$best_a"
+  echo "== prior exponent $best_a (training mIoU $best_miou)"
+  prior=$best_a
+  stage_done tune_prior "$t"
+fi
+# With --refine the boundaries to refine are those of the corrected classes: classify applies the
+# correction itself (the probabilities it keeps are still the network's own).
+if [ -n "$refine" ] && [ -n "$prior" ]; then
+  extra_args=(--class-map oakland3d-5 --priors-from "${train_files[@]}" --prior-exponent "$prior")
+fi
+classify_files "$out/classified" "${score_files[@]}"
+preds=("${classified[@]}")
+extra_args=()
 if [ -n "$prior" ]; then
-  if [ "$prior" = tune ]; then
-    t=$(now)
-    classify_files "$out/classified_train" "${train_files[@]}"
-    train_preds=("${classified[@]}")
-    echo "== tuning the prior exponent on the training files"
-    tuning="exponent training_mIoU"
-    best_a="" best_miou=-1
-    for a in 0 0.1 0.2 0.3 0.4 0.5 0.6 0.7 0.8 0.9 1 1.25 1.5; do
-      reweight_files "$a" tuning "${train_preds[@]}"
-      "$dvs" eval --class-map oakland3d-5 --pred "${reweighted[@]}" --truth "${train_files[@]}" > "$out/tuning.tmp.$$"
-      m=$(miou_of "$out/tuning.tmp.$$")
-      echo "   exponent $a: training mIoU $m"
-      tuning+=$'\n'"$a $m"
-      if awk -v m="$m" -v b="$best_miou" 'BEGIN { exit !(m > b) }'; then best_a=$a best_miou=$m; fi
-    done
-    rm -f "$out/tuning.tmp.$$" "$out"/classified_train/*.tuning.ply
-    write_output "$out/prior_tuning.txt" printf '%s\nchosen %s\n' "$tuning" "$best_a"
-    echo "== prior exponent $best_a (training mIoU $best_miou)"
-    prior=$best_a
-    stage_done tune_prior "$t"
-  fi
-  awk -v a="$prior" 'BEGIN { exit !(a + 0 == a && a >= 0) }' || die "--prior-exponent: expected a number >= 0 or tune, got '$prior'"
-  evaluate eval_unweighted "${preds[@]}"
+  # The network's own classes (exponent 0: the argmax of the kept probabilities).
+  reweight_files 0 unweighted "${preds[@]}"
+  evaluate eval_unweighted "${reweighted[@]}"
+  rm -f "${reweighted[@]}"
   t=$(now)
   reweight_files "$prior" prior "${preds[@]}"
   stage_done reweight "$t"

@@ -237,6 +237,20 @@ TEST_CASE("dvs classify --probabilities, then dvs reweight relabels from the pro
   CHECK(contains(prior.out, "class frequencies of 1 file(s): "));
   CHECK(contains(prior.out, "class weights (for dvs classify --class-weights): "));
   CHECK(contains(prior.out, "wrote prior.ply"));
+  // The same correction in classify itself (--priors-from): the classes of the reweighted file.
+  const Result direct = dvs("classify --model run/best.safetensors val.ply -o prior_direct.ply --cell 1 --class-map "
+                            "synthetic_street --priors-from train.ply --prior-exponent 0.5");
+  REQUIRE_MESSAGE(direct.status == 0, direct.err);
+  CHECK(contains(direct.out, "class frequencies of 1 file(s): "));
+  CHECK(contains(dvs("eval --pred prior_direct.ply --truth prior.ply --truth-field class").out, "OA 1.0000"));
+  CHECK_FALSE(contains(dvs("eval --pred prior_direct.ply --truth probs.ply --truth-field class").out, "OA 1.0000"));
+  check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o bad.ply --class-map synthetic_street "
+                             "--priors-from train.ply"),
+                         "--priors-from: needs --prior-exponent");
+  check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o bad.ply --priors-from train.ply --prior-exponent 1"),
+                         "--priors-from: needs --class-map");
+  check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o bad.ply --prior-exponent 1"),
+                         "--prior-exponent: needs --priors-from");
 
   check_one_line_failure(dvs("reweight val.ply -o bad.ply --class-map synthetic_street --class-weights 1 1 1 1 1 1 1 1 1"),
                          "prob_ground");

@@ -194,6 +194,7 @@ TEST_CASE("classify_cloud with refine cells relabels the boundary points as a pa
   REQUIRE(marked < cloud.size());
   CHECK(refined.refined_points == marked);
   CHECK(refined.centres == coarse.centres + fine_centres_near);
+  CHECK(refined.refined_centres == fine_centres_near);
   CHECK(last_done == refined.centres);
   CHECK(last_total == refined.centres);
 

@@ -79,6 +79,7 @@ struct Classification {
   /// With keep_probabilities: the network's probabilities, row-major [point][class]; else empty.
   std::vector<float> probabilities;
   index_t centres = 0;                ///< points the network classified (every pass)
+  index_t refined_centres = 0;        ///< of `centres`, those of the refine passes
   index_t refined_points = 0;         ///< points labelled again by the refine passes (counted per pass)
   index_t tiles = 0;                  ///< tiles processed (every pass)
 };
@@ -325,6 +326,7 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
         std::copy_n(refined.probabilities.data() + j * c, c, result.probabilities.data() + i * c);
     }
     result.centres += fine.size();
+    result.refined_centres += fine.size();
     result.refined_points += static_cast<index_t>(marked.size());
     result.tiles += refined.tiles;
   }
