@@ -345,6 +345,8 @@ int main(int argc, char** argv) {
   auto* o_config = t->add_option("--config", config_file, "JSON file of settings (keys as in RUN/config.json); flags override it");
   auto* o_epochs = t->add_option("--epochs", tc.epochs, "epochs (default 20; with --resume: new total)");
   auto* o_ppc = t->add_option("--points-per-class", tc.points_per_class, "training centres per class and epoch (default 1000)");
+  auto* o_sexp = t->add_option("--sampling-exponent", tc.sampling_exponent,
+                               "centres per class follow (class size)^B, same total (default 0: N per class; 1: natural frequencies)");
   auto* o_batch = t->add_option("--batch-size", tc.batch_size, "batch size (default 16)");
   auto* o_lr = t->add_option("--lr", tc.learning_rate, "Adam learning rate (default 1e-3)");
   auto* o_decay = t->add_option("--lr-decay", tc.lr_decay, "learning rate factor per epoch (default 1: none; with --resume: from now on)");
@@ -458,7 +460,7 @@ int main(int argc, char** argv) {
     if (t->parsed()) {
       if (!train.resume_dir.empty()) {
         // Any other setting would be ignored silently: refuse it, naming it.
-        for (const CLI::Option* o : {o_out, o_config, o_model, o_map, o_train, o_val, o_ppc, o_batch, o_lr, o_noaug, o_cell,
+        for (const CLI::Option* o : {o_out, o_config, o_model, o_map, o_train, o_val, o_ppc, o_sexp, o_batch, o_lr, o_noaug, o_cell,
                                      o_vs, o_valcell, o_seed, o_threads, o_field, o_cols})
           if (o->count() > 0)
             dvs::fail("dvs train", "--resume takes its settings from the run folder; give only --epochs and --lr-decay, not " +
@@ -483,6 +485,7 @@ int main(int argc, char** argv) {
         keep(o_val, tc.val_files, from_flags.val_files);
         keep(o_epochs, tc.epochs, from_flags.epochs);
         keep(o_ppc, tc.points_per_class, from_flags.points_per_class);
+        keep(o_sexp, tc.sampling_exponent, from_flags.sampling_exponent);
         keep(o_batch, tc.batch_size, from_flags.batch_size);
         keep(o_lr, tc.learning_rate, from_flags.learning_rate);
         keep(o_decay, tc.lr_decay, from_flags.lr_decay);

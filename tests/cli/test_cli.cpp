@@ -156,6 +156,7 @@ TEST_CASE("dvs train --stop-after 1 then --resume gives the uninterrupted run's 
   CHECK(contains(slurp(at("cut/metrics.csv")), "\n4,"));
   check_one_line_failure(dvs("train --resume cut --epochs 5 --lr 0.01"), "give only --epochs and --lr-decay, not --lr");
   check_one_line_failure(dvs("train --resume cut --epochs 5 --seed 3"), "not --seed");
+  check_one_line_failure(dvs("train --resume cut --epochs 5 --sampling-exponent 0.5"), "not --sampling-exponent");
   check_one_line_failure(dvs("train --resume cut --epochs 5 --lr-decay 2"), "--lr-decay: must lie in (0, 1]");
   CHECK_FALSE(contains(slurp(at("cut/metrics.csv")), "\n5,"));
 }
@@ -422,6 +423,9 @@ TEST_CASE("bad arguments and bad files: one line naming the problem, exit 1, no 
   std::ofstream(at("typo.json")) << "{\"epoch\": 3}";
   check_one_line_failure(dvs("train --config typo.json --train train.ply --out r4"), "unknown setting 'epoch'");
   check_one_line_failure(dvs("train --resume nowhere"), "nowhere");
+  check_one_line_failure(dvs("train --model voxnet --train train.ply --sampling-exponent 2 --out r5"),
+                         "sampling_exponent must lie in [0, 1]");
+  CHECK_FALSE(fs::exists(at("r5")));
 
   check_one_line_failure(dvs("eval --pred train.ply --truth val.ply --class-map synthetic_street"), "points");
   check_one_line_failure(dvs("info nothing.ply"), "nothing.ply");

@@ -1,6 +1,7 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <set>
 
@@ -67,6 +68,60 @@ TEST_CASE("ClassBalancedSampler: deterministic per (seed, epoch), new draws each
   CHECK(max0 <= 12);  // mean 2, Poisson-like tail
 }
 
+TEST_CASE("ClassBalancedSampler: a frequency exponent shares the draws by class size") {
+  // Sizes 8000, 2000, 0, 30, 2: far apart, as in street scans.
+  const std::vector<std::int64_t> sizes{8000, 2000, 0, 30, 2};
+  std::vector<std::int32_t> classes;
+  for (std::size_t c = 0; c < sizes.size(); ++c)
+    for (std::int64_t i = 0; i < sizes[c]; ++i) classes.push_back(static_cast<std::int32_t>(c));
+  dvs::Rng rng(5);
+  for (std::size_t i = classes.size(); i > 1; --i) std::swap(classes[i - 1], classes[rng.below(i)]);
+  const auto drawn_per_class = [&](const std::vector<dvs::index_t>& epoch) {
+    std::vector<dvs::index_t> n(sizes.size(), 0);
+    for (const auto i : epoch) ++n[static_cast<std::size_t>(classes[static_cast<std::size_t>(i)])];
+    return n;
+  };
+  // b = 0 is the balanced sampler, draw for draw.
+  const dvs::ClassBalancedSampler balanced(classes, 5, 100, 9), zero(classes, 5, 100, 9, 0.0);
+  CHECK(zero.epoch(2) == balanced.epoch(2));
+  for (const double b : {0.3, 0.5, 1.0}) {
+    CAPTURE(b);
+    const dvs::ClassBalancedSampler s(classes, 5, 100, 9, b);
+    CHECK(s.epoch_size() == 400);
+    double sum = 0.0;
+    for (const auto n : sizes)
+      if (n > 0) sum += std::pow(static_cast<double>(n), b);
+    dvs::index_t total = 0;
+    for (std::size_t c = 0; c < sizes.size(); ++c) {
+      const double exact = sizes[c] == 0 ? 0.0 : 400.0 * std::pow(static_cast<double>(sizes[c]), b) / sum;
+      // Largest remainder: within one draw of the exact share; every present class drawn.
+      CHECK(std::abs(static_cast<double>(s.draws(static_cast<dvs::index_t>(c))) - exact) < 1.0 + 1e-9);
+      CHECK((s.draws(static_cast<dvs::index_t>(c)) > 0) == (sizes[c] > 0));
+      total += s.draws(static_cast<dvs::index_t>(c));
+    }
+    CHECK(total == 400);
+    const auto e = s.epoch(1);
+    REQUIRE(static_cast<dvs::index_t>(e.size()) == 400);
+    const auto n = drawn_per_class(e);
+    for (std::size_t c = 0; c < sizes.size(); ++c) CHECK(n[c] == s.draws(static_cast<dvs::index_t>(c)));
+    CHECK(s.draws(0) > s.draws(1));
+    CHECK(s.draws(1) > s.draws(3));
+  }
+  // Natural frequencies: shares 318.98, 79.74, 1.20, 0.08 -> 319, 80, 1, 0 by largest remainder;
+  // the 2-point class is then given one draw, taken from the largest.
+  const dvs::ClassBalancedSampler natural(classes, 5, 100, 9, 1.0);
+  CHECK(natural.draws(0) == 318);
+  CHECK(natural.draws(1) == 80);
+  CHECK(natural.draws(3) == 1);
+  CHECK(natural.draws(4) == 1);
+  // A class taken without replacement stays distinct at its new count.
+  const auto e = natural.epoch(0);
+  std::set<dvs::index_t> big;
+  for (const auto i : e)
+    if (classes[static_cast<std::size_t>(i)] == 0) big.insert(i);
+  CHECK(big.size() == 318);
+}
+
 TEST_CASE("ClassBalancedSampler: errors") {
   const std::vector<std::int32_t> bad{0, 1, 5};
   CHECK(dvs_test::error_message([&] { dvs::ClassBalancedSampler(bad, 3, 10, 0); }).find("point 2 has class 5") !=
@@ -75,6 +130,10 @@ TEST_CASE("ClassBalancedSampler: errors") {
   CHECK_THROWS_AS(dvs::ClassBalancedSampler(ok, 2, 0, 0), dvs::error);
   CHECK_THROWS_AS(dvs::ClassBalancedSampler(ok, 0, 10, 0), dvs::error);
   CHECK_THROWS_AS(dvs::ClassBalancedSampler(ok, 2, 10, 0).epoch_shard(0, 2, 2), dvs::error);
+  CHECK(dvs_test::error_message([&] { dvs::ClassBalancedSampler(ok, 2, 10, 0, -0.1); }).find("frequency_exponent") !=
+        std::string::npos);
+  CHECK_THROWS_AS(dvs::ClassBalancedSampler(ok, 2, 10, 0, 1.5), dvs::error);
+  CHECK_THROWS_AS(dvs::ClassBalancedSampler(ok, 2, 10, 0, std::nan("")), dvs::error);
 }
 
 TEST_CASE("ClassBalancedSampler: a real Oakland segment under the 5-class map") {

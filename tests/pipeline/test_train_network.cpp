@@ -115,6 +115,30 @@ TEST_CASE("a run stopped after epoch 1 and resumed ends exactly like the uninter
   CHECK(dvs::resume_training<TinyStreetNet>(cut, {}, 4).epochs_done == 4);
 }
 
+TEST_CASE("a sampling exponent shares each epoch's centres by class size, says so, and is recorded") {
+  dvs::TrainConfig config = tiny_config();
+  config.epochs = 1;
+  config.sampling_exponent = 0.5;
+  const std::string run = dvs_test::fresh_folder("run_sampling");
+  std::string messages;
+  dvs::index_t samples = 0;
+  dvs::TrainHooks hooks;
+  hooks.on_message = [&](const std::string& m) { messages += m + "\n"; };
+  hooks.on_batch = [&](const dvs::TrainProgress& p) { samples = p.samples; };
+  REQUIRE(dvs::train_network<TinyStreetNet>(config, run, hooks).epochs_done == 1);
+  CHECK(messages.find("centres per epoch (sampling exponent 0.5):") != std::string::npos);
+  CHECK(dvs::read_run_config(run).sampling_exponent == 0.5);
+  // A balanced run: the same epoch length, and no such line.
+  const dvs::index_t shared_samples = samples;
+  config.sampling_exponent = 0.0;
+  messages.clear();
+  samples = 0;
+  dvs::train_network<TinyStreetNet>(config, dvs_test::fresh_folder("run_balanced"), hooks);
+  CHECK(samples == shared_samples);
+  CHECK(samples % config.points_per_class == 0);
+  CHECK(messages.find("centres per epoch") == std::string::npos);
+}
+
 TEST_CASE("a resume may set a new learning-rate decay: it acts from the rate reached, and config.json records it") {
   dvs::TrainConfig config = tiny_config();
   config.lr_decay = 1.0;  // constant rate for the first epoch
@@ -161,6 +185,7 @@ TEST_CASE("TrainConfig: JSON round trip, partial files, unknown keys and bad val
   c.train_files = {"a.ply"};
   c.epochs = 7;
   c.augmentation.noise_sigma = 0.02;
+  c.sampling_exponent = 0.3;
   dvs::TrainConfig d;
   dvs::update_from_json(d, dvs::to_json(c), "test");
   CHECK(dvs::to_json(d) == dvs::to_json(c));
@@ -178,6 +203,9 @@ TEST_CASE("TrainConfig: JSON round trip, partial files, unknown keys and bad val
   e.train_files = {"x.ply"};
   e.batch_size = 1;
   CHECK_THROWS_WITH_AS(e.check(), doctest::Contains("batch_size"), dvs::error);
+  e.batch_size = 16;
+  e.sampling_exponent = 1.5;
+  CHECK_THROWS_WITH_AS(e.check(), doctest::Contains("sampling_exponent must lie in [0, 1]"), dvs::error);
 }
 
 TEST_CASE("TrainingSet lays files side by side and counts classes") {

@@ -35,6 +35,9 @@ struct TrainConfig {
 
   index_t epochs = 20;
   index_t points_per_class = 1000;  ///< N, centres per class and epoch (the paper: 1000)
+  /// b: class c gets C*N*size_c^b / sum(size^b) of the epoch's centres; 0: N each (the paper),
+  /// 1: the training set's frequencies (see ClassBalancedSampler).
+  double sampling_exponent = 0.0;
   index_t batch_size = 16;
   double learning_rate = 1e-3;  ///< Adam
   double lr_decay = 1.0;        ///< learning rate multiplied by this after each epoch (1: none)
@@ -53,6 +56,7 @@ struct TrainConfig {
     if (train_files.empty()) bad("no training file");
     if (epochs < 1) bad("epochs must be at least 1");
     if (points_per_class < 1) bad("points_per_class must be at least 1");
+    if (!(sampling_exponent >= 0.0 && sampling_exponent <= 1.0)) bad("sampling_exponent must lie in [0, 1]");
     if (batch_size < 2) bad("batch_size must be at least 2 (BatchNorm needs two samples)");
     if (!(learning_rate > 0.0)) bad("learning_rate must be positive");
     if (!(lr_decay > 0.0 && lr_decay <= 1.0)) bad("lr_decay must lie in (0, 1]");
@@ -90,6 +94,7 @@ inline nlohmann::json to_json(const TrainConfig& c) {
           {"columns", c.columns},
           {"epochs", c.epochs},
           {"points_per_class", c.points_per_class},
+          {"sampling_exponent", c.sampling_exponent},
           {"batch_size", c.batch_size},
           {"learning_rate", c.learning_rate},
           {"lr_decay", c.lr_decay},
@@ -152,6 +157,7 @@ inline void update_from_json(TrainConfig& c, const nlohmann::json& j, const std:
   detail::read_key(j, "columns", c.columns, source);
   detail::read_key(j, "epochs", c.epochs, source);
   detail::read_key(j, "points_per_class", c.points_per_class, source);
+  detail::read_key(j, "sampling_exponent", c.sampling_exponent, source);
   detail::read_key(j, "batch_size", c.batch_size, source);
   detail::read_key(j, "learning_rate", c.learning_rate, source);
   detail::read_key(j, "lr_decay", c.lr_decay, source);

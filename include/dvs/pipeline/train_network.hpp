@@ -2,8 +2,8 @@
 /// \file
 /// train_network() / resume_training(): the paper's training loop, writing a run folder.
 ///
-/// Per epoch e: the ClassBalancedSampler draws N centres per class (a pure function of seed and
-/// e); batches of `batch_size` go through the Voxelizer (augmented; sample s of epoch e uses the
+/// Per epoch e: the ClassBalancedSampler draws N centres per class, or a share following the
+/// class sizes with `sampling_exponent` (a pure function of seed and e); batches of `batch_size` go through the Voxelizer (augmented; sample s of epoch e uses the
 /// stream Rng(seed).split(e * epoch_length + s)) and Trainer::train_step (Adam); then the learning
 /// rate decays, each validation cloud is classified with classify_cloud() and scored against its
 /// labels (every original point), and the run folder is updated:
@@ -236,9 +236,18 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
     validation.push_back(std::move(v));
   }
 
-  const ClassBalancedSampler sampler(set.classes, map.num_classes(), config.points_per_class, config.seed);
+  const ClassBalancedSampler sampler(set.classes, map.num_classes(), config.points_per_class, config.seed,
+                                     config.sampling_exponent);
   for (const index_t c : sampler.empty_classes())
     message("class " + map.names()[static_cast<std::size_t>(c)] + " has no training point; it is skipped");
+  if (config.sampling_exponent != 0.0) {
+    char exponent[32];
+    std::snprintf(exponent, sizeof exponent, "%g", config.sampling_exponent);
+    std::string draws = std::string("centres per epoch (sampling exponent ") + exponent + "):";
+    for (index_t c = 0; c < map.num_classes(); ++c)
+      draws += " " + map.names()[static_cast<std::size_t>(c)] + " " + std::to_string(sampler.draws(c));
+    message(draws);
+  }
   const std::vector<double>& sizes = net.info().voxel_sizes;
   VoxelizerConfig vc;
   vc.voxel_sizes.assign(sizes.begin(), sizes.end());
