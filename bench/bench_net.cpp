@@ -13,10 +13,10 @@ namespace {
 // Activation memory of the batch (exact) and the process's peak resident set so far (run one
 // benchmark alone, e.g. --benchmark_filter=MS3_train/64, for its own peak).
 template <class Arch>
-void memory_counters(benchmark::State& state, dvs::index_t batch) {
+void memory_counters(benchmark::State& state, const dvs::Network<Arch>& net, dvs::index_t batch) {
   rusage usage{};
   getrusage(RUSAGE_SELF, &usage);
-  state.counters["arena_MB"] = static_cast<double>(dvs::Network<Arch>::arena_bytes(batch)) / 1e6;
+  state.counters["arena_MB"] = static_cast<double>(net.arena_bytes(batch)) / 1e6;
   state.counters["peak_rss_MB"] = static_cast<double>(usage.ru_maxrss) * 1024.0 / 1e6;  // ru_maxrss is in KiB
 }
 
@@ -32,7 +32,7 @@ template <class Arch, bool Sparse = true, bool Fuse = true, bool Winograd = true
 void infer(benchmark::State& state) {
   const dvs::index_t batch = state.range(0);
   const auto input = dvs::bench::street_grids(voxel_sizes<Arch>(), batch);
-  dvs::Network<Arch> net(1);
+  dvs::Network<Arch> net(9, 1);  // 9 classes, as Paris-Lille-3D
   net.set_sparse(Sparse);
   net.set_fuse(Fuse);
   net.set_winograd(Winograd);
@@ -40,7 +40,7 @@ void infer(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(net.forward(input.grids.data(), batch, dvs::Mode::eval));
   state.counters["samples_per_s"] = benchmark::Counter(static_cast<double>(batch), benchmark::Counter::kIsIterationInvariantRate);
   state.counters["occupancy"] = input.occupancy;
-  memory_counters<Arch>(state, batch);
+  memory_counters<Arch>(state, net, batch);
 }
 
 template <class Arch, bool Sparse = true, bool Winograd = true>
@@ -49,7 +49,7 @@ void train(benchmark::State& state) {
   const auto input = dvs::bench::street_grids(voxel_sizes<Arch>(), batch);
   std::vector<std::int32_t> labels(static_cast<std::size_t>(batch));
   for (dvs::index_t n = 0; n < batch; ++n) labels[static_cast<std::size_t>(n)] = static_cast<std::int32_t>(n % 9);
-  dvs::Network<Arch> net(1);
+  dvs::Network<Arch> net(9, 1);
   net.set_sparse(Sparse);
   net.set_winograd(Winograd);
   dvs::Trainer<Arch> trainer(net);
@@ -57,27 +57,27 @@ void train(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(trainer.train_step(input.grids.data(), labels.data(), batch));
   state.counters["samples_per_s"] = benchmark::Counter(static_cast<double>(batch), benchmark::Counter::kIsIterationInvariantRate);
   state.counters["occupancy"] = input.occupancy;
-  memory_counters<Arch>(state, batch);
+  memory_counters<Arch>(state, net, batch);
 }
 
-void MS1_infer(benchmark::State& s) { infer<dvs::MS1_DVS<9>>(s); }
-void MS1_train(benchmark::State& s) { train<dvs::MS1_DVS<9>>(s); }
-void MS3_infer(benchmark::State& s) { infer<dvs::MS3_DVS<9>>(s); }
-void MS3_train(benchmark::State& s) { train<dvs::MS3_DVS<9>>(s); }
+void MS1_infer(benchmark::State& s) { infer<dvs::MS1_DVS>(s); }
+void MS1_train(benchmark::State& s) { train<dvs::MS1_DVS>(s); }
+void MS3_infer(benchmark::State& s) { infer<dvs::MS3_DVS>(s); }
+void MS3_train(benchmark::State& s) { train<dvs::MS3_DVS>(s); }
 // The same without activity masks: every layer computed densely (the sparse path's baseline).
-void MS1_infer_dense(benchmark::State& s) { infer<dvs::MS1_DVS<9>, false>(s); }
-void MS1_train_dense(benchmark::State& s) { train<dvs::MS1_DVS<9>, false>(s); }
-void MS3_infer_dense(benchmark::State& s) { infer<dvs::MS3_DVS<9>, false>(s); }
-void MS3_train_dense(benchmark::State& s) { train<dvs::MS3_DVS<9>, false>(s); }
+void MS1_infer_dense(benchmark::State& s) { infer<dvs::MS1_DVS, false>(s); }
+void MS1_train_dense(benchmark::State& s) { train<dvs::MS1_DVS, false>(s); }
+void MS3_infer_dense(benchmark::State& s) { infer<dvs::MS3_DVS, false>(s); }
+void MS3_train_dense(benchmark::State& s) { train<dvs::MS3_DVS, false>(s); }
 // Evaluation layer by layer (Run::fuse off): the baseline of the Conv -> BatchNorm -> PReLU fusion.
-void MS1_infer_unfused(benchmark::State& s) { infer<dvs::MS1_DVS<9>, true, false>(s); }
-void MS3_infer_unfused(benchmark::State& s) { infer<dvs::MS3_DVS<9>, true, false>(s); }
+void MS1_infer_unfused(benchmark::State& s) { infer<dvs::MS1_DVS, true, false>(s); }
+void MS3_infer_unfused(benchmark::State& s) { infer<dvs::MS3_DVS, true, false>(s); }
 
 // The direct convolution kernels only (Run::winograd off): the Winograd path's baseline.
-void MS1_infer_direct(benchmark::State& s) { infer<dvs::MS1_DVS<9>, true, true, false>(s); }
-void MS1_train_direct(benchmark::State& s) { train<dvs::MS1_DVS<9>, true, false>(s); }
-void MS3_infer_direct(benchmark::State& s) { infer<dvs::MS3_DVS<9>, true, true, false>(s); }
-void MS3_train_direct(benchmark::State& s) { train<dvs::MS3_DVS<9>, true, false>(s); }
+void MS1_infer_direct(benchmark::State& s) { infer<dvs::MS1_DVS, true, true, false>(s); }
+void MS1_train_direct(benchmark::State& s) { train<dvs::MS1_DVS, true, false>(s); }
+void MS3_infer_direct(benchmark::State& s) { infer<dvs::MS3_DVS, true, true, false>(s); }
+void MS3_train_direct(benchmark::State& s) { train<dvs::MS3_DVS, true, false>(s); }
 
 }  // namespace
 

@@ -26,6 +26,9 @@ struct ClassifyCommand {
   std::string png;        ///< top view, empty: none
   bool colour = false;    ///< add red/green/blue per class
   bool probabilities = false;  ///< add the network's probability of every class (probability_field)
+  /// Prior correction with the checkpoint's class frequencies when config.class_weights is empty:
+  /// < 0: the checkpoint's exponent, 0: none, > 0: this exponent.
+  double prior_exponent = -1.0;
   std::string class_map;  ///< colours (and a check of the class names); empty: from the checkpoint's classes
   dvs::ClassifyConfig config;
   dvs::ReadOptions read;

@@ -180,6 +180,20 @@ std::string format_weights(const std::vector<double>& w) {
 
 /// Class weights f^exponent from the class frequencies f of labelled files (mapped by `map`);
 /// prints the frequencies.
+/// A --prior-exponent value: a finite number >= 0 (the whole text).
+double parse_exponent(const std::string& option, const std::string& text) {
+  std::size_t used = 0;
+  double a = -1.0;
+  try {
+    a = std::stod(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != text.size() || !(a >= 0.0) || !std::isfinite(a))
+    dvs::fail(option, "expected tune or a number >= 0, got '" + text + "'");
+  return a;
+}
+
 std::vector<double> weights_from_priors(const std::vector<std::string>& files, const dvs::ReadOptions& read,
                                         const dvs::ClassMap& map, double exponent) {
   std::vector<std::int32_t> all;
@@ -253,7 +267,15 @@ int info_checkpoint(const std::string& path) {
   std::printf("format:      dvs checkpoint (safetensors)\n");
   std::printf("model:       %s\n", info.model_type.c_str());
   std::printf("classes:     %lld\n", static_cast<long long>(dvs::read_num_classes(file)));
-  for (std::size_t c = 0; c < info.class_names.size(); ++c) std::printf("  %2zu %s\n", c, info.class_names[c].c_str());
+  for (std::size_t c = 0; c < info.class_names.size(); ++c) {
+    std::printf("  %2zu %s", c, info.class_names[c].c_str());
+    if (c < info.class_frequencies.size()) std::printf("  (%.4f%% of the training points)", 100.0 * info.class_frequencies[c]);
+    std::printf("\n");
+  }
+  if (info.prior_exponent >= 0.0)
+    std::printf("prior:       class frequencies ^ %g (dvs classify's default correction)\n", info.prior_exponent);
+  else
+    std::printf("prior:       none recorded\n");
   std::printf("voxel sizes:");
   for (double d : info.voxel_sizes) std::printf(" %g", d);
   std::printf(" m\ngrid:        %lld^3, %lld input channel(s)\n", static_cast<long long>(info.grid_size),
@@ -354,6 +376,11 @@ int main(int argc, char** argv) {
   auto* o_cell = t->add_option("--subsample", tc.subsample_cell, "training subsampling cell in metres (default 0.02)");
   auto* o_vs = t->add_option("--voxel-sizes", voxel_sizes, "voxel size per scale in metres (default: the model's)");
   auto* o_valcell = t->add_option("--val-cell", tc.val_cell, "validation: one classified point per cell of this size (default: finest voxel size)");
+  std::string train_prior = "tune";
+  auto* o_prior = t->add_option("--prior-exponent", train_prior,
+                                "prior correction recorded for dvs classify: tune (default: chosen on the training "
+                                "files when training ends) or a number >= 0 (0: none)");
+  auto* o_pcell = t->add_option("--prior-cell", tc.prior_cell, "with tune: classify the training files at this cell (default 1 m)");
   auto* o_seed = t->add_option("--seed", tc.seed, "random seed (default 1)");
   auto* o_threads = t->add_option("--threads", tc.threads, "voxelizer threads (default 0: all)");
   auto* o_field = t->add_option("--label-field", tc.label_field, "label field of the input files");
@@ -369,7 +396,8 @@ int main(int argc, char** argv) {
   c->add_flag("--colour,--color", classify.colour, "add red/green/blue per class");
   c->add_option("--class-map", classify.class_map, "class map for the colours (default: from the checkpoint's classes)");
   c->add_option("--png", classify.png, "write a top view coloured by class");
-  c->add_option("--cell", classify.config.cell, "one classified point per cell of this size, metres (default: finest voxel size)");
+  auto* cell_option = c->add_option("--cell", classify.config.cell,
+                                    "one classified point per cell of this size, metres (default 1; 0: the finest voxel size)");
   c->add_option("--input-cell", classify.config.input_cell, "subsampling of the network's input, metres (default 0.02, as training)");
   c->add_option("--tile", classify.config.tile_size, "tile edge in metres; bounds memory (default 40; 0: one tile)");
   c->add_option("--batch-size", classify.config.batch_size, "centres per network call (default 16)");
@@ -380,16 +408,22 @@ int main(int argc, char** argv) {
   c->add_option("--views", classify.config.views,
                 "test-time augmentation: mean probabilities over 1, 2, 4 or 8 views of each grid (quarter turns "
                 "about z, then mirror images), at that many times the cost (default 1)");
-  c->add_option("--refine", classify.config.refine_cells,
-                "finer cells, comma-separated, each finer than the one before (e.g. 0.5,0.25): after the pass "
-                "at --cell, points near a class boundary are classified again from one centre per such cell")
-      ->delimiter(',');
+  auto* refine_option =
+      c->add_option("--refine", classify.config.refine_cells,
+                    "finer cells, comma-separated, each finer than the one before (default 0.5,0.25; with --cell "
+                    "alone, those finer than it): after the pass at --cell, points near a class boundary are "
+                    "classified again from one centre per such cell")
+          ->delimiter(',');
+  bool no_refine = false;
+  c->add_flag("--no-refine", no_refine, "classify at --cell only")->excludes(refine_option);
   std::vector<std::string> classify_priors_from;
   double classify_exponent = -1.0;
   c->add_option("--priors-from", classify_priors_from,
                 "labelled files (e.g. the training files) whose class frequencies f give --class-weights f^A; "
                 "needs --class-map and --prior-exponent; read as the input (see dvs reweight)");
-  c->add_option("--prior-exponent", classify_exponent, "with --priors-from: weights f^A (0: none, 1: full prior)");
+  c->add_option("--prior-exponent", classify_exponent,
+                "weights f^A of the class frequencies f (0: no correction, 1: full prior); f from --priors-from, "
+                "else those the checkpoint recorded (default: the exponent chosen when it was trained)");
   c->add_option("--label-field", classify.read.label_field, "label field of the input");
   c->add_option("--columns", classify.read.columns, "column spec of a text input");
 
@@ -461,7 +495,7 @@ int main(int argc, char** argv) {
       if (!train.resume_dir.empty()) {
         // Any other setting would be ignored silently: refuse it, naming it.
         for (const CLI::Option* o : {o_out, o_config, o_model, o_map, o_train, o_val, o_ppc, o_sexp, o_batch, o_lr, o_noaug, o_cell,
-                                     o_vs, o_valcell, o_seed, o_threads, o_field, o_cols})
+                                     o_vs, o_valcell, o_prior, o_pcell, o_seed, o_threads, o_field, o_cols})
           if (o->count() > 0)
             dvs::fail("dvs train", "--resume takes its settings from the run folder; give only --epochs and --lr-decay, not " +
                                        o->get_name());
@@ -473,6 +507,11 @@ int main(int argc, char** argv) {
       }
       // Precedence: defaults < --config file < flags. Flags were parsed into `tc` already, so
       // keep their values, load the file, and put the flags back on top.
+      if (train_prior == "tune") {
+        tc.prior_exponent = -1.0;
+      } else {
+        tc.prior_exponent = parse_exponent("--prior-exponent", train_prior);
+      }
       const dvs::TrainConfig from_flags = tc;
       if (!config_file.empty()) {
         tc = dvs::TrainConfig{};
@@ -491,6 +530,8 @@ int main(int argc, char** argv) {
         keep(o_decay, tc.lr_decay, from_flags.lr_decay);
         keep(o_cell, tc.subsample_cell, from_flags.subsample_cell);
         keep(o_valcell, tc.val_cell, from_flags.val_cell);
+        keep(o_prior, tc.prior_exponent, from_flags.prior_exponent);
+        keep(o_pcell, tc.prior_cell, from_flags.prior_cell);
         keep(o_seed, tc.seed, from_flags.seed);
         keep(o_threads, tc.threads, from_flags.threads);
         keep(o_field, tc.label_field, from_flags.label_field);
@@ -513,6 +554,8 @@ int main(int argc, char** argv) {
       const dvs::index_t views = classify.config.views;
       if (views != 1 && views != 2 && views != 4 && views != 8)
         dvs::fail("--views", "expected 1, 2, 4 or 8, got " + std::to_string(views));
+      if (!classify.config.class_weights.empty() && classify_exponent >= 0.0)
+        dvs::fail("--prior-exponent", "give it or --class-weights, not both");
       if (!classify_priors_from.empty()) {
         if (!classify.config.class_weights.empty()) dvs::fail("--priors-from", "give it or --class-weights, not both");
         if (classify_exponent < 0.0) dvs::fail("--priors-from", "needs --prior-exponent (a number >= 0)");
@@ -520,8 +563,13 @@ int main(int argc, char** argv) {
         classify.config.class_weights =
             weights_from_priors(classify_priors_from, classify.read, dvs::resolve_class_map(classify.class_map), classify_exponent);
         std::printf("class weights: %s\n", format_weights(classify.config.class_weights).c_str());
-      } else if (classify_exponent >= 0.0) {
-        dvs::fail("--prior-exponent", "needs --priors-from");
+      } else {
+        classify.prior_exponent = classify_exponent;
+      }
+      if (no_refine) {
+        classify.config.refine_cells.clear();
+      } else if (cell_option->count() > 0 && refine_option->count() == 0) {
+        std::erase_if(classify.config.refine_cells, [&](double r) { return classify.config.cell <= 0.0 || r >= classify.config.cell; });
       }
       double coarser = classify.config.cell;  // 0: the checkpoint's finest voxel size, checked later
       for (const double r : classify.config.refine_cells) {

@@ -1,5 +1,5 @@
-// dvs train and dvs classify: the only translation unit that instantiates every ready-made model
-// (with_model), since that costs minutes of compile time.
+// dvs train and dvs classify: the only translation unit that instantiates the ready-made models
+// (with_model; each once, whatever the class count), since each costs compile time.
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -11,6 +11,7 @@
 #include "dvs/io/write_cloud.hpp"
 #include "dvs/net/checkpoint.hpp"
 #include "dvs/pipeline/model_dispatch.hpp"
+#include "dvs/pipeline/prior_tuning.hpp"
 #include "dvs/pipeline/train_network.hpp"
 #include "png_file.hpp"
 #include "progress_bar.hpp"
@@ -77,9 +78,8 @@ int train(const TrainCommand& command, const dvs::TrainConfig& config) {
 
 template <class Arch>
 int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
-  dvs::Network<Arch> net;
-  dvs::load_checkpoint(net, file);
-  constexpr dvs::index_t classes = dvs::Network<Arch>::num_classes;
+  dvs::Network<Arch> net = dvs::load_network<Arch>(file);
+  const dvs::index_t classes = net.num_classes();
   const auto colours = class_colours(net.info().class_names, classes, command.class_map);
 
   std::fprintf(stderr, "reading %s\n", command.input.c_str());
@@ -89,6 +89,19 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   ProgressBar bar("classifying", "centres");
   dvs::ClassifyConfig config = command.config;
   config.keep_probabilities = command.probabilities;
+  if (config.class_weights.empty()) {
+    const dvs::ModelInfo& info = net.info();
+    if (command.prior_exponent > 0.0 && info.class_frequencies.empty())
+      dvs::fail("--prior-exponent", command.checkpoint + " records no class frequencies of its training files; give them "
+                                    "with --priors-from");
+    config.class_weights = dvs::recorded_prior_weights(info, command.prior_exponent);
+    const double a = command.prior_exponent >= 0.0 ? command.prior_exponent : info.prior_exponent;
+    if (!config.class_weights.empty())
+      std::fprintf(stderr, "prior correction: class frequencies of the training files ^ %g%s\n", a,
+                   command.prior_exponent >= 0.0 ? "" : " (chosen when the model was trained; --prior-exponent 0: off)");
+    else if (command.prior_exponent < 0.0 && (info.class_frequencies.empty() || info.prior_exponent < 0.0))
+      std::fprintf(stderr, "prior correction: none (the checkpoint records none; see --priors-from)\n");
+  }
   const dvs::Classification result =
       dvs::classify_cloud(net, cloud, config, [&](dvs::index_t done, dvs::index_t total) { bar.update(done, total); });
   std::fprintf(stderr, "classified %lld centres in %lld tile(s); labelled %lld points\n",
@@ -140,9 +153,9 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
 
 /// The one place with_model() is used: `job` is called with the compile-time architecture.
 template <class Job>
-int dispatch(const std::string& model_type, dvs::index_t classes, Job&& job) {
+int dispatch(const std::string& model_type, Job&& job) {
   int status = 1;
-  dvs::with_model(model_type, classes, [&]<class Arch>(std::type_identity<Arch>) { status = job.template operator()<Arch>(); });
+  dvs::with_model(model_type, [&]<class Arch>(std::type_identity<Arch>) { status = job.template operator()<Arch>(); });
   return status;
 }
 
@@ -150,19 +163,16 @@ enum class Kind { train, classify };
 
 int run(Kind kind, const TrainCommand* t, const ClassifyCommand* c) {
   std::string model;
-  dvs::index_t classes = 0;
   dvs::TrainConfig config;
   std::unique_ptr<dvs::SafetensorsFile> file;
   if (kind == Kind::train) {
     config = t->resume_dir.empty() ? t->config : dvs::read_run_config(t->resume_dir);
     model = config.model;
-    classes = dvs::resolve_class_map(config.class_map).num_classes();
   } else {
     file = std::make_unique<dvs::SafetensorsFile>(dvs::SafetensorsFile::read(c->checkpoint));
     model = dvs::read_model_info(*file).model_type;
-    classes = dvs::read_num_classes(*file);
   }
-  return dispatch(model, classes, [&]<class Arch>() {
+  return dispatch(model, [&]<class Arch>() {
     // Both branches are instantiated for every model (one with_model use keeps compile time down).
     return kind == Kind::train ? train<Arch>(*t, config) : classify<Arch>(*c, *file);
   });

@@ -25,9 +25,8 @@ int main(int argc, char** argv) {
   try {
     const auto checkpoint = dvs::SafetensorsFile::read(model_path);
     const dvs::ModelInfo info = dvs::read_model_info(checkpoint);
-    const dvs::index_t classes = dvs::read_num_classes(checkpoint);
     const dvs::NpyArray grids = dvs::read_npy(grids_path);
-    dvs::with_model(info.model_type, classes, [&]<class Arch>(std::type_identity<Arch>) {
+    dvs::with_model(info.model_type, [&]<class Arch>(std::type_identity<Arch>) {
       using Net = dvs::Network<Arch>;
       constexpr dvs::index_t scales = Net::num_scales, n = Arch::in_shape::depth, voxels = Net::sample_size;
       static_assert(Arch::in_shape::channels == 1, "dvs-forward reads one input channel");
@@ -39,11 +38,11 @@ int main(int argc, char** argv) {
                                   ", " + std::to_string(n) + ", " + std::to_string(n) + ", " + std::to_string(n) + ")");
       if (grids.dtype != dvs::NpyDtype::u1 && grids.dtype != dvs::NpyDtype::f4)
         dvs::fail(grids_path, "grids must be uint8 or float32, not " + std::string(dvs::npy_dtype_name(grids.dtype)));
-      Net net;
-      dvs::load_checkpoint(net, checkpoint);
+      Net net = dvs::load_network<Arch>(checkpoint);
+      const dvs::index_t classes = net.num_classes();
       const dvs::index_t total = s[0];
       const std::vector<float> values = grids.to_float();
-      std::vector<float> logits(static_cast<std::size_t>(total * Net::num_classes));
+      std::vector<float> logits(static_cast<std::size_t>(total * classes));
       std::vector<float> chunk;
       for (dvs::index_t first = 0; first < total; first += batch) {
         const dvs::index_t count = std::min(batch, total - first);
@@ -54,9 +53,9 @@ int main(int argc, char** argv) {
             std::copy_n(values.begin() + ((first + b) * scales + k) * voxels, voxels,
                         chunk.begin() + (k * count + b) * voxels);
         const float* out = net.forward(chunk.data(), count, dvs::Mode::eval);
-        std::copy_n(out, count * Net::num_classes, logits.begin() + first * Net::num_classes);
+        std::copy_n(out, count * classes, logits.begin() + first * classes);
       }
-      dvs::write_npy<float>(out_path, logits, {total, Net::num_classes});
+      dvs::write_npy<float>(out_path, logits, {total, classes});
     });
   } catch (const dvs::error& e) {
     std::fprintf(stderr, "dvs-forward: %s\n", e.what());

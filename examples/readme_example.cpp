@@ -12,9 +12,10 @@ using Small = dvs::Sequential<dvs::Input<1, 16, 16, 16>,            // one occup
 static_assert(std::is_same_v<Small::layer<4>::out_shape, dvs::Shape<8, 7, 7, 7>>);
 static_assert(std::is_same_v<Small::out_shape, dvs::Shape<4, 1, 1, 1>>);
 
-// The paper's network with 9 classes: three scales of 32^3 grids at 5, 10 and 15 cm.
-static_assert(dvs::MS3_DVS<9>::num_scales == 3);
-static_assert(dvs::MS3_DVS<9>::extractor::layer<17>::out_shape::size == 8000);  // 64 x 5^3 before FC(1024)
+// The paper's network: three scales of 32^3 grids at 5, 10 and 15 cm; the class count is a
+// run-time value (dvs::Network<dvs::MS3_DVS> net(/*classes=*/9, /*seed=*/1)).
+static_assert(dvs::MS3_DVS::num_scales == 3);
+static_assert(dvs::MS3_DVS::extractor::layer<17>::out_shape::size == 8000);  // 64 x 5^3 before FC(1024)
 
 int main() {
   dvs::Network<Small> net(/*seed=*/1);

@@ -13,10 +13,10 @@
 int main(int argc, char** argv) {
   if (argc != 3) return 2;
   const std::string mode = argv[1], dir = argv[2];
-  using Arch = dvs::VoxNet<3>;
+  using Arch = dvs::VoxNet;
   constexpr dvs::index_t n = 3, voxels = 32 * 32 * 32;
   if (mode == "make") {
-    dvs::Network<Arch> net(3);
+    dvs::Network<Arch> net(3, 3);
     net.info().class_names = {"ground", "facade", "pole"};
     dvs::save_checkpoint(net, dir + "/voxnet.safetensors");
     dvs::Rng rng(4);

@@ -53,13 +53,13 @@ void train_a_little(Network<Arch>& net, int steps) {
 
 TEST_CASE("a checkpoint round trip restores parameters, running statistics, model info and predictions") {
   TempDir dir;
-  Network<TinyMS2> net(11);
+  Network<TinyMS2> net(tiny_classes, 11);
   train_a_little(net, 2);
   net.info().class_names = {"ground", "building", "pole"};
   net.info().voxel_sizes = {0.05, 0.10};
   save_checkpoint(net, dir / "tiny.safetensors");
 
-  Network<TinyMS2> loaded(99);
+  Network<TinyMS2> loaded(tiny_classes, 99);
   load_checkpoint(loaded, dir / "tiny.safetensors");
   CHECK(std::equal(net.parameters().begin(), net.parameters().end(), loaded.parameters().begin()));
   CHECK(std::equal(net.state().begin(), net.state().end(), loaded.state().begin()));
@@ -70,6 +70,22 @@ TEST_CASE("a checkpoint round trip restores parameters, running statistics, mode
 
   const auto grids = random_grids(2 * 3 * TinyMS2::in_shape::size, 8);
   CHECK(net.predict(grids.data(), 3) == loaded.predict(grids.data(), 3));
+
+  // Nothing recorded about the priors reads back as nothing; recorded values read back exactly.
+  CHECK(loaded.info().class_frequencies.empty());
+  CHECK(loaded.info().prior_exponent < 0.0);
+  net.info().class_frequencies = {0.7, 0.25, 0.05};
+  net.info().prior_exponent = 0.9;
+  save_checkpoint(net, dir / "prior.safetensors");
+  const ModelInfo prior = read_model_info(SafetensorsFile::read(dir / "prior.safetensors"));
+  CHECK(prior.class_frequencies == net.info().class_frequencies);
+  CHECK(prior.prior_exponent == 0.9);
+  fs::remove(dir / "prior.safetensors");
+
+  // The checkpoint sizes a network of its class count.
+  const Network<TinyMS2> sized = load_network<TinyMS2>(SafetensorsFile::read(dir / "tiny.safetensors"));
+  CHECK(sized.num_classes() == 3);
+  CHECK(std::equal(net.parameters().begin(), net.parameters().end(), sized.parameters().begin()));
 
   const auto file = SafetensorsFile::read(dir / "tiny.safetensors");
   CHECK(file.meta("dvs_version") == version_string);
@@ -84,7 +100,7 @@ TEST_CASE("a checkpoint round trip restores parameters, running statistics, mode
 }
 
 TEST_CASE("a checkpoint written by tools/torch_reference.py loads, names and shapes agree") {
-  Network<TinyMS2> net;
+  Network<TinyMS2> net(tiny_classes, 1);
   load_checkpoint(net, std::string(DVS_TEST_DATA) + "/fixtures/ckpt_tiny_ms2.safetensors");
   CHECK(net.info().class_names == std::vector<std::string>{"ground", "building", "pole"});
   CHECK(net.info().voxel_sizes == std::vector<double>{0.05, 0.1});
@@ -95,10 +111,10 @@ TEST_CASE("a checkpoint written by tools/torch_reference.py loads, names and sha
 
 TEST_CASE("broken and mismatched checkpoints are clear errors and leave the network untouched") {
   TempDir dir;
-  Network<TinyMS2> source(3);
+  Network<TinyMS2> source(tiny_classes, 3);
   const std::string good = dir / "good.safetensors";
   save_checkpoint(source, good);
-  Network<TinyMS2> target(4);
+  Network<TinyMS2> target(tiny_classes, 4);
   const std::vector<float> before(target.parameters().begin(), target.parameters().end());
   const auto expect_error = [&](const std::string& path, const std::string& fragment) {
     CAPTURE(fragment);
@@ -129,11 +145,11 @@ TEST_CASE("broken and mismatched checkpoints are clear errors and leave the netw
   for (int i = 8; i < 40; ++i) garbage[static_cast<std::size_t>(i)] = '#';
   expect_error(write("garbage.safetensors", garbage), "not valid JSON");
 
-  Network<VoxNet<3, 20, 4, 8>> other_type;
+  Network<BasicVoxNet<20, 4, 8>> other_type(tiny_classes, 1);
   save_checkpoint(other_type, dir / "voxnet.safetensors");
   expect_error(dir / "voxnet.safetensors", "holds a VoxNet model");
 
-  Network<MSK_DVS<2, 4, TinyExtractor>> other_classes;
+  Network<TinyMS2> other_classes(4, 1);
   save_checkpoint(other_classes, dir / "classes.safetensors");
   expect_error(dir / "classes.safetensors", "4 classes");
 
@@ -182,17 +198,17 @@ TEST_CASE("optimizer state round trip: a resumed run equals an uninterrupted one
   const auto grids = random_grids(2 * batch * TinyMS2::in_shape::size, 21);
   const std::vector<std::int32_t> labels{2, 0, ignore_label, 1};
 
-  Network<TinyMS2> straight(5);
+  Network<TinyMS2> straight(tiny_classes, 5);
   Trainer<TinyMS2> t1(straight);
   for (int s = 0; s < 4; ++s) t1.train_step(grids.data(), labels.data(), batch);
 
-  Network<TinyMS2> first(5);
+  Network<TinyMS2> first(tiny_classes, 5);
   Trainer<TinyMS2> t2(first);
   for (int s = 0; s < 2; ++s) t2.train_step(grids.data(), labels.data(), batch);
   save_checkpoint(first, dir / "run.safetensors");
   save_optimizer(first, t2.optimizer(), dir / "run.adam.safetensors");
 
-  Network<TinyMS2> resumed(77);
+  Network<TinyMS2> resumed(tiny_classes, 77);
   load_checkpoint(resumed, dir / "run.safetensors");
   resumed.set_seed(first.seed());
   resumed.set_step(first.step());

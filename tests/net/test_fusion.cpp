@@ -147,7 +147,7 @@ namespace {
 template <class Model>
 void check_model_fusion(bool dense_too) {
   constexpr index_t batch = 2;
-  Network<Model> net(9);
+  Network<Model> net(9, 9);
   Rng rng(21);
   randomize_norms_and_slopes(net.tensors(), net.parameters().data(), net.state().data(), rng);
   const auto grids = occupancy_grids(Model::num_scales, batch, 32, 13);
@@ -157,10 +157,10 @@ void check_model_fusion(bool dense_too) {
     net.set_sparse(sparse);
     net.set_fuse(false);
     const float* logits = net.forward(grids.data(), batch, Mode::eval);
-    const std::vector<float> unfused(logits, logits + batch * Network<Model>::num_classes);
+    const std::vector<float> unfused(logits, logits + batch * net.num_classes());
     net.set_fuse(true);
     logits = net.forward(grids.data(), batch, Mode::eval);
-    const std::vector<float> fused(logits, logits + batch * Network<Model>::num_classes);
+    const std::vector<float> fused(logits, logits + batch * net.num_classes());
     CHECK(worst_scaled_error(fused, unfused) <= 1e-4);
     CHECK(unfused[0] != unfused[1]);  // the logits carry the input, not only biases
   }
@@ -168,6 +168,6 @@ void check_model_fusion(bool dense_too) {
 }  // namespace
 
 TEST_CASE("MS1_DVS and MS3_DVS: fused evaluation equals the layer-by-layer one") {
-  SUBCASE("MS1_DVS") { check_model_fusion<MS1_DVS<9>>(true); }
-  SUBCASE("MS3_DVS") { check_model_fusion<MS3_DVS<9>>(false); }
+  SUBCASE("MS1_DVS") { check_model_fusion<MS1_DVS>(true); }
+  SUBCASE("MS3_DVS") { check_model_fusion<MS3_DVS>(false); }
 }

@@ -23,10 +23,11 @@ TEST_CASE("MS3_DVS has the paper's shapes, parameter count and PyTorch names") {
   static_assert(std::is_same_v<Extractor::layer<13>::out_shape, Shape<64, 10, 10, 10>>);
   static_assert(std::is_same_v<Extractor::layer<17>::out_shape, Shape<64, 5, 5, 5>>);
   static_assert(std::is_same_v<Extractor::out_shape, Shape<1024, 1, 1, 1>>);
-  static_assert(MS3_DVS<9>::num_params == 3 * scale_params + 3 * 1024 * 9 + 9);
-  static_assert(MS1_DVS<9>::num_params == scale_params + 1024 * 9 + 9);
+  static_assert(MS3_DVS::param_count(9) == 3 * scale_params + 3 * 1024 * 9 + 9);
+  static_assert(MS1_DVS::param_count(9) == scale_params + 1024 * 9 + 9);
 
-  Network<MS3_DVS<9>> net;
+  Network<MS3_DVS> net(9, 1);
+  CHECK(net.num_params() == MS3_DVS::param_count(9));
   CHECK(net.info().model_type == "MS3_DVS");
   CHECK(net.info().voxel_sizes == std::vector<double>{0.05, 0.10, 0.15});
   const auto tensors = net.tensors();
@@ -54,14 +55,38 @@ TEST_CASE("MS3_DVS has the paper's shapes, parameter count and PyTorch names") {
 }
 
 TEST_CASE("VoxNet has Maturana and Scherer's shapes") {
-  using V = VoxNet<9>;
-  static_assert(std::is_same_v<V::layer<0>::out_shape, Shape<32, 14, 14, 14>>);
-  static_assert(std::is_same_v<V::layer<4>::out_shape, Shape<32, 6, 6, 6>>);
-  static_assert(V::num_params == (125 * 32 + 32) + (27 * 32 * 32 + 32) + (6912 * 128 + 128) + (128 * 9 + 9));
-  Network<V> net;
+  using Body = VoxNet::extractor;
+  static_assert(std::is_same_v<Body::layer<0>::out_shape, Shape<32, 14, 14, 14>>);
+  static_assert(std::is_same_v<Body::layer<4>::out_shape, Shape<32, 6, 6, 6>>);
+  static_assert(VoxNet::param_count(9) == (125 * 32 + 32) + (27 * 32 * 32 + 32) + (6912 * 128 + 128) + (128 * 9 + 9));
+  Network<VoxNet> net(9, 1);
   std::vector<float> grids(32 * 32 * 32, 0.0f);
   grids[100] = 1.0f;
   const auto p = net.predict(grids.data(), 1);
   CHECK(p.size() == 9);
-  CHECK(net.tensors().size() == 8);
+  const auto tensors = net.tensors();
+  REQUIRE(tensors.size() == 8);
+  // One chain's names, the classifier as its fourth block (as the PyTorch module names it).
+  CHECK(tensors[6].name == "block4.fc.weight");
+  CHECK(tensors[6].torch_shape == std::vector<index_t>{9, 128});
+  CHECK(tensors[7].name == "block4.fc.bias");
+}
+
+TEST_CASE("one compiled model takes any class count") {
+  // NYU40 (ScanNet's full label set) and a two-class map, with the same type.
+  for (const index_t classes : {2, 40}) {
+    Network<VoxNet> net(classes, 3);
+    CHECK(net.num_classes() == classes);
+    CHECK(net.num_params() == VoxNet::param_count(classes));
+    std::vector<float> grids(2 * 32 * 32 * 32, 0.0f);
+    grids[100] = grids[32768 + 5000] = 1.0f;
+    const auto p = net.predict(grids.data(), 2);
+    REQUIRE(p.size() == static_cast<std::size_t>(2 * classes));
+    for (index_t n = 0; n < 2; ++n) {
+      double sum = 0.0;
+      for (index_t c = 0; c < classes; ++c) sum += p[static_cast<std::size_t>(n * classes + c)];
+      CHECK(sum == doctest::Approx(1.0).epsilon(1e-5));
+    }
+  }
+  CHECK_THROWS_WITH_AS(Network<VoxNet>(0, 1), doctest::Contains("at least 1 class"), error);
 }

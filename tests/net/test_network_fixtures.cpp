@@ -37,7 +37,7 @@ template <class Arch>
 void check_network_fixture(const std::string& name) {
   CAPTURE(name);
   const SafetensorsFile f = load_fixture(name);
-  Network<Arch> net;
+  Network<Arch> net(tiny_classes, 1);
   const TensorList tensors = net.tensors();
   for (const auto& t : tensors) {
     REQUIRE_MESSAGE(f.contains("param." + t.name), "fixture lacks param." << t.name);
@@ -48,12 +48,12 @@ void check_network_fixture(const std::string& name) {
   const index_t batch = f.entry("input").shape[0];
   const std::vector<float> grids = scale_major(f);
   const std::vector<std::int32_t> labels = f.int32s("labels");
-  constexpr index_t classes = Network<Arch>::num_classes;
+  const index_t classes = net.num_classes();
 
   const float* logits = net.forward(grids.data(), batch, Mode::eval);
   CHECK(max_relative_error(logits, f.floats("logits_eval")) <= torch_tolerance);
 
-  Adam adam(Network<Arch>::num_params);
+  Adam adam(net.num_params());
   std::vector<float> dlogits(static_cast<std::size_t>(batch * classes));
   const std::vector<float> initial(net.parameters().begin(), net.parameters().end());
   std::vector<float> after_first_step;

@@ -12,7 +12,7 @@ using namespace dvs;
 
 namespace {
 using SimdExtractor = DVSExtractor<20, 16, 16, 32, 32, 32, 4>;
-using SimdMS2 = MSK_DVS<2, 3, SimdExtractor>;
+using SimdMS2 = MSK_DVS<2, SimdExtractor>;
 // The gradients below the second convolution go through the sparse backward pass.
 static_assert(SimdExtractor::sparse_top_layer == 4);
 
@@ -35,7 +35,7 @@ TEST_CASE("sparse and dense paths agree: forward, statistics, gradients") {
   constexpr index_t batch = 4;
   const auto grids = sparse_grids(batch, 0.03, 3);
   const std::vector<std::int32_t> labels{0, 2, 1, 2};
-  Network<SimdMS2> dense(8), sparse(8);
+  Network<SimdMS2> dense(3, 8), sparse(3, 8);
   dense.set_sparse(false);
   REQUIRE(sparse.sparse());
 

@@ -40,7 +40,7 @@ TEST_CASE("same seed, same run; another seed, another run") {
   std::vector<std::int32_t> labels;
   make_toy_batch(6, data_rng, grids, labels);
   const auto run = [&](std::uint64_t seed) {
-    Network<TinyMS2> net(seed);
+    Network<TinyMS2> net(tiny_classes, seed);
     Trainer<TinyMS2> trainer(net);
     std::vector<float> losses;
     for (int s = 0; s < 3; ++s) losses.push_back(trainer.train_step(grids.data(), labels.data(), 6));
@@ -53,7 +53,7 @@ TEST_CASE("same seed, same run; another seed, another run") {
 }
 
 TEST_CASE("training lowers the loss and learns a separable toy problem") {
-  Network<TinyMS2> net(9);
+  Network<TinyMS2> net(tiny_classes, 9);
   Trainer<TinyMS2> trainer(net, AdamConfig{.learning_rate = 3e-3});
   Rng rng(4);
   std::vector<float> grids;
@@ -86,12 +86,12 @@ TEST_CASE("exponential learning-rate decay") {
 }
 
 TEST_CASE("bad arguments are errors, not crashes") {
-  Network<TinyMS2> net;
+  Network<TinyMS2> net(tiny_classes, 1);
   std::vector<float> grids(2 * 2 * TinyMS2::in_shape::size, 0.0f);
   CHECK_THROWS_AS(net.forward(grids.data(), 0, Mode::eval), dvs::error);
   CHECK_THROWS_AS(net.forward(grids.data(), 1, Mode::train), dvs::error);  // BatchNorm needs 2 samples
   CHECK_NOTHROW(net.forward(grids.data(), 1, Mode::eval));
-  Network<TinyMS2> fresh;
+  Network<TinyMS2> fresh(tiny_classes, 1);
   CHECK_THROWS_AS(fresh.backward(grids.data()), dvs::error);
   Trainer<TinyMS2> trainer(net);
   const std::vector<std::int32_t> bad_labels{0, 3};

@@ -5,7 +5,9 @@
 
 namespace dvs::test {
 using TinyExtractor = DVSExtractor<20, 4, 4, 8, 8, 16, 2>;  // 20 -> 18 -> 16 -> 8 -> 6 -> 4 -> 2; 64 -> 16
-using TinyMS2 = MSK_DVS<2, 3, TinyExtractor>;
-using TinyMS1 = MS1_DVS<3, TinyExtractor>;
-using TinyVoxNet = VoxNet<3, 16, 8, 16>;  // 16 -> 6 -> 4 -> 2; 64 -> 16 -> 3
+using TinyMS2 = MSK_DVS<2, TinyExtractor>;
+using TinyMS1 = BasicMS1_DVS<TinyExtractor>;
+using TinyVoxNet = BasicVoxNet<16, 8, 16>;  // 16 -> 6 -> 4 -> 2; 64 -> 16 -> classes
+/// The fixtures' class count (net_tiny_*.safetensors).
+inline constexpr index_t tiny_classes = 3;
 }  // namespace dvs::test

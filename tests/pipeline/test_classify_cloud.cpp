@@ -11,7 +11,7 @@ using dvs_test::TinyStreetNet;
 namespace {
 
 dvs::Network<TinyStreetNet> tiny_network() {
-  dvs::Network<TinyStreetNet> net(7);
+  dvs::Network<TinyStreetNet> net(9, 7);
   net.info().voxel_sizes = {0.1, 0.25};  // reach 8 * 0.25 = 2 m
   return net;
 }
@@ -20,6 +20,7 @@ dvs::Network<TinyStreetNet> tiny_network() {
 dvs::ClassifyConfig coarse_config() {
   dvs::ClassifyConfig config;
   config.cell = 0.5;
+  config.refine_cells.clear();
   config.input_cell = 0.05;
   return config;
 }

@@ -232,3 +232,63 @@ TEST_CASE("TrainingSet lays files side by side and counts classes") {
   unlabelled.labels.clear();
   CHECK_THROWS_WITH_AS(set.add(unlabelled, "u.ply", map, 0.05), doctest::Contains("u.ply: has no labels"), dvs::error);
 }
+
+TEST_CASE("a finished run records the training files' class frequencies and the prior exponent chosen on them") {
+  dvs::TrainConfig config = tiny_config();
+  config.epochs = 1;
+  const std::string run = dvs_test::fresh_folder("run_prior");
+  std::string messages;
+  dvs::index_t tuning_calls = 0;
+  dvs::TrainHooks hooks;
+  hooks.on_message = [&](const std::string& m) { messages += m + "\n"; };
+  hooks.on_prior_tuning = [&](dvs::index_t, dvs::index_t) { ++tuning_calls; };
+  const dvs::TrainResult result = dvs::train_network<TinyStreetNet>(config, run, hooks);
+  REQUIRE(result.finished);
+  CHECK(tuning_calls > 0);
+  CHECK(messages.find("choosing the prior exponent on the 1 training file(s), one centre per 1 m cell") != std::string::npos);
+  const dvs::PriorTuning& t = result.prior_tuning;
+  REQUIRE(t.exponents == dvs::prior_exponent_candidates());
+  CHECK(result.prior_exponent == t.chosen);
+  for (std::size_t k = 0; k < t.exponents.size(); ++k) {
+    CHECK(t.mean_iou[k] <= t.chosen_miou);
+    if (t.exponents[k] < t.chosen) CHECK(t.mean_iou[k] < t.chosen_miou);  // ties go to the milder exponent
+  }
+
+  // The frequencies are those of every labelled point of the training file, before subsampling.
+  const dvs::ClassMap map = dvs::resolve_class_map(config.class_map);
+  const dvs::PointCloud train = dvs::read_cloud(config.train_files[0]);
+  const std::vector<double> expected = dvs::class_frequencies(map.apply(train.labels), map.num_classes());
+  for (const char* file : {"best.safetensors", "last.safetensors"}) {
+    CAPTURE(file);
+    const dvs::ModelInfo info = dvs::read_model_info(dvs::SafetensorsFile::read(run + "/" + file));
+    CHECK(info.prior_exponent == result.prior_exponent);
+    REQUIRE(info.class_frequencies.size() == expected.size());
+    for (std::size_t c = 0; c < expected.size(); ++c) CHECK(info.class_frequencies[c] == doctest::Approx(expected[c]));
+  }
+  CHECK(slurp(run + "/state.json").find("\"prior_exponent\"") != std::string::npos);
+
+  // The same choice, made again from the saved network outside the training loop.
+  dvs::Network<TinyStreetNet> best(map.num_classes(), 1);
+  dvs::load_checkpoint(best, run + "/best.safetensors");
+  dvs::ClassifyConfig cc;
+  cc.cell = config.prior_cell;
+  cc.refine_cells.clear();
+  cc.input_cell = config.subsample_cell;
+  cc.threads = config.threads;
+  cc.batch_size = config.batch_size;
+  const dvs::PriorTuning again =
+      dvs::choose_prior_exponent(best, config.train_files, {}, map, expected, cc);
+  CHECK(again.chosen == t.chosen);
+  CHECK(again.mean_iou == t.mean_iou);
+
+  // A fixed exponent is recorded as given, without classifying the training files.
+  config.prior_exponent = 0.7;
+  tuning_calls = 0;
+  const std::string fixed = dvs_test::fresh_folder("run_prior_fixed");
+  const dvs::TrainResult r = dvs::train_network<TinyStreetNet>(config, fixed, hooks);
+  CHECK(r.prior_exponent == 0.7);
+  CHECK(r.prior_tuning.exponents.empty());
+  CHECK(tuning_calls == 0);
+  CHECK(dvs::read_model_info(dvs::SafetensorsFile::read(fixed + "/best.safetensors")).prior_exponent == 0.7);
+  CHECK(dvs::read_run_config(fixed).prior_exponent == 0.7);
+}

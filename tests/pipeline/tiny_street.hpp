@@ -10,7 +10,7 @@
 namespace dvs_test {
 
 using TinyExtractor = dvs::DVSExtractor<16, 2, 2, 4, 4, 8, 2>;  // 16 -> 14 -> 12 -> 6 -> 4 -> 2 -> 1; 4 -> 8
-using TinyStreetNet = dvs::MSK_DVS<2, 9, TinyExtractor>;        // the street's 9 classes
+using TinyStreetNet = dvs::MSK_DVS<2, TinyExtractor>;        // the street's 9 classes
 
 /// A street of `length` metres (at least 10).
 inline dvs::PointCloud tiny_street(std::uint64_t seed, double length = 10.0) {

@@ -29,6 +29,7 @@
 #include <concepts>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -80,8 +81,9 @@ struct TensorInfo {
   index_t offset = 0;                ///< first float inside the layer's params or state
   index_t count = 0;                 ///< floats
   /// Maps a flat index in PyTorch's C-order layout to the flat index in dvs's layout;
-  /// null when both layouts agree.
-  index_t (*internal_index)(index_t torch_index) = nullptr;
+  /// empty when both layouts agree. A std::function, since a classifier head's layout depends
+  /// on its run-time class count.
+  std::function<index_t(index_t)> internal_index;
 };
 
 using TensorList = std::vector<TensorInfo>;

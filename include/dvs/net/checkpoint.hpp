@@ -3,7 +3,8 @@
 /// Checkpoints: a Network's tensors in a safetensors file, named and laid out as the PyTorch
 /// module of the same network (see docs/interop.md), with `__metadata__` describing the model:
 /// format, dvs_version, model_type, num_classes, class_names, voxel_sizes, grid_size,
-/// input_channels. Optimizer state goes in a file of its own (save_optimizer / load_optimizer),
+/// input_channels, and where training recorded them class_frequencies and prior_exponent (the
+/// prior correction dvs classify applies by default). Optimizer state goes in a file of its own (save_optimizer / load_optimizer),
 /// with PyTorch's Adam names `exp_avg.<tensor>` / `exp_avg_sq.<tensor>`.
 ///
 /// Writes are atomic. Loading checks everything before changing the network: a truncated,
@@ -76,6 +77,9 @@ inline ModelInfo read_model_info(const SafetensorsFile& file) {
     for (const auto& s : sizes) info.voxel_sizes.push_back(s.get<double>());
     info.grid_size = std::stoll(file.meta("grid_size", "32"));
     info.input_channels = std::stoll(file.meta("input_channels", "1"));
+    for (const auto& f : nlohmann::json::parse(file.meta("class_frequencies", "[]")))
+      info.class_frequencies.push_back(f.get<double>());
+    info.prior_exponent = std::stod(file.meta("prior_exponent", "-1"));
   } catch (const std::exception& e) {
     fail(file.path(), std::string("malformed __metadata__: ") + e.what());
   }
@@ -101,11 +105,13 @@ void save_checkpoint(const Network<Arch>& net, const std::string& path) {
   writer.set_metadata("format", "dvs-checkpoint");
   writer.set_metadata("dvs_version", version_string);
   writer.set_metadata("model_type", info.model_type);
-  writer.set_metadata("num_classes", std::to_string(Network<Arch>::num_classes));
+  writer.set_metadata("num_classes", std::to_string(net.num_classes()));
   writer.set_metadata("class_names", nlohmann::json(info.class_names).dump());
   writer.set_metadata("voxel_sizes", nlohmann::json(info.voxel_sizes).dump());
   writer.set_metadata("grid_size", std::to_string(info.grid_size));
   writer.set_metadata("input_channels", std::to_string(info.input_channels));
+  if (!info.class_frequencies.empty()) writer.set_metadata("class_frequencies", nlohmann::json(info.class_frequencies).dump());
+  if (info.prior_exponent >= 0.0) writer.set_metadata("prior_exponent", nlohmann::json(info.prior_exponent).dump());
   writer.write(path);
 }
 
@@ -117,9 +123,9 @@ void load_checkpoint(Network<Arch>& net, const SafetensorsFile& file) {
   if (!net.info().model_type.empty() && !info.model_type.empty() && info.model_type != net.info().model_type)
     fail(path, "holds a " + info.model_type + " model, expected " + net.info().model_type);
   const index_t classes = read_num_classes(file);
-  if (classes != Network<Arch>::num_classes)
+  if (classes != net.num_classes())
     fail(path, "holds a model with " + std::to_string(classes) + " classes, expected " +
-                   std::to_string(Network<Arch>::num_classes));
+                   std::to_string(net.num_classes()));
   if (info.grid_size != Arch::in_shape::depth)
     fail(path, "holds a model for " + std::to_string(info.grid_size) + "^3 grids, expected " +
                    std::to_string(Arch::in_shape::depth) + "^3");
@@ -138,6 +144,18 @@ void load_checkpoint(Network<Arch>& net, const SafetensorsFile& file) {
 template <class Arch>
 void load_checkpoint(Network<Arch>& net, const std::string& path) {
   load_checkpoint(net, SafetensorsFile::read(path));
+}
+
+/// A network of the checkpoint's class count with its weights, state and model info (for the
+/// models whose class count is a run-time value).
+template <class Arch>
+  requires Network<Arch>::runtime_classes
+Network<Arch> load_network(const SafetensorsFile& file) {
+  const index_t classes = read_num_classes(file);
+  if (classes < 1) fail(file.path(), "__metadata__ num_classes is missing or below 1");
+  Network<Arch> net(classes, 1);
+  load_checkpoint(net, file);
+  return net;
 }
 
 /// Adam's moments in PyTorch's names and layouts, plus its step count and learning rate.

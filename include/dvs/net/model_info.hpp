@@ -16,6 +16,11 @@ struct ModelInfo {
   std::vector<double> voxel_sizes;       ///< metres, one per scale
   index_t grid_size = 32;                ///< voxels per side
   index_t input_channels = 1;            ///< occupancy only by default
+  /// Point frequency of each class in the training files (empty: not recorded). A class-balanced
+  /// network's posteriors are corrected with weights f^prior_exponent (data/prior_correction.hpp).
+  std::vector<double> class_frequencies;
+  /// The exponent chosen when training ended (on the training files); negative: none recorded.
+  double prior_exponent = -1.0;
 };
 
 }  // namespace dvs

@@ -33,33 +33,42 @@ using DVSExtractor = Sequential<Input<1, Grid, Grid, Grid>,                     
                                 MaxPool<2>,                                     //
                                 FC<F>, BatchNorm, PReLU, SE<R>>;                // block5
 
-/// MS_K DeepVoxScene with K scales and Nc classes; voxel sizes are set in Network::info().
-template <index_t K, index_t Nc, class Extractor = DVSExtractor<>>
-struct MSK_DVS : MultiScale<K, Extractor, Nc> {
+/// MS_K DeepVoxScene with K scales; the class count is given to Network at run time; voxel sizes
+/// are set in Network::info().
+template <index_t K, class Extractor = DVSExtractor<>>
+struct MSK_DVS : MultiScale<K, Extractor> {
   static constexpr std::string_view model_type = "MSK_DVS";
 };
 
-/// One scale, 10 cm voxels.
-template <index_t Nc, class Extractor = DVSExtractor<>>
-struct MS1_DVS : MultiScale<1, Extractor, Nc> {
+/// One scale, 10 cm voxels (BasicMS1_DVS<Extractor>: the same with a smaller extractor, for tests).
+template <class Extractor>
+struct BasicMS1_DVS : MultiScale<1, Extractor> {
   static constexpr std::string_view model_type = "MS1_DVS";
   static constexpr std::array<double, 1> default_voxel_sizes{0.10};
 };
+using MS1_DVS = BasicMS1_DVS<DVSExtractor<>>;
 
 /// Three scales, 5, 10 and 15 cm voxels.
-template <index_t Nc, class Extractor = DVSExtractor<>>
-struct MS3_DVS : MultiScale<3, Extractor, Nc> {
+template <class Extractor>
+struct BasicMS3_DVS : MultiScale<3, Extractor> {
   static constexpr std::string_view model_type = "MS3_DVS";
   static constexpr std::array<double, 3> default_voxel_sizes{0.05, 0.10, 0.15};
 };
+using MS3_DVS = BasicMS3_DVS<DVSExtractor<>>;
 
-/// VoxNet (Maturana & Scherer 2015): Conv(C,5,2) LeakyReLU(0.1) Conv(C,3) LeakyReLU(0.1)
-/// MaxPool(2) FC(Hidden) ReLU FC(Nc), on one grid (32^3 and 10 cm voxels by default).
-template <index_t Nc, index_t Grid = 32, index_t C = 32, index_t Hidden = 128>
-struct VoxNet : Sequential<Input<1, Grid, Grid, Grid>, Conv<C, 5, 2>, LeakyReLU<0.1f>, Conv<C, 3>, LeakyReLU<0.1f>,
-                           MaxPool<2>, FC<Hidden>, ReLU, FC<Nc>> {
+/// VoxNet's layers before its classifier: Conv(C,5,2) LeakyReLU(0.1) Conv(C,3) LeakyReLU(0.1)
+/// MaxPool(2) FC(Hidden) ReLU.
+template <index_t Grid = 32, index_t C = 32, index_t Hidden = 128>
+using VoxNetBody = Sequential<Input<1, Grid, Grid, Grid>, Conv<C, 5, 2>, LeakyReLU<0.1f>, Conv<C, 3>, LeakyReLU<0.1f>,
+                              MaxPool<2>, FC<Hidden>, ReLU>;
+
+/// VoxNet (Maturana & Scherer 2015): VoxNetBody then FC(classes), on one grid (32^3 and 10 cm
+/// voxels by default); its tensors keep the names of one chain (block1 ... block4).
+template <index_t Grid = 32, index_t C = 32, index_t Hidden = 128>
+struct BasicVoxNet : MultiScale<1, VoxNetBody<Grid, C, Hidden>, SequentialNames> {
   static constexpr std::string_view model_type = "VoxNet";
   static constexpr std::array<double, 1> default_voxel_sizes{0.10};
 };
+using VoxNet = BasicVoxNet<>;
 
 }  // namespace dvs

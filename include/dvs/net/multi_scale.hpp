@@ -1,40 +1,56 @@
 #pragma once
 /// \file
-/// MultiScale<K, Extractor, Nc>: the paper's MS_K combinator. K copies of the Extractor (a
+/// MultiScale<K, Extractor, Naming>: the paper's MS_K combinator. K copies of the Extractor (a
 /// Sequential, separate weights), one per voxel size, read K input grids; their outputs are
-/// flattened and concatenated (scale 0 first) and a final FC<Nc> gives the logits.
+/// flattened and concatenated (scale 0 first) and a final fully connected layer gives the logits.
+/// The class count (that layer's width) is a run-time value (Run::classes; see ClassifierHead):
+/// one compiled model serves every label set.
 ///
 /// Input layout: scale-major, `[K][batch][Extractor::in_shape]`, so each extractor reads one
 /// contiguous block and the voxelizer writes straight into it.
-/// Checkpoint names: `scale{k}.` + the extractor's names, then `classifier.weight` / `.bias`.
-/// Parameters: [extractor 0][extractor 1]...[classifier]; state likewise.
+/// Checkpoint names (MultiScaleNames): `scale{k}.` + the extractor's names, then
+/// `classifier.weight` / `.bias`. SequentialNames (a one-scale network such as VoxNet whose head
+/// is the last block of one chain): the extractor's own names, then `block{n+1}.fc.*`.
+/// Parameters: [extractor 0][extractor 1]...[classifier]; state likewise (the head has none).
 #include <algorithm>
 #include <cstring>
 #include <string>
 
-#include "dvs/layers/fc.hpp"
+#include "dvs/net/classifier_head.hpp"
 #include "dvs/net/sequential.hpp"
 
 namespace dvs {
 
-template <index_t K, class Extractor, index_t Nc>
+/// The PyTorch names of the paper's multi-scale module.
+struct MultiScaleNames {
+  static std::string scale_prefix(index_t k) { return "scale" + std::to_string(k) + "."; }
+  template <class Extractor>
+  static std::string head() { return "classifier"; }
+};
+
+/// The names of one Sequential chain whose last block is the head.
+struct SequentialNames {
+  static std::string scale_prefix(index_t) { return ""; }
+  template <class Extractor>
+  static std::string head() { return "block" + std::to_string(Extractor::num_blocks + 1) + ".fc"; }
+};
+
+template <index_t K, class Extractor, class Naming = MultiScaleNames>
 class MultiScale {
-  static_assert(K >= 1, "MultiScale<K, Extractor, Nc> needs K >= 1 scales");
-  static_assert(Nc >= 1, "MultiScale<K, Extractor, Nc> needs Nc >= 1 classes");
+  static_assert(K >= 1, "MultiScale<K, Extractor> needs K >= 1 scales");
 
  public:
   using extractor = Extractor;
   static constexpr index_t num_scales = K;
   static constexpr index_t features = Extractor::out_shape::size;
-  using head = FCLayer<Shape<K * features, 1, 1, 1>, Extractor::num_layers + 1, Nc>;
+  using head = ClassifierHead<K * features>;
   using in_shape = typename Extractor::in_shape;
-  using out_shape = Shape<Nc, 1, 1, 1>;
-  static constexpr index_t num_classes = Nc;
   static constexpr index_t extractor_params = Extractor::num_params;
   static constexpr index_t extractor_state = Extractor::num_state;
   static constexpr index_t head_offset = K * extractor_params;
-  static constexpr index_t num_params = head_offset + head::num_params;
   static constexpr index_t num_state = K * extractor_state;
+  /// Parameters of the whole network for `classes` classes.
+  static constexpr index_t param_count(index_t classes) { return head_offset + head::num_params(classes); }
 
   /// Each extractor keeps its own activations; the backward ping-pong buffers are shared (the
   /// scales' backward passes run one after the other), which saves K - 1 of them.
@@ -42,7 +58,7 @@ class MultiScale {
     index_t extractor_bytes = 0;  ///< one extractor's arena, without its gradient buffers
     index_t gradients = 0, concat = 0, concat_grad = 0, scale_grad = 0, output = 0, total = 0;
   };
-  static constexpr ArenaPlan arena_plan(index_t batch) {
+  static constexpr ArenaPlan arena_plan(index_t batch, index_t classes) {
     ArenaPlan plan;
     const auto floats = [](index_t n) { return detail::align_bytes(n * static_cast<index_t>(sizeof(float))); };
     plan.extractor_bytes = Extractor::arena_bytes(batch, false);
@@ -56,19 +72,19 @@ class MultiScale {
     plan.scale_grad = at;
     at += floats(batch * features);
     plan.output = at;
-    at += floats(batch * Nc);
+    at += floats(batch * classes);
     plan.total = at;
     return plan;
   }
-  static constexpr index_t arena_bytes(index_t batch) { return arena_plan(batch).total; }
+  static constexpr index_t arena_bytes(index_t batch, index_t classes) { return arena_plan(batch, classes).total; }
 
-  static void init(float* params, float* state, Rng& rng) {
+  static void init(float* params, float* state, Rng& rng, index_t classes) {
     for (index_t k = 0; k < K; ++k) Extractor::init(params + k * extractor_params, state + k * extractor_state, rng);
-    head::init(params + head_offset, nullptr, rng);
+    head::init(params + head_offset, classes, rng);
   }
 
   static const float* forward(const float* input, const Run& run) {
-    const ArenaPlan plan = arena_plan(run.batch);
+    const ArenaPlan plan = arena_plan(run.batch, run.classes);
     auto* concat = reinterpret_cast<float*>(run.arena + plan.concat);
     for (index_t k = 0; k < K; ++k) {
       const float* out = Extractor::forward(input + k * run.batch * in_shape::size, scale_run(run, plan, k));
@@ -76,10 +92,7 @@ class MultiScale {
         std::copy(out + n * features, out + (n + 1) * features, concat + (n * K + k) * features);
     }
     auto* logits = reinterpret_cast<float*>(run.arena + plan.output);
-    LayerContext ctx;
-    ctx.batch = run.batch;
-    ctx.mode = run.mode;
-    head::forward(concat, logits, run.params + head_offset, nullptr, ctx);
+    head::forward(concat, logits, run.params + head_offset, run.batch, run.classes);
     return logits;
   }
 
@@ -87,15 +100,12 @@ class MultiScale {
   static void backward(const float* input, const float* dout, float* din, float* grads, const Run& run) {
     DVS_ASSERT(din == nullptr);
     (void)din;
-    const ArenaPlan plan = arena_plan(run.batch);
+    const ArenaPlan plan = arena_plan(run.batch, run.classes);
     const auto* concat = reinterpret_cast<const float*>(run.arena + plan.concat);
     auto* dconcat = reinterpret_cast<float*>(run.arena + plan.concat_grad);
     auto* dscale = reinterpret_cast<float*>(run.arena + plan.scale_grad);
     std::fill(dconcat, dconcat + run.batch * K * features, 0.0f);
-    LayerContext ctx;
-    ctx.batch = run.batch;
-    ctx.mode = run.mode;
-    head::backward(concat, nullptr, dout, dconcat, run.params + head_offset, grads + head_offset, ctx);
+    head::backward(concat, dout, dconcat, run.params + head_offset, grads + head_offset, run.batch, run.classes);
     for (index_t k = 0; k < K; ++k) {
       for (index_t n = 0; n < run.batch; ++n)
         std::copy(dconcat + (n * K + k) * features, dconcat + (n * K + k + 1) * features, dscale + n * features);
@@ -104,17 +114,10 @@ class MultiScale {
     }
   }
 
-  static void describe(const std::string& prefix, TensorList& list, index_t param_base = 0, index_t state_base = 0) {
+  static void describe(const std::string& prefix, TensorList& list, index_t classes) {
     for (index_t k = 0; k < K; ++k)
-      Extractor::describe(prefix + "scale" + std::to_string(k) + ".", list, param_base + k * extractor_params,
-                          state_base + k * extractor_state);
-    TensorList own;
-    head::describe(own);
-    for (auto& t : own) {
-      t.name = prefix + "classifier." + t.name;
-      t.offset += param_base + head_offset;
-      list.push_back(std::move(t));
-    }
+      Extractor::describe(prefix + Naming::scale_prefix(k), list, k * extractor_params, k * extractor_state);
+    head::describe(prefix + Naming::template head<Extractor>(), classes, head_offset, list);
   }
 
  private:

@@ -20,8 +20,19 @@
 
 namespace dvs {
 
+/// A network whose classifier width is a run-time value (MultiScale and the ready-made models).
 template <class A>
-concept Architecture = requires {
+concept RuntimeClassArchitecture = requires(index_t n) {
+  typename A::in_shape;
+  { A::num_scales } -> std::convertible_to<index_t>;
+  { A::num_state } -> std::convertible_to<index_t>;
+  { A::param_count(n) } -> std::convertible_to<index_t>;
+  { A::arena_bytes(n, n) } -> std::convertible_to<index_t>;
+};
+
+/// A network whose every shape is compile-time (a Sequential ending in its own FC<Nc>).
+template <class A>
+concept StaticArchitecture = requires {
   typename A::in_shape;
   typename A::out_shape;
   { A::num_scales } -> std::convertible_to<index_t>;
@@ -29,31 +40,40 @@ concept Architecture = requires {
   { A::num_state } -> std::convertible_to<index_t>;
 };
 
+template <class A>
+concept Architecture = RuntimeClassArchitecture<A> || StaticArchitecture<A>;
+
 template <Architecture Arch>
 class Network {
  public:
   using arch = Arch;
+  /// True for the ready-made models: the class count is given to the constructor.
+  static constexpr bool runtime_classes = RuntimeClassArchitecture<Arch>;
   static constexpr index_t num_scales = Arch::num_scales;
-  static constexpr index_t num_classes = Arch::out_shape::size;
   static constexpr index_t sample_size = Arch::in_shape::size;  ///< floats per sample and scale
-  static constexpr index_t num_params = Arch::num_params;
   static constexpr index_t num_state = Arch::num_state;
 
-  explicit Network(std::uint64_t seed = 1) : params_(num_params), grads_(num_params), state_(num_state) {
-    initialize(seed);
-    info_.grid_size = Arch::in_shape::depth;
-    info_.input_channels = Arch::in_shape::channels;
-    if constexpr (requires { Arch::model_type; }) info_.model_type = std::string(Arch::model_type);
-    if constexpr (requires { Arch::default_voxel_sizes; })
-      info_.voxel_sizes.assign(Arch::default_voxel_sizes.begin(), Arch::default_voxel_sizes.end());
-  }
+  /// A network for `classes` classes (the models with a run-time classifier width).
+  Network(index_t classes, std::uint64_t seed)
+    requires runtime_classes
+      : Network(checked_classes(classes), seed, 0) {}
+  /// A network whose class count is part of its type.
+  explicit Network(std::uint64_t seed = 1)
+    requires(!runtime_classes)
+      : Network(Arch::out_shape::size, seed, 0) {}
+
+  index_t num_classes() const { return classes_; }
+  index_t num_params() const { return static_cast<index_t>(params_.size()); }
 
   /// Draws every parameter anew (PyTorch's default schemes) and resets the state.
   void initialize(std::uint64_t seed) {
     seed_ = seed;
     step_ = 0;
     Rng rng(seed);
-    Arch::init(params_.data(), state_.data(), rng);
+    if constexpr (runtime_classes)
+      Arch::init(params_.data(), state_.data(), rng, classes_);
+    else
+      Arch::init(params_.data(), state_.data(), rng);
     grads_.zero();
   }
 
@@ -65,6 +85,7 @@ class Network {
       fail("Network::forward", "training with BatchNorm needs a batch of at least 2 samples");
     reserve(batch);
     run_.batch = batch;
+    run_.classes = classes_;
     run_.mode = mode;
     run_.params = params_.data();
     run_.state = state_.data();
@@ -86,6 +107,7 @@ class Network {
   /// Class probabilities `[batch][num_classes]` in evaluation mode.
   std::vector<float> predict(const float* grids, index_t batch) {
     const float* logits = forward(grids, batch, Mode::eval);
+    const index_t num_classes = classes_;
     std::vector<float> probabilities(static_cast<std::size_t>(batch * num_classes));
     for (index_t n = 0; n < batch; ++n) {
       const float* z = logits + n * num_classes;
@@ -108,9 +130,12 @@ class Network {
   std::span<const float> state() const { return state_.span(); }
 
   /// Every tensor with its PyTorch name, shape and place in parameters() or state().
-  static TensorList tensors() {
+  TensorList tensors() const {
     TensorList list;
-    Arch::describe("", list);
+    if constexpr (runtime_classes)
+      Arch::describe("", list, classes_);
+    else
+      Arch::describe("", list);
     return list;
   }
 
@@ -134,20 +159,42 @@ class Network {
   void set_winograd(bool on) { winograd_ = on; }
   bool winograd() const { return winograd_; }
   /// Bytes of activation memory a batch needs.
-  static constexpr index_t arena_bytes(index_t batch) { return Arch::arena_bytes(batch); }
+  index_t arena_bytes(index_t batch) const {
+    if constexpr (runtime_classes)
+      return Arch::arena_bytes(batch, classes_);
+    else
+      return Arch::arena_bytes(batch);
+  }
 
  private:
-  static bool has_batch_norm() {
-    for (const auto& t : tensors())
-      if (t.is_state) return true;
-    return false;
+  Network(index_t classes, std::uint64_t seed, int)
+      : classes_(classes), params_(param_count(classes)), grads_(param_count(classes)), state_(num_state) {
+    initialize(seed);
+    info_.grid_size = Arch::in_shape::depth;
+    info_.input_channels = Arch::in_shape::channels;
+    if constexpr (requires { Arch::model_type; }) info_.model_type = std::string(Arch::model_type);
+    if constexpr (requires { Arch::default_voxel_sizes; })
+      info_.voxel_sizes.assign(Arch::default_voxel_sizes.begin(), Arch::default_voxel_sizes.end());
   }
+  static index_t checked_classes(index_t classes) {
+    if (classes < 1) fail("Network", "a classifier needs at least 1 class, got " + std::to_string(classes));
+    return classes;
+  }
+  static index_t param_count(index_t classes) {
+    if constexpr (runtime_classes)
+      return Arch::param_count(classes);
+    else
+      return Arch::num_params;
+  }
+  bool has_batch_norm() const { return num_state > 0; }
   void reserve(index_t batch) {
     if (batch != arena_batch_) {
-      arena_.resize(Arch::arena_bytes(batch));
+      arena_.resize(arena_bytes(batch));
       arena_batch_ = batch;
     }
   }
+
+  index_t classes_;
 
   AlignedBuffer<float> params_, grads_, state_;
   AlignedBuffer<std::byte> arena_;
@@ -160,5 +207,19 @@ class Network {
   bool winograd_ = true;
   ModelInfo info_;
 };
+
+/// A Network<Arch> for `classes` classes whatever its kind: the class count is passed on to a
+/// run-time classifier, and checked against a compile-time one.
+template <Architecture Arch>
+Network<Arch> make_network(index_t classes, std::uint64_t seed) {
+  if constexpr (Network<Arch>::runtime_classes) {
+    return Network<Arch>(classes, seed);
+  } else {
+    if (classes != Arch::out_shape::size)
+      fail("make_network", std::to_string(classes) + " classes for a network of " +
+                               std::to_string(Arch::out_shape::size) + " outputs");
+    return Network<Arch>(seed);
+  }
+}
 
 }  // namespace dvs

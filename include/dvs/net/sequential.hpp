@@ -53,6 +53,8 @@ struct TypeList {};
 /// The parts of a forward or backward call that are the same for every layer.
 struct Run {
   index_t batch = 1;
+  /// Width of a run-time classifier head (MultiScale); Sequential ignores it.
+  index_t classes = 0;
   Mode mode = Mode::eval;
   const float* params = nullptr;
   float* state = nullptr;
@@ -211,6 +213,13 @@ class Sequential {
   using out_shape = typename binding::out_shape;
   static constexpr index_t num_layers = static_cast<index_t>(sizeof...(Specs));
   static constexpr index_t num_scales = 1;
+  /// The `block{j}` names used: each Conv, DeConv and FC opens the next one.
+  static constexpr index_t num_blocks = [] {
+    index_t n = 0;
+    for (const index_t opens : detail::per_layer<layers>([]<class L>() -> index_t { return L::opens_block ? 1 : 0; }))
+      n += opens;
+    return n;
+  }();
   static_assert(num_layers >= 1, "Sequential needs at least one layer after Input<...>");
 
   /// The bound layer at index I (0-based; its position in error messages is I + 1).

@@ -15,13 +15,13 @@ namespace dvs {
 template <class Arch>
 class Trainer {
  public:
-  explicit Trainer(Network<Arch>& net, AdamConfig config = {}) : net_(net), adam_(Network<Arch>::num_params, config) {}
+  explicit Trainer(Network<Arch>& net, AdamConfig config = {}) : net_(net), adam_(net.num_params(), config) {}
 
   /// grids: scale-major `[num_scales][batch][sample]`; labels: class indices or ignore_label.
   /// Returns the batch's mean loss (over non-ignored samples).
   float train_step(const float* grids, const std::int32_t* labels, index_t batch) {
     const float* logits = net_.forward(grids, batch, Mode::train);
-    constexpr index_t classes = Network<Arch>::num_classes;
+    const index_t classes = net_.num_classes();
     dlogits_.resize(static_cast<std::size_t>(batch * classes));
     const float loss = cross_entropy(logits, labels, batch, classes, dlogits_.data());
     last_correct_ = 0;

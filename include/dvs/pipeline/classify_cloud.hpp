@@ -52,8 +52,10 @@ namespace dvs {
 
 /// Settings of classify_cloud().
 struct ClassifyConfig {
-  /// One classified centre per cell of this size (metres); 0: the finest voxel size.
-  double cell = 0.0;
+  /// One classified centre per cell of this size (metres); 0: the finest voxel size. The default,
+  /// a coarse cell refined at class boundaries (refine_cells), is the protocol docs/results.md
+  /// found best on Oakland 3-D, at a small fraction of the cost of one centre per finest voxel.
+  double cell = 1.0;
   /// The network's input is the cloud subsampled at this cell, as in training (0: every point).
   double input_cell = 0.02;
   /// Edge of the square xy tiles (metres); 0: the whole cloud in one tile.
@@ -69,7 +71,7 @@ struct ClassifyConfig {
   /// Finer cells, each finer than the one before (metres; empty: none): after the pass at `cell`,
   /// the points near a class boundary at each of these cells (class_boundary_points) are
   /// classified again from one centre per such cell.
-  std::vector<double> refine_cells;
+  std::vector<double> refine_cells{0.5, 0.25};
 };
 
 /// Per-point result of classify_cloud().
@@ -155,7 +157,7 @@ template <class Arch>
 CentreResults classify_centres(Network<Arch>& net, const PointCloud& cloud, const Tiling& tiling,
                                std::span<const index_t> centre_points, const ClassifyConfig& config,
                                const std::vector<GridView>& views, const std::function<void(index_t)>& on_batch) {
-  constexpr index_t num_classes = Network<Arch>::num_classes;
+  const index_t num_classes = net.num_classes();
   const ModelInfo& info = net.info();
   const bool weighted = !config.class_weights.empty();
   const double margin = classify_margin(info.voxel_sizes, info.grid_size, config.input_cell);
@@ -261,7 +263,7 @@ CentreResults classify_centres(Network<Arch>& net, const PointCloud& cloud, cons
 template <class Arch>
 Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const ClassifyConfig& config = {},
                               const ClassifyProgress& progress = {}) {
-  constexpr index_t num_classes = Network<Arch>::num_classes;
+  const index_t num_classes = net.num_classes();
   const ModelInfo& info = net.info();
   if (static_cast<index_t>(info.voxel_sizes.size()) != Network<Arch>::num_scales)
     fail("classify_cloud", "the network lists " + std::to_string(info.voxel_sizes.size()) + " voxel sizes for " +

@@ -6,6 +6,7 @@
 /// JSON keys are the member names; a key the struct does not know is an error (a typo must not
 /// silently fall back to a default). Unset keys keep their defaults, so a config file may list
 /// only what it changes. The augmentation is the object "augmentation" with AugmentConfig's names.
+#include <cmath>
 #include <cstdint>
 #include <fstream>
 #include <sstream>
@@ -47,6 +48,12 @@ struct TrainConfig {
   std::vector<double> voxel_sizes;  ///< metres per scale; empty: the model's own (MS3: 5, 10, 15 cm)
   /// Validation: one classified centre per cell of this size (0: the finest voxel size).
   double val_cell = 0.0;
+  /// When training ends, the prior correction dvs classify applies by default is recorded in the
+  /// checkpoints: a negative value chooses the exponent on the training files (prior_tuning.hpp),
+  /// a value >= 0 records that exponent (0: no correction).
+  double prior_exponent = -1.0;
+  /// The cell of the classification that chooses the exponent (metres; classify's default cell).
+  double prior_cell = 1.0;
   std::uint64_t seed = 1;
   int threads = 0;  ///< voxelizer worker threads; 0: all hardware threads
 
@@ -62,6 +69,8 @@ struct TrainConfig {
     if (!(lr_decay > 0.0 && lr_decay <= 1.0)) bad("lr_decay must lie in (0, 1]");
     if (!(subsample_cell >= 0.0)) bad("subsample_cell must be non-negative");
     if (!(val_cell >= 0.0)) bad("val_cell must be non-negative");
+    if (std::isnan(prior_exponent) || std::isinf(prior_exponent)) bad("prior_exponent must be a number");
+    if (!(prior_cell > 0.0)) bad("prior_cell must be positive");
     for (double d : voxel_sizes)
       if (!(d > 0.0)) bad("voxel sizes must be positive");
     if (threads < 0) bad("threads must be non-negative");
@@ -103,6 +112,8 @@ inline nlohmann::json to_json(const TrainConfig& c) {
           {"subsample_cell", c.subsample_cell},
           {"voxel_sizes", c.voxel_sizes},
           {"val_cell", c.val_cell},
+          {"prior_exponent", c.prior_exponent},
+          {"prior_cell", c.prior_cell},
           {"seed", c.seed},
           {"threads", c.threads}};
 }
@@ -166,6 +177,8 @@ inline void update_from_json(TrainConfig& c, const nlohmann::json& j, const std:
   detail::read_key(j, "subsample_cell", c.subsample_cell, source);
   detail::read_key(j, "voxel_sizes", c.voxel_sizes, source);
   detail::read_key(j, "val_cell", c.val_cell, source);
+  detail::read_key(j, "prior_exponent", c.prior_exponent, source);
+  detail::read_key(j, "prior_cell", c.prior_cell, source);
   detail::read_key(j, "seed", c.seed, source);
   detail::read_key(j, "threads", c.threads, source);
 }

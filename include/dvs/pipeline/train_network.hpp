@@ -43,6 +43,7 @@
 #include "dvs/net/network.hpp"
 #include "dvs/net/trainer.hpp"
 #include "dvs/pipeline/classify_cloud.hpp"
+#include "dvs/pipeline/prior_tuning.hpp"
 #include "dvs/pipeline/train_config.hpp"
 #include "dvs/pipeline/training_set.hpp"
 
@@ -79,6 +80,8 @@ struct TrainHooks {
   std::function<bool(index_t epoch)> stop_after_epoch;
   /// Progress of validation classification (centres done, total).
   ClassifyProgress on_validation;
+  /// Progress of the classification of the training files that chooses the prior exponent.
+  ClassifyProgress on_prior_tuning;
 };
 
 struct TrainResult {
@@ -86,6 +89,10 @@ struct TrainResult {
   bool finished = false;  ///< false when stop_after_epoch stopped it
   index_t best_epoch = 0;
   std::vector<EpochRecord> history;
+  /// The prior exponent recorded in the checkpoints when the run finished (-1: not yet).
+  double prior_exponent = -1.0;
+  /// How it was chosen (when chosen on the training files; empty otherwise).
+  PriorTuning prior_tuning;
 };
 
 /// CSV header of metrics.csv for these class names.
@@ -162,11 +169,7 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
   using Clock = std::chrono::steady_clock;
   config.check();
   const ClassMap map = resolve_class_map(config.class_map);
-  if (map.num_classes() != Network<Arch>::num_classes)
-    fail("train_network", "class map '" + config.class_map + "' has " + std::to_string(map.num_classes()) +
-                              " classes, the model " + std::to_string(Network<Arch>::num_classes));
-
-  Network<Arch> net(config.seed);
+  Network<Arch> net = make_network<Arch>(map.num_classes(), config.seed);
   if (!config.model.empty() && !net.info().model_type.empty() && config.model != net.info().model_type)
     fail("train_network", "config names model '" + config.model + "' but the network is " + net.info().model_type);
   net.info().class_names = map.names();
@@ -193,6 +196,9 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
     const nlohmann::json state = read_json_file(state_path);
     try {
       result.epochs_done = state.at("epochs_done").get<index_t>();
+      // Epochs still to train change the weights: the exponent is then chosen again at the end.
+      if (state.contains("prior_exponent") && result.epochs_done >= config.epochs)
+        result.prior_exponent = state.at("prior_exponent").get<double>();
       result.best_epoch = state.at("best_epoch").get<index_t>();
       best_score = state.at("best_score").is_null() ? best_score : state.at("best_score").get<double>();
       for (const auto& r : state.at("history")) result.history.push_back(epoch_from_json(r));
@@ -215,7 +221,7 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
     write_text_atomically(run_dir + "/config.json", to_json(config).dump(2) + "\n");
     write_text_atomically(run_dir + "/class_map.csv", map.to_csv());
   }
-  if (result.epochs_done >= config.epochs) {
+  if (result.epochs_done >= config.epochs && result.prior_exponent >= 0.0) {
     result.finished = true;
     return result;
   }
@@ -228,6 +234,7 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
   read_options.columns = config.columns;
   message("reading " + std::to_string(config.train_files.size()) + " training file(s)");
   const TrainingSet set = TrainingSet::load(config.train_files, map, read_options, config.subsample_cell);
+  net.info().class_frequencies = set.class_point_frequencies();
   std::vector<ValidationCloud> validation;
   for (const auto& path : config.val_files) {
     ValidationCloud v{path, read_cloud(path, read_options), {}};
@@ -264,6 +271,22 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
   cc.input_cell = config.subsample_cell;
   cc.threads = config.threads;
   cc.batch_size = config.batch_size;
+  cc.refine_cells.clear();
+
+  const auto write_state = [&] {
+    nlohmann::json history = nlohmann::json::array();
+    for (const auto& r : result.history) history.push_back(to_json(r));
+    nlohmann::json state = {{"epochs_done", result.epochs_done},
+             {"network_seed", net.seed()},
+             {"network_step", net.step()},
+             {"adam_steps", trainer.optimizer().steps()},
+             {"learning_rate", trainer.optimizer().learning_rate()},
+             {"best_epoch", result.best_epoch},
+             {"best_score", best_score},
+             {"history", history}};
+    if (result.prior_exponent >= 0.0) state["prior_exponent"] = result.prior_exponent;
+    write_text_atomically(state_path, state.dump(1) + "\n");
+  };
 
   std::vector<float> grids;
   std::vector<std::int32_t> labels;
@@ -326,23 +349,40 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
       save_checkpoint(net, best_path);
     }
     std::string csv = metrics_csv_header(map.names());
-    nlohmann::json history = nlohmann::json::array();
-    for (const auto& r : result.history) {
-      csv += metrics_csv_row(r);
-      history.push_back(to_json(r));
-    }
+    for (const auto& r : result.history) csv += metrics_csv_row(r);
     write_text_atomically(run_dir + "/metrics.csv", csv);
-    const nlohmann::json state = {{"epochs_done", result.epochs_done},
-                                  {"network_seed", net.seed()},
-                                  {"network_step", net.step()},
-                                  {"adam_steps", trainer.optimizer().steps()},
-                                  {"learning_rate", trainer.optimizer().learning_rate()},
-                                  {"best_epoch", result.best_epoch},
-                                  {"best_score", best_score},
-                                  {"history", history}};
-    write_text_atomically(state_path, state.dump(1) + "\n");
+    write_state();
     if (hooks.on_epoch) hooks.on_epoch(record);
     if (e + 1 < config.epochs && hooks.stop_after_epoch && hooks.stop_after_epoch(e + 1)) return result;
+  }
+
+  // The prior correction dvs classify applies by default, recorded in both checkpoints. A run
+  // stopped during this step has no prior_exponent in state.json and does it again on resume.
+  if (result.prior_exponent < 0.0) {
+    const auto record_prior = [&](const std::string& path, double exponent) {
+      Network<Arch> saved = make_network<Arch>(map.num_classes(), config.seed);
+      load_checkpoint(saved, path);
+      saved.info().class_frequencies = net.info().class_frequencies;
+      saved.info().prior_exponent = exponent;
+      save_checkpoint(saved, path);
+    };
+    double exponent = config.prior_exponent;
+    if (exponent < 0.0) {
+      ClassifyConfig tuning = cc;
+      tuning.cell = config.prior_cell;
+      message("choosing the prior exponent on the " + std::to_string(config.train_files.size()) +
+              " training file(s), one centre per " + format_metres(config.prior_cell) + " cell");
+      Network<Arch> best = make_network<Arch>(map.num_classes(), config.seed);
+      load_checkpoint(best, best_path);
+      result.prior_tuning = choose_prior_exponent(best, config.train_files, read_options, map,
+                                                  net.info().class_frequencies, tuning, hooks.on_prior_tuning);
+      exponent = result.prior_tuning.chosen;
+      message(format_prior_tuning(result.prior_tuning));
+    }
+    record_prior(best_path, exponent);
+    record_prior(last_path, exponent);
+    result.prior_exponent = exponent;
+    write_state();
   }
   result.finished = true;
   return result;

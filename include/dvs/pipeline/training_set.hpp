@@ -27,6 +27,9 @@ struct TrainingSet {
   std::vector<std::string> files;
   std::vector<index_t> file_points;    ///< kept points per file
   std::vector<index_t> class_counts;   ///< kept points per class over all files
+  /// Points per class over all files before subsampling: the scene priors a classification of
+  /// every point meets (class_point_frequencies()).
+  std::vector<index_t> point_class_counts;
 
   index_t size() const { return static_cast<index_t>(classes.size()); }
 
@@ -54,6 +57,9 @@ struct TrainingSet {
     }
     const float shift = cursor_ - min_x;
     if (class_counts.empty()) class_counts.assign(static_cast<std::size_t>(map.num_classes()), 0);
+    if (point_class_counts.empty()) point_class_counts.assign(static_cast<std::size_t>(map.num_classes()), 0);
+    for (const std::int32_t raw : local.labels)
+      if (const std::int32_t c = map.class_of(raw); c >= 0) ++point_class_counts[static_cast<std::size_t>(c)];
     for (const index_t i : kept) {
       auto p = local.local(i);
       positions.push_back(p[0] + shift);
@@ -66,6 +72,15 @@ struct TrainingSet {
     cursor_ += (max_x - min_x) + static_cast<float>(gap);
     files.push_back(name);
     file_points.push_back(static_cast<index_t>(kept.size()));
+  }
+
+  /// Fraction of the labelled points of each class, before subsampling.
+  std::vector<double> class_point_frequencies() const {
+    double total = 0.0;
+    for (const index_t n : point_class_counts) total += static_cast<double>(n);
+    std::vector<double> out;
+    for (const index_t n : point_class_counts) out.push_back(total > 0.0 ? static_cast<double>(n) / total : 0.0);
+    return out;
   }
 
   /// Reads and appends every file (errors name the file).
