@@ -35,6 +35,9 @@ bool ends_with(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
+/// A line for the user beside the results (a label report): stderr, so stdout stays the results.
+void print_note(const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); }
+
 void write_text(const std::string& path, const std::string& text) {
   dvs::AtomicFile f(path);
   f.write(text);
@@ -64,7 +67,8 @@ EvalPair read_eval_pair(const EvalCommand& c, const std::string& pred_path, cons
   if (!truth.has_labels()) dvs::fail(truth_path, "has no labels");
   if (pred.size() != truth.size())
     dvs::fail(pred_path, "has " + std::to_string(pred.size()) + " points, " + truth_path + " " + std::to_string(truth.size()));
-  EvalPair pair{pred_path, truth_path, map != nullptr ? map->apply(truth.labels) : std::move(truth.labels),
+  EvalPair pair{pred_path, truth_path,
+                map != nullptr ? dvs::map_labels_reporting(*map, truth.labels, truth_path, print_note) : std::move(truth.labels),
                 std::move(pred.labels)};
   for (auto v : pair.pred) {
     if (map != nullptr && (v < 0 || v >= map->num_classes()))
@@ -186,7 +190,7 @@ std::vector<double> weights_from_priors(const std::vector<std::string>& files, c
   for (const auto& path : files) {
     const dvs::PointCloud cloud = dvs::read_cloud(path, read);
     if (!cloud.has_labels()) dvs::fail(path, "has no labels to count class frequencies from");
-    const std::vector<std::int32_t> mapped = map.apply(cloud.labels);
+    const std::vector<std::int32_t> mapped = dvs::map_labels_reporting(map, cloud.labels, path, print_note);
     all.insert(all.end(), mapped.begin(), mapped.end());
   }
   const std::vector<double> f = dvs::class_frequencies(all, map.num_classes());

@@ -50,6 +50,85 @@ TEST_CASE("ClassMap: unknown ids are ignored and apply() maps a label vector") {
   for (std::int32_t raw_id = -1; raw_id <= 10; ++raw_id) CHECK(pl.class_of(raw_id) == m.class_of(raw_id));
 }
 
+TEST_CASE("ClassMap: map_labels counts ignored and unknown ids, and the report says so") {
+  const ClassMap m = ClassMap::builtin("oakland3d-5");
+  CHECK(m.source() == "oakland3d-5");
+  // 1200 ground, 1400 facade, 1000 and 1005 listed as ignored, 77 and 5 unknown to the map.
+  const std::vector<std::int32_t> raw{1200, 1200, 77, 1004, 1000, 77, 1000, 1000, 5, 77, 1200, 1400, 1005, 77};
+  const dvs::MappedLabels mapped = m.map_labels(raw);
+  CHECK(mapped.classes == m.apply(raw));
+  CHECK(mapped.classes == std::vector<std::int32_t>{0, 0, -1, 2, -1, -1, -1, -1, -1, -1, 0, 1, -1, -1});
+  const dvs::LabelMapReport& r = mapped.report;
+  CHECK(r.points == 14);
+  CHECK(r.ignored == std::map<std::int32_t, dvs::index_t>{{1000, 3}, {1005, 1}});
+  CHECK(r.unknown == std::map<std::int32_t, dvs::index_t>{{5, 1}, {77, 4}});
+  CHECK(r.ignored_points() == 4);
+  CHECK(r.unknown_points() == 5);
+  CHECK(m.lists(1005));
+  CHECK_FALSE(m.lists(77));
+  // Unknown ids by decreasing count, each on its line; the ignored ones on one line.
+  const std::vector<std::string> want{
+      "a.ply: 4 points with ignored labels (id 1000: 3, id 1005: 1)",
+      "a.ply: 4 points with label 77, not in the class map 'oakland3d-5', ignored",
+      "a.ply: 1 point with label 5, not in the class map 'oakland3d-5', ignored"};
+  CHECK(r.lines("a.ply", m.source()) == want);
+  // Everything mapped: nothing to say.
+  CHECK(m.map_labels(std::vector<std::int32_t>{1200, 1400}).report.lines("b.ply", "x").empty());
+
+  // A map whose ids span more than the lookup table (binary search) counts the same way; a map
+  // built in code has no source.
+  const ClassMap wide({"a", "b"}, {dvs::Colour{1, 2, 3}, dvs::Colour{4, 5, 6}}, {{0, -1}, {3, 0}, {5000000, 1}});
+  const dvs::MappedLabels w = wide.map_labels(std::vector<std::int32_t>{5000000, 0, 4, 4, 3, -7});
+  CHECK(w.classes == std::vector<std::int32_t>{1, -1, -1, -1, 0, -1});
+  CHECK(w.report.ignored == std::map<std::int32_t, dvs::index_t>{{0, 1}});
+  CHECK(w.report.unknown == std::map<std::int32_t, dvs::index_t>{{-7, 1}, {4, 2}});
+  CHECK(w.report.lines("", wide.source()) ==
+        std::vector<std::string>{"1 point with ignored labels (id 0: 1)",
+                                 "2 points with label 4, not in the class map, ignored",
+                                 "1 point with label -7, not in the class map, ignored"});
+
+  // Many unknown ids: the first max_ids by count, then one line for the rest; merge() adds up.
+  dvs::LabelMapReport many;
+  many.unknown = {{1, 5}, {2, 4}, {3, 3}, {4, 2}};
+  dvs::LabelMapReport more;
+  more.unknown = {{4, 7}};
+  more.points = 7;
+  many.merge(more);
+  CHECK(many.points == 7);
+  CHECK(many.lines("", "m", 2) == std::vector<std::string>{"9 points with label 4, not in the class map 'm', ignored",
+                                                          "5 points with label 1, not in the class map 'm', ignored",
+                                                          "7 points with 2 more labels not in the class map 'm', ignored"});
+
+  // map_labels_reporting hands each line to the callback and returns the classes.
+  std::vector<std::string> seen;
+  const auto classes = dvs::map_labels_reporting(m, raw, "a.ply", [&](const std::string& line) { seen.push_back(line); });
+  CHECK(classes == mapped.classes);
+  CHECK(seen == want);
+}
+
+TEST_CASE("ClassMap::resolve: built-in names, files, and errors that list the built-in maps") {
+  using dvs_test::error_message;
+  CHECK(ClassMap::resolve("semantic3d").num_classes() == 8);
+  const std::string list = ClassMap::builtin_list();
+  CHECK(list.find("oakland3d-5, semantickitti") == 0);
+  for (const auto& name : ClassMap::builtin_names()) CHECK(list.find(name) != std::string::npos);
+
+  const std::string unknown = error_message([] { ClassMap::resolve("oakland"); });
+  CHECK(unknown.find("'oakland' is neither a built-in class map (" + list + ") nor a file") != std::string::npos);
+  const std::string missing = error_message([] { ClassMap::resolve("/nonexistent/dir/map.csv"); });
+  CHECK(missing.find("class map file '/nonexistent/dir/map.csv' does not exist (built-in maps: " + list + ")") !=
+        std::string::npos);
+  CHECK(error_message([] { ClassMap::resolve("maps.csv"); }).find("does not exist") != std::string::npos);
+  CHECK(error_message([] { ClassMap::builtin("no-such-map"); }).find("(built-in maps: " + list + ")") != std::string::npos);
+
+  const auto path = std::filesystem::temp_directory_path() / "dvs_test_resolve_map.csv";
+  { std::ofstream(path) << "7,0,road\n8,1,tree\n"; }
+  const ClassMap file = ClassMap::resolve(path.string());
+  CHECK(file.num_classes() == 2);
+  CHECK(file.source() == path.string());  // reports name the file
+  std::filesystem::remove(path);
+}
+
 #ifdef DVS_TEST_HAVE_STREET_CLASS
 TEST_CASE("ClassMap: synthetic_street agrees with the street generator's ids, names and colours") {
   const ClassMap m = ClassMap::builtin("synthetic_street");

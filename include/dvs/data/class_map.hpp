@@ -13,13 +13,20 @@
 /// The header may also name the columns `fine_id`/`id`/`raw` and `class`/`train_id`/`class_name`
 /// (the form of oakland3d/classmap-5.csv); columns are then found by name, and a missing colour
 /// gets the built-in palette. Every class index 0..Nc-1 must occur, with one name (and one colour).
+///
+/// map_labels() maps a cloud's labels and counts what it left out (a LabelMapReport): points whose
+/// id the map lists as ignored, and, per id, points whose id the map does not know at all. The
+/// latter usually mean a wrong map or label field, so the tools print them instead of dropping
+/// those points silently.
 #include <algorithm>
 #include <array>
 #include <cctype>
 #include <charconv>
 #include <cstdint>
+#include <filesystem>
 #include <fstream>
 #include <initializer_list>
+#include <map>
 #include <span>
 #include <sstream>
 #include <string>
@@ -34,6 +41,74 @@
 namespace dvs {
 
 using Colour = std::array<std::uint8_t, 3>;
+
+/// What mapping raw labels through a ClassMap left without a class, raw id by raw id.
+struct LabelMapReport {
+  index_t points = 0;                       ///< labels mapped
+  std::map<std::int32_t, index_t> ignored;  ///< ids the map lists with class -1 -> their points
+  std::map<std::int32_t, index_t> unknown;  ///< ids the map does not list -> their points
+
+  index_t ignored_points() const { return sum(ignored); }
+  index_t unknown_points() const { return sum(unknown); }
+
+  /// Adds another cloud's counts (e.g. all training files together).
+  void merge(const LabelMapReport& other) {
+    points += other.points;
+    for (const auto& [id, n] : other.ignored) ignored[id] += n;
+    for (const auto& [id, n] : other.unknown) unknown[id] += n;
+  }
+
+  /// The report as lines for a log, each prefixed "`file`: " when `file` is not empty:
+  ///     120 points with ignored labels (id 0: 100, id 1005: 20)
+  ///     3 points with label 77, not in the class map 'oakland3d-5', ignored
+  /// One line for the ignored ids (intended: the map lists them), one per unknown id, the most
+  /// frequent first; after `max_ids` unknown ids one line sums the rest. No line when all mapped.
+  std::vector<std::string> lines(std::string_view file, std::string_view map_name, std::size_t max_ids = 20) const {
+    const std::string prefix = file.empty() ? std::string() : std::string(file) + ": ";
+    const std::string map = map_name.empty() ? std::string("the class map") : "the class map '" + std::string(map_name) + "'";
+    std::vector<std::string> out;
+    if (!ignored.empty()) {
+      std::string ids;
+      std::size_t shown = 0;
+      for (const auto& [id, n] : ignored) {
+        if (shown++ == max_ids) {
+          ids += ", ...";
+          break;
+        }
+        ids += (ids.empty() ? "id " : ", id ") + std::to_string(id) + ": " + std::to_string(n);
+      }
+      out.push_back(prefix + count(ignored_points()) + " with ignored labels (" + ids + ")");
+    }
+    std::vector<std::pair<std::int32_t, index_t>> by_count(unknown.begin(), unknown.end());
+    std::stable_sort(by_count.begin(), by_count.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
+    index_t rest_points = 0;
+    for (std::size_t k = 0; k < by_count.size(); ++k) {
+      if (k < max_ids)
+        out.push_back(prefix + count(by_count[k].second) + " with label " +
+                      std::to_string(by_count[k].first) + ", not in " + map + ", ignored");
+      else
+        rest_points += by_count[k].second;
+    }
+    if (by_count.size() > max_ids)
+      out.push_back(prefix + count(rest_points) + " with " + std::to_string(by_count.size() - max_ids) +
+                    " more labels not in " + map + ", ignored");
+    return out;
+  }
+
+ private:
+  static std::string count(index_t n) { return std::to_string(n) + (n == 1 ? " point" : " points"); }
+  static index_t sum(const std::map<std::int32_t, index_t>& counts) {
+    index_t total = 0;
+    for (const auto& [id, n] : counts) total += n;
+    return total;
+  }
+};
+
+/// Class indices of raw labels (-1 ignored) and what was left without a class.
+struct MappedLabels {
+  std::vector<std::int32_t> classes;
+  LabelMapReport report;
+};
 
 class ClassMap {
  public:
@@ -57,8 +132,20 @@ class ClassMap {
     return {"oakland3d-5", "semantickitti", "scannet20", "semantic3d", "paris_lille3d", "s3dis", "synthetic_street"};
   }
 
+  /// builtin_names() as one line, "oakland3d-5, semantickitti, ...", for messages.
+  static std::string builtin_list() {
+    std::string known;
+    for (const auto& n : builtin_names()) known += (known.empty() ? "" : ", ") + n;
+    return known;
+  }
+
   /// A built-in map by name (see builtin_names(); docs/data.md lists every id of each).
-  static ClassMap builtin(std::string_view name);
+  /// An unknown name is an error that lists the built-in ones.
+  static ClassMap builtin(std::string_view name) {
+    ClassMap map = make_builtin(name);
+    map.source_ = std::string(name);
+    return map;
+  }
 
   /// Reads a CSV class map; errors name the file and line.
   static ClassMap load(const std::string& path) {
@@ -67,6 +154,19 @@ class ClassMap {
     std::ostringstream text;
     text << in.rdbuf();
     return parse(text.str(), path);
+  }
+
+  /// What a `--class-map` option names: a built-in map (builtin_names()) or a CSV file. Neither is
+  /// an error that lists the built-in names; one that looks like a path (holds '/' or '.') is
+  /// reported as a missing file.
+  static ClassMap resolve(const std::string& name_or_path) {
+    for (const auto& n : builtin_names())
+      if (n == name_or_path) return builtin(n);
+    std::error_code ec;
+    if (std::filesystem::exists(name_or_path, ec)) return load(name_or_path);
+    if (name_or_path.find_first_of("/\\.") != std::string::npos)
+      fail("ClassMap", "class map file '" + name_or_path + "' does not exist (built-in maps: " + builtin_list() + ")");
+    fail("ClassMap", "'" + name_or_path + "' is neither a built-in class map (" + builtin_list() + ") nor a file");
   }
 
   /// Parses CSV text; `source` names it in error messages ("source:line: ...").
@@ -97,15 +197,13 @@ class ClassMap {
   }
 
   index_t num_classes() const { return static_cast<index_t>(names_.size()); }
-  /// Training class of a raw id, -1 when ignored.
-  std::int32_t class_of(std::int64_t raw_id) const {
-    if (raw_id >= lut_base_ && raw_id - lut_base_ < static_cast<std::int64_t>(lut_.size()))
-      return lut_[static_cast<std::size_t>(raw_id - lut_base_)];
-    if (!lut_.empty()) return -1;  // the table spans every listed id
-    const auto it = std::lower_bound(entries_.begin(), entries_.end(), raw_id,
-                                     [](const Entry& e, std::int64_t id) { return e.raw_id < id; });
-    return (it != entries_.end() && it->raw_id == raw_id) ? it->class_index : -1;
-  }
+  /// Training class of a raw id, -1 when ignored (listed with class -1 or not listed).
+  std::int32_t class_of(std::int64_t raw_id) const { return std::max(lookup(raw_id), std::int32_t{-1}); }
+  /// Whether the map lists this raw id (with a class or as ignored).
+  bool lists(std::int64_t raw_id) const { return lookup(raw_id) != unlisted; }
+  /// Where the map came from: the built-in name, the CSV file or parse()'s source; empty for a
+  /// map built in code. Messages quote it.
+  const std::string& source() const { return source_; }
   const std::string& name(index_t c) const { return names_.at(static_cast<std::size_t>(c)); }
   Colour colour(index_t c) const { return colours_.at(static_cast<std::size_t>(c)); }
   /// Index of the class with this name, -1 when none.
@@ -125,6 +223,33 @@ class ClassMap {
     return out;
   }
 
+  /// apply() and a count, per raw id, of the labels left without a class (listed as ignored or
+  /// not listed at all).
+  MappedLabels map_labels(std::span<const std::int32_t> labels) const {
+    MappedLabels out;
+    out.classes.resize(labels.size());
+    out.report.points = static_cast<index_t>(labels.size());
+    // Runs of one id are common (files are often written class by class): count a run at once.
+    std::int32_t run_id = 0, run_value = 0;
+    index_t run_length = 0;
+    const auto end_run = [&] {
+      if (run_length == 0 || run_value >= 0) return;
+      (run_value == unlisted ? out.report.unknown : out.report.ignored)[run_id] += run_length;
+    };
+    for (std::size_t i = 0; i < labels.size(); ++i) {
+      if (run_length == 0 || labels[i] != run_id) {
+        end_run();
+        run_id = labels[i];
+        run_value = lookup(run_id);
+        run_length = 0;
+      }
+      ++run_length;
+      out.classes[i] = std::max(run_value, std::int32_t{-1});
+    }
+    end_run();
+    return out;
+  }
+
   /// A distinct, readable colour for class c of a map without colours.
   static Colour palette(index_t c) {
     static constexpr std::array<Colour, 20> colours{{{31, 119, 180}, {255, 127, 14}, {44, 160, 44},  {214, 39, 40},
@@ -136,6 +261,19 @@ class ClassMap {
   }
 
  private:
+  static ClassMap make_builtin(std::string_view name);
+
+  static constexpr std::int32_t unlisted = -2;  // lookup() of an id the map does not list
+
+  std::int32_t lookup(std::int64_t raw_id) const {
+    if (raw_id >= lut_base_ && raw_id - lut_base_ < static_cast<std::int64_t>(lut_.size()))
+      return lut_[static_cast<std::size_t>(raw_id - lut_base_)];
+    if (!lut_.empty()) return unlisted;  // the table spans every listed id
+    const auto it = std::lower_bound(entries_.begin(), entries_.end(), raw_id,
+                                     [](const Entry& e, std::int64_t id) { return e.raw_id < id; });
+    return (it != entries_.end() && it->raw_id == raw_id) ? it->class_index : unlisted;
+  }
+
   void finish(std::string_view where) {
     const auto nc = static_cast<std::int32_t>(names_.size());
     if (colours_.size() != names_.size())
@@ -159,7 +297,7 @@ class ClassMap {
       const std::int64_t span = static_cast<std::int64_t>(entries_.back().raw_id) - entries_.front().raw_id + 1;
       if (span <= (std::int64_t{1} << 20)) {
         lut_base_ = entries_.front().raw_id;
-        lut_.assign(static_cast<std::size_t>(span), -1);
+        lut_.assign(static_cast<std::size_t>(span), unlisted);
         for (const auto& e : entries_) lut_[static_cast<std::size_t>(e.raw_id - lut_base_)] = e.class_index;
       }
     }
@@ -170,7 +308,18 @@ class ClassMap {
   std::vector<Entry> entries_;
   std::vector<std::int32_t> lut_;
   std::int64_t lut_base_ = 0;
+  std::string source_;
 };
+
+/// map.map_labels(labels), handing each line of its report (prefixed "`file`: ") to `on_line`:
+/// the one call for a tool that maps a file's labels and logs what stayed without a class.
+template <class OnLine>
+std::vector<std::int32_t> map_labels_reporting(const ClassMap& map, std::span<const std::int32_t> labels,
+                                               std::string_view file, OnLine&& on_line) {
+  MappedLabels mapped = map.map_labels(labels);
+  for (const auto& line : mapped.report.lines(file, map.source())) on_line(line);
+  return std::move(mapped.classes);
+}
 
 namespace detail {
 
@@ -302,7 +451,9 @@ inline ClassMap ClassMap::parse(std::string_view text, std::string_view source) 
                                             " never occurs");
     if (!has_colour[c]) colours[c] = palette(static_cast<index_t>(c));
   }
-  return ClassMap(std::move(names), std::move(colours), std::move(entries));
+  ClassMap map(std::move(names), std::move(colours), std::move(entries));
+  map.source_ = std::string(source);
+  return map;
 }
 
 namespace detail {
@@ -335,7 +486,7 @@ inline ClassMap street_map() {
 
 }  // namespace detail
 
-inline ClassMap ClassMap::builtin(std::string_view name) {
+inline ClassMap ClassMap::make_builtin(std::string_view name) {
   if (name == "oakland3d-5") {
     // The 5-class protocol of Munoz et al. 2009, id for id as in oakland3d/classmap-5.csv.
     return detail::make_class_map(
@@ -410,9 +561,7 @@ inline ClassMap ClassMap::builtin(std::string_view name) {
     // The procedural street generator's ids: 0 unlabelled (ignored), 1..9 the street classes.
     return detail::street_map();
   }
-  std::string known;
-  for (const auto& n : builtin_names()) known += (known.empty() ? "" : ", ") + n;
-  fail("ClassMap::builtin", "no built-in class map '" + std::string(name) + "' (known: " + known + ")");
+  fail("ClassMap::builtin", "no built-in class map '" + std::string(name) + "' (built-in maps: " + builtin_list() + ")");
 }
 
 }  // namespace dvs

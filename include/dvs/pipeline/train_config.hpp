@@ -183,12 +183,9 @@ inline nlohmann::json read_json_file(const std::string& path) {
   }
 }
 
-/// The class map a config names: a built-in name (ClassMap::builtin_names()) or a CSV file.
-inline ClassMap resolve_class_map(const std::string& name_or_path) {
-  for (const auto& n : ClassMap::builtin_names())
-    if (n == name_or_path) return ClassMap::builtin(n);
-  return ClassMap::load(name_or_path);
-}
+/// The class map a config names: a built-in name (ClassMap::builtin_names()) or a CSV file
+/// (ClassMap::resolve: neither is an error listing the built-in names).
+inline ClassMap resolve_class_map(const std::string& name_or_path) { return ClassMap::resolve(name_or_path); }
 
 /// Updates `c` from a JSON config file.
 inline void update_from_json_file(TrainConfig& c, const std::string& path) {

@@ -227,12 +227,12 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
   read_options.label_field = config.label_field;
   read_options.columns = config.columns;
   message("reading " + std::to_string(config.train_files.size()) + " training file(s)");
-  const TrainingSet set = TrainingSet::load(config.train_files, map, read_options, config.subsample_cell);
+  const TrainingSet set = TrainingSet::load(config.train_files, map, read_options, config.subsample_cell, message);
   std::vector<ValidationCloud> validation;
   for (const auto& path : config.val_files) {
     ValidationCloud v{path, read_cloud(path, read_options), {}};
     if (!v.cloud.has_labels()) fail(path, "has no labels to validate against");
-    v.truth = map.apply(v.cloud.labels);
+    v.truth = map_labels_reporting(map, v.cloud.labels, path, message);
     validation.push_back(std::move(v));
   }
 

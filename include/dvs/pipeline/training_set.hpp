@@ -7,8 +7,12 @@
 /// `gap` metres between files. One SpatialIndex, one Voxelizer and one ClassBalancedSampler
 /// then serve all files at once (a batch may mix files), and no grid ever sees two files as
 /// long as the gap exceeds the gathered cube (a few metres; the default gap is 100 m).
+///
+/// Each file's LabelMapReport (over all its points, before subsampling) is kept, and load() hands
+/// its lines to a message callback: a label the map does not know is reported, never dropped silently.
 #include <algorithm>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -27,6 +31,7 @@ struct TrainingSet {
   std::vector<std::string> files;
   std::vector<index_t> file_points;    ///< kept points per file
   std::vector<index_t> class_counts;   ///< kept points per class over all files
+  std::vector<LabelMapReport> label_reports;  ///< per file: its points left without a class, by raw id
 
   index_t size() const { return static_cast<index_t>(classes.size()); }
 
@@ -52,6 +57,7 @@ struct TrainingSet {
       max_x = first ? x : std::max(max_x, x);
       first = false;
     }
+    MappedLabels mapped = map.map_labels(local.labels);
     const float shift = cursor_ - min_x;
     if (class_counts.empty()) class_counts.assign(static_cast<std::size_t>(map.num_classes()), 0);
     for (const index_t i : kept) {
@@ -59,20 +65,26 @@ struct TrainingSet {
       positions.push_back(p[0] + shift);
       positions.push_back(p[1]);
       positions.push_back(p[2]);
-      const std::int32_t c = map.class_of(local.labels[static_cast<std::size_t>(i)]);
+      const std::int32_t c = mapped.classes[static_cast<std::size_t>(i)];
       classes.push_back(c);
       if (c >= 0) ++class_counts[static_cast<std::size_t>(c)];
     }
     cursor_ += (max_x - min_x) + static_cast<float>(gap);
     files.push_back(name);
     file_points.push_back(static_cast<index_t>(kept.size()));
+    label_reports.push_back(std::move(mapped.report));
   }
 
-  /// Reads and appends every file (errors name the file).
+  /// Reads and appends every file (errors name the file); each file's label report lines
+  /// (LabelMapReport::lines, prefixed by the file) go to `on_message` when given.
   static TrainingSet load(const std::vector<std::string>& paths, const ClassMap& map, const ReadOptions& options,
-                          double subsample_cell) {
+                          double subsample_cell, const std::function<void(const std::string&)>& on_message = {}) {
     TrainingSet set;
-    for (const auto& path : paths) set.add(read_cloud(path, options), path, map, subsample_cell);
+    for (const auto& path : paths) {
+      set.add(read_cloud(path, options), path, map, subsample_cell);
+      if (on_message)
+        for (const auto& line : set.label_reports.back().lines(path, map.source())) on_message(line);
+    }
     if (set.size() == 0) fail("TrainingSet", "no training point");
     return set;
   }
