@@ -398,6 +398,49 @@ TEST_CASE("dvs smooth fixes an isolated label and keeps every other field") {
   CHECK_FALSE(fs::exists(at("grid_bad.csv")));
 }
 
+TEST_CASE("labels the class map does not know are reported by dvs eval and dvs train, never dropped silently") {
+  // 40 points of ground (id 1) and building (2), 10 of id 0 (listed as ignored), 7 of id 77 and
+  // 3 of id 12, which synthetic_street does not list; 0.3 m apart, so subsampling keeps them all.
+  std::vector<std::string> truth, pred;
+  const auto add = [&](int id, int n) {
+    for (int k = 0; k < n; ++k) {
+      const int i = static_cast<int>(truth.size());
+      const std::string xyz = std::to_string(0.3 * (i % 8)) + "," + std::to_string(0.3 * (i / 8)) + ",0,";
+      truth.push_back(xyz + std::to_string(id));
+      pred.push_back(xyz + "0");
+    }
+  };
+  add(1, 20);
+  add(0, 10);
+  add(77, 7);
+  add(2, 20);
+  add(12, 3);
+  write_rows("odd_truth.csv", "label", truth);
+  write_rows("odd_pred.csv", "class", pred);
+  const std::string ignored = "odd_truth.csv: 10 points with ignored labels (id 0: 10)\n";
+  const std::string unknown = "odd_truth.csv: 7 points with label 77, not in the class map 'synthetic_street', ignored\n"
+                              "odd_truth.csv: 3 points with label 12, not in the class map 'synthetic_street', ignored\n";
+  const Result e = dvs("eval --pred odd_pred.csv --truth odd_truth.csv --class-map synthetic_street");
+  REQUIRE_MESSAGE(e.status == 0, e.err);
+  CHECK(e.err == ignored + unknown);  // stderr; stdout keeps the table alone
+  CHECK_FALSE(contains(e.out, "not in the class map"));
+
+  const Result t = dvs("train --model voxnet --class-map synthetic_street --train odd_truth.csv --val odd_truth.csv "
+                       "--out odd_run --epochs 1 --points-per-class 4 --batch-size 8 --seed 4 --threads 1");
+  REQUIRE_MESSAGE(t.status == 0, t.err);
+  // Once for the training file, once for the same file as validation.
+  const std::string both = ignored + unknown;
+  const auto first = t.err.find(both);
+  REQUIRE_MESSAGE(first != std::string::npos, t.err);
+  CHECK_MESSAGE(t.err.find(both, first + both.size()) != std::string::npos, t.err);
+
+  // A --class-map that names nothing: the built-in names, or that the file does not exist.
+  check_one_line_failure(dvs("eval --pred odd_pred.csv --truth odd_truth.csv --class-map oakland"),
+                         "'oakland' is neither a built-in class map (oakland3d-5, semantickitti,");
+  check_one_line_failure(dvs("eval --pred odd_pred.csv --truth odd_truth.csv --class-map maps/oakland.csv"),
+                         "class map file 'maps/oakland.csv' does not exist (built-in maps: oakland3d-5,");
+}
+
 TEST_CASE("bad arguments and bad files: one line naming the problem, exit 1, no output left") {
   prepare();
   check_one_line_failure(dvs("classify --model missing.safetensors val.ply -o out1.ply"), "missing.safetensors");

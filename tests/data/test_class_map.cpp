@@ -203,7 +203,18 @@ TEST_CASE("ClassMap: file errors name the file, the line and what was expected")
   CHECK(error_message(parse("raw_id,class_index,name\n1,0,a\n1,0,a\n")).find("m.csv:3: raw id 1 already listed on line 2") !=
         std::string::npos);
   CHECK(error_message(parse("1,0,a\n2,1,b\n3,0,c\n")).find("m.csv:3: class 0 is named 'c'") != std::string::npos);
-  CHECK(error_message(parse("1,0,a\n2,2,c\n")).find("class 1 never occurs") != std::string::npos);
+  CHECK(error_message(parse("1,0,a\n2,2,c\n3,0,a\n"))
+            .find("m.csv:2: class 1 never occurs, but this line uses class 2 (class indices must run 0..Nc-1") !=
+        std::string::npos);
+  CHECK(error_message(parse("raw_id,class_index,name,r,g\n1,0,a,1,2\n")).find("m.csv:1: header names some but not all") !=
+        std::string::npos);
+  CHECK(error_message(parse("1,0,a,1,2\n")).find("m.csv:1: expected a colour component in 0..255, got ''") !=
+        std::string::npos);
+  // A file without a single class is refused, naming the file (an empty or all-ignored map
+  // would train nothing and score nothing).
+  CHECK(error_message(parse("")).find("m.csv: lists no raw id with a class") == 0);
+  CHECK(error_message(parse("# only comments\nraw_id,class_index,name\n0,-1,ignore\n")).find("m.csv: lists no raw id with a class") ==
+        0);
   CHECK(error_message(parse("1,0,a,300,0,0\n")).find("m.csv:1: expected a colour component") != std::string::npos);
   CHECK(error_message(parse("1,0,a\nx1,0,a\n")).find("m.csv:2: expected an integer raw id") != std::string::npos);
   CHECK(error_message(parse("1,-2,a\n")).find("m.csv:1: expected a class index") != std::string::npos);

@@ -91,7 +91,7 @@ struct LabelMapReport {
     }
     if (by_count.size() > max_ids)
       out.push_back(prefix + count(rest_points) + " with " + std::to_string(by_count.size() - max_ids) +
-                    " more labels not in " + map + ", ignored");
+                    (by_count.size() - max_ids == 1 ? " more label" : " more labels") + " not in " + map + ", ignored");
     return out;
   }
 
@@ -445,10 +445,12 @@ inline ClassMap ClassMap::parse(std::string_view text, std::string_view source) 
       has_colour[c] = true;
     }
   }
+  if (names.empty()) fail(source, "lists no raw id with a class (expected lines raw_id,class_index,name[,r,g,b])");
   for (std::size_t c = 0; c < names.size(); ++c) {
-    if (names[c].empty())
-      fail_at_line(source, line_number, "class indices must run 0..Nc-1 without gaps; class " + std::to_string(c) +
-                                            " never occurs");
+    if (names[c].empty())  // name the line of the highest class, the one that implies the gap
+      fail_at_line(source, first_line.back(), "class " + std::to_string(c) + " never occurs, but this line uses class " +
+                                                  std::to_string(names.size() - 1) +
+                                                  " (class indices must run 0..Nc-1 without gaps)");
     if (!has_colour[c]) colours[c] = palette(static_cast<index_t>(c));
   }
   ClassMap map(std::move(names), std::move(colours), std::move(entries));
