@@ -235,3 +235,135 @@ TEST_CASE("ply: the blocked column decoder matches the record-by-record walker")
     dvs::test::check_same_cloud(cloud, b);
   }
 }
+
+namespace {
+
+/// The `property ...` lines of a PLY header, in order.
+std::vector<std::string> property_lines(const std::string& raw) {
+  std::vector<std::string> out;
+  const std::string header = raw.substr(0, raw.find("end_header\n"));
+  for (std::size_t pos = 0; (pos = header.find("property ", pos)) != std::string::npos;) {
+    const auto end = header.find('\n', pos);
+    out.push_back(header.substr(pos, end - pos));
+    pos = end;
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("ply: colours are written as uchar, the class as the narrowest integer, confidence as float") {
+  dvs::test::TempDir dir;
+  dvs::PointCloud c;
+  for (int i = 0; i < 5; ++i) c.push_back(i, 2.0 * i, 0.5);
+  c.set_attribute("red", {255, 0, 10, 0, 128});
+  c.set_attribute("green", {0, 255, 20, 0, 128});
+  c.set_attribute("blue", {0, 0, 30, 255, 128});
+  c.set_attribute("confidence", {0.5f, 0.25f, 1.0f, 0.125f, 0.75f});
+  c.labels = {0, 1, 2, 3, 7};
+  const std::vector<std::string> expect{"property float x",      "property float y",         "property float z",
+                                        "property uchar red",    "property uchar green",     "property uchar blue",
+                                        "property float confidence", "property uchar class"};
+  for (auto enc : {dvs::PlyEncoding::binary_little_endian, dvs::PlyEncoding::binary_big_endian, dvs::PlyEncoding::ascii}) {
+    CAPTURE(static_cast<int>(enc));
+    dvs::PlyWriteOptions o;
+    o.encoding = enc;
+    dvs::write_ply(dir.file("c.ply"), c, o);
+    const std::string raw = dvs::test::read_bytes(dir.file("c.ply"));
+    CHECK(property_lines(raw) == expect);
+    if (enc == dvs::PlyEncoding::ascii) {
+      CHECK(raw.find("end_header\n0 0 0.5 255 0 0 0.5 0\n1 2 0.5 0 255 0 0.25 1\n") != std::string::npos);
+    } else {
+      CHECK(raw.size() - (raw.find("end_header\n") + 11) == 5 * (3 * 4 + 3 + 4 + 1));
+    }
+    const auto back = dvs::read_ply(dir.file("c.ply"));
+    dvs::test::check_same_cloud(c, back);
+    CHECK(back.find_attribute("red")->stored == dvs::ScalarType::uint8);
+    CHECK(back.find_attribute("confidence")->stored == dvs::ScalarType::float32);
+  }
+  // Labels beyond a byte take ushort, negative ones int.
+  c.labels = {0, 1, 2, 3, 1000};
+  dvs::write_ply(dir.file("u.ply"), c);
+  CHECK(property_lines(dvs::test::read_bytes(dir.file("u.ply"))).back() == "property ushort class");
+  c.labels = {0, 1, 2, 3, -1};
+  dvs::write_ply(dir.file("i.ply"), c);
+  CHECK(property_lines(dvs::test::read_bytes(dir.file("i.ply"))).back() == "property int class");
+  dvs::test::check_same_cloud(c, dvs::read_ply(dir.file("i.ply")));
+}
+
+TEST_CASE("ply: 16-bit colours stay ushort, fractional ones float, old float-colour files are read and upgraded") {
+  dvs::test::TempDir dir;
+  dvs::PointCloud c;
+  c.push_back(0, 0, 0);
+  c.push_back(1, 1, 1);
+  c.set_attribute("red", {65535, 256});
+  c.set_attribute("green", {0.5f, 1.0f});
+  c.set_attribute("blue", {0, 255});
+  dvs::write_ply(dir.file("c.ply"), c);
+  const auto props = property_lines(dvs::test::read_bytes(dir.file("c.ply")));
+  CHECK(props[3] == "property ushort red");
+  CHECK(props[4] == "property float green");
+  CHECK(props[5] == "property uchar blue");
+  dvs::test::check_same_cloud(c, dvs::read_ply(dir.file("c.ply")));
+
+  // A file written before colours were uchar: float red/green/blue 0-255 and a float class.
+  const std::string old = "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n"
+                          "property float red\nproperty float green\nproperty float blue\nproperty float class\nend_header\n"
+                          "0 0 0 255 128 0 3\n1 1 1 0 0 255 5\n";
+  const auto read = parse(old);
+  CHECK(read.find_attribute("red")->values == std::vector<float>{255, 0});
+  CHECK(read.find_attribute("green")->stored == dvs::ScalarType::float32);
+  CHECK(read.labels == std::vector<std::int32_t>{3, 5});
+  dvs::write_ply(dir.file("new.ply"), read);
+  const auto upgraded = property_lines(dvs::test::read_bytes(dir.file("new.ply")));
+  CHECK(upgraded == std::vector<std::string>{"property float x", "property float y", "property float z", "property uchar red",
+                                             "property uchar green", "property uchar blue", "property uchar class"});
+  dvs::test::check_same_cloud(read, dvs::read_ply(dir.file("new.ply")));
+}
+
+TEST_CASE("ply: other properties keep the integer type they were read with while their values fit it") {
+  dvs::test::TempDir dir;
+  const std::string image = "ply\nformat ascii 1.0\nelement vertex 2\nproperty double x\nproperty double y\nproperty double z\n"
+                            "property char flag\nproperty ushort intensity\nproperty uint point_id\nproperty short dx\n"
+                            "property double time\nproperty float curvature\nproperty int label\nend_header\n"
+                            "0 0 0 -7 65535 16777216 -300 0.5 0.25 2\n1 1 1 100 0 7 300 1e9 -1 70000\n";
+  auto cloud = parse(image);
+  REQUIRE(cloud.attributes.size() == 6);
+  for (auto enc : {dvs::PlyEncoding::binary_big_endian, dvs::PlyEncoding::ascii}) {
+    dvs::PlyWriteOptions o;
+    o.encoding = enc;
+    o.label_field = "label";
+    dvs::write_ply(dir.file("t.ply"), cloud, o);
+    CHECK(property_lines(dvs::test::read_bytes(dir.file("t.ply"))) ==
+          std::vector<std::string>{"property float x", "property float y", "property float z", "property char flag",
+                                   "property ushort intensity", "property uint point_id", "property short dx",
+                                   "property double time", "property float curvature", "property int label"});
+    dvs::test::check_same_cloud(cloud, dvs::read_ply(dir.file("t.ply")));
+  }
+  // A value that no longer fits the remembered type (or is no longer whole) falls back to float.
+  cloud.find_attribute("flag")->values = {-7, 200};
+  cloud.find_attribute("intensity")->values = {1.5f, 2};
+  dvs::write_ply(dir.file("f.ply"), cloud);
+  const auto props = property_lines(dvs::test::read_bytes(dir.file("f.ply")));
+  CHECK(props[3] == "property float flag");
+  CHECK(props[4] == "property float intensity");
+  dvs::test::check_same_cloud(cloud, dvs::read_ply(dir.file("f.ply")));
+}
+
+TEST_CASE("ply: scalar_prefix names the label and attributes the CloudCompare way, colours and x y z as they are") {
+  dvs::test::TempDir dir;
+  dvs::PointCloud c;
+  c.push_back(0, 0, 0);
+  c.set_attribute("red", {1});
+  c.set_attribute("confidence", {0.5f});
+  c.labels = {2};
+  dvs::PlyWriteOptions o;
+  o.scalar_prefix = "scalar_";
+  dvs::write_ply(dir.file("p.ply"), c, o);
+  CHECK(property_lines(dvs::test::read_bytes(dir.file("p.ply"))) ==
+        std::vector<std::string>{"property float x", "property float y", "property float z", "property uchar red",
+                                 "property float scalar_confidence", "property uchar scalar_class"});
+  const auto back = dvs::read_ply(dir.file("p.ply"));  // scalar_class is one of the default label names
+  CHECK(back.labels == std::vector<std::int32_t>{2});
+  REQUIRE(back.find_attribute("scalar_confidence") != nullptr);
+}

@@ -5,7 +5,8 @@
 /// Coordinates are kept as the doubles the file gave, so writing restores them exactly (UTM
 /// coordinates lose centimetres in float). Float maths (neighbourhoods, voxelization) runs on
 /// coordinates relative to `offset`, a per-cloud origin chosen once (see choose_offset()).
-/// Named float attributes hold intensity, red/green/blue or any other per-point scalar.
+/// Named float attributes hold intensity, red/green/blue or any other per-point scalar; each
+/// remembers the type its file stored it in, so a writer can store it the same way.
 /// Labels are the dataset's raw integer ids (a ClassMap turns them into training classes);
 /// an empty label vector means the cloud is unlabelled.
 #include <array>
@@ -21,9 +22,15 @@
 
 namespace dvs {
 
+/// Scalar types of file fields (PLY's eight).
+enum class ScalarType : std::uint8_t { int8, uint8, int16, uint16, int32, uint32, float32, float64 };
+
 struct Attribute {
   std::string name;
   std::vector<float> values;
+  /// The type the values had in the file they came from (float32 for columns made in memory).
+  /// A hint for writers: write_ply keeps an integer type while the values still fit it.
+  ScalarType stored = ScalarType::float32;
 };
 
 class PointCloud {

@@ -14,8 +14,15 @@
 /// non-integral labels are dvs::errors naming the file and the line (header, ascii) or byte.
 ///
 /// Writing: one `vertex` element; x, y, z as float when every coordinate survives the round trip
-/// through float exactly, else as double; attributes as float; labels as `int` named
-/// PlyWriteOptions::label_field ("class"). Binary little endian unless told otherwise.
+/// through float exactly, else as double. Attributes: `red`, `green`, `blue` (and `alpha`) as
+/// uchar when every value is a whole number 0-255, which is what viewers (CloudCompare, Open3D,
+/// MeshLab, PDAL) read as colour; 16-bit colours (whole numbers up to 65535, from a LAS file or a
+/// ushort PLY) stay ushort, unscaled, so nothing is lost; fractional colours stay float. Other
+/// attributes keep the integer type they were read with (Attribute::stored) while every value
+/// still fits it, else float (double where the file had double). Labels as the narrowest of
+/// uchar, ushort and int that holds them, named PlyWriteOptions::label_field ("class").
+/// PlyWriteOptions::scalar_prefix goes before every name but x, y, z and the colours.
+/// Binary little endian unless told otherwise.
 #include <algorithm>
 #include <array>
 #include <charconv>
@@ -50,14 +57,18 @@ struct PlyReadOptions {
 /// How to write a PLY file.
 struct PlyWriteOptions {
   PlyEncoding encoding = PlyEncoding::binary_little_endian;
-  /// Name of the int label property.
+  /// Name of the integer label property.
   std::string label_field = "class";
+  /// Put before the names of the label and the attributes other than colours; "scalar_" makes
+  /// CloudCompare's command-line mode (which loads only `scalar_*` and `intensity` properties
+  /// without asking) load them as scalar fields, named without the prefix.
+  std::string scalar_prefix;
   /// Extra `comment` lines for the header.
   std::vector<std::string> comments;
 };
 
-/// PLY scalar types.
-enum class PlyType : std::uint8_t { int8, uint8, int16, uint16, int32, uint32, float32, float64 };
+/// PLY scalar types (the order of ScalarType, which attributes remember).
+using PlyType = ScalarType;
 
 /// Bytes of a PLY scalar type.
 constexpr std::size_t ply_type_size(PlyType t) {
@@ -352,6 +363,7 @@ inline PointCloud parse_ply(std::span<const std::byte> data, std::string_view na
   if (label < 0 && !options.label_field.empty())
     fail_at_line(name, header.lines, "no vertex property named '" + options.label_field + "' for the labels");
   std::vector<std::string> attribute_names;
+  std::vector<PlyType> attribute_types;
   for (std::size_t i = 0; i < points.properties.size(); ++i) {
     const auto& p = points.properties[i];
     if (p.is_list) continue;
@@ -362,6 +374,7 @@ inline PointCloud parse_ply(std::span<const std::byte> data, std::string_view na
     } else {
       targets[i] = {PlyTarget::attribute, static_cast<int>(attribute_names.size())};
       attribute_names.push_back(p.name);
+      attribute_types.push_back(p.type);
     }
   }
 
@@ -378,7 +391,8 @@ inline PointCloud parse_ply(std::span<const std::byte> data, std::string_view na
       cloud.labels.resize(n);
       sink.labels = cloud.labels.data();
     }
-    for (auto& a : attribute_names) cloud.attributes.push_back({a, std::vector<float>(n)});
+    for (std::size_t a = 0; a < attribute_names.size(); ++a)
+      cloud.attributes.push_back({attribute_names[a], std::vector<float>(n), attribute_types[a]});
     for (auto& a : cloud.attributes) sink.attributes.push_back(a.values.data());
   };
 
@@ -513,15 +527,79 @@ inline void check_ply_name(const std::string& path, const std::string& n) {
   if (n.empty() || n.find_first_of(" \t\r\n") != std::string::npos)
     fail("write_ply", path + ": property name '" + n + "' is empty or contains blanks");
 }
+inline bool is_colour_channel(std::string_view n) { return n == "red" || n == "green" || n == "blue" || n == "alpha"; }
+
+/// Whether every value is a whole number in [low, high].
+template <class T>
+bool whole_within(std::span<const T> values, double low, double high) {
+  for (const T v : values) {
+    const auto d = static_cast<double>(v);
+    if (!(d >= low && d <= high) || d != std::trunc(d)) return false;
+  }
+  return true;
+}
+
+/// The PLY type write_ply gives an attribute: colour channels uchar (0-255) or ushort (16-bit
+/// values kept), an integer type the reader remembered while the values still fit it, else float
+/// (double where the file had double).
+inline PlyType ply_attribute_type(const Attribute& a) {
+  const std::span<const float> v = a.values;
+  if (is_colour_channel(a.name)) {
+    if (whole_within(v, 0.0, 255.0)) return PlyType::uint8;
+    if (whole_within(v, 0.0, 65535.0)) return PlyType::uint16;
+    return PlyType::float32;
+  }
+  if (a.stored == PlyType::float32 || a.stored == PlyType::float64) return a.stored;
+  const bool fits = visit_ply_type(a.stored, [&](auto tag) {
+    using T = decltype(tag);
+    return whole_within(v, static_cast<double>(std::numeric_limits<T>::lowest()), static_cast<double>(std::numeric_limits<T>::max()));
+  });
+  return fits ? a.stored : PlyType::float32;
+}
+
+/// The narrowest of uchar, ushort and int that holds every label.
+inline PlyType ply_label_type(std::span<const std::int32_t> labels) {
+  if (whole_within(labels, 0.0, 255.0)) return PlyType::uint8;
+  if (whole_within(labels, 0.0, 65535.0)) return PlyType::uint16;
+  return PlyType::int32;
+}
+
+inline const char* ply_type_name(PlyType t) {
+  constexpr const char* names[] = {"char", "uchar", "short", "ushort", "int", "uint", "float", "double"};
+  return names[static_cast<int>(t)];
+}
+
+/// One property of the written vertex element: its type and the column it comes from.
+struct PlyColumn {
+  PlyType type;
+  const double* coordinate = nullptr;
+  const float* attribute = nullptr;
+  const std::int32_t* label = nullptr;
+  double value(std::size_t i) const {
+    return coordinate ? coordinate[i] : attribute ? static_cast<double>(attribute[i]) : static_cast<double>(label[i]);
+  }
+};
 }  // namespace detail
 
 /// Writes `cloud` as a PLY file (see the file comment for the layout), atomically.
 inline void write_ply(const std::string& path, const PointCloud& cloud, const PlyWriteOptions& options = {}) {
   cloud.check_consistent(path);
-  for (const auto& a : cloud.attributes) detail::check_ply_name(path, a.name);
-  if (cloud.has_labels()) detail::check_ply_name(path, options.label_field);
+  const auto scalar_name = [&](const std::string& n) { return detail::is_colour_channel(n) ? n : options.scalar_prefix + n; };
+  for (const auto& a : cloud.attributes) detail::check_ply_name(path, scalar_name(a.name));
+  if (cloud.has_labels()) detail::check_ply_name(path, scalar_name(options.label_field));
   const bool as_float = detail::survives_float(cloud.x) && detail::survives_float(cloud.y) && detail::survives_float(cloud.z);
-  const char* coord_type = as_float ? "float" : "double";
+  std::vector<detail::PlyColumn> columns;
+  std::vector<std::string> names{"x", "y", "z"};
+  for (const auto* c : {&cloud.x, &cloud.y, &cloud.z}) columns.push_back({as_float ? PlyType::float32 : PlyType::float64, c->data()});
+  for (const auto& a : cloud.attributes) {
+    columns.push_back({detail::ply_attribute_type(a), nullptr, a.values.data()});
+    names.push_back(scalar_name(a.name));
+  }
+  if (cloud.has_labels()) {
+    columns.push_back({detail::ply_label_type(cloud.labels), nullptr, nullptr, cloud.labels.data()});
+    names.push_back(scalar_name(options.label_field));
+  }
+
   std::string header = "ply\nformat ";
   header += options.encoding == PlyEncoding::ascii                  ? "ascii"
             : options.encoding == PlyEncoding::binary_little_endian ? "binary_little_endian"
@@ -532,31 +610,24 @@ inline void write_ply(const std::string& path, const PointCloud& cloud, const Pl
     header += "comment " + c + "\n";
   }
   header += "element vertex " + std::to_string(cloud.size()) + "\n";
-  for (const char* axis : {"x", "y", "z"}) header += std::string("property ") + coord_type + " " + axis + "\n";
-  for (const auto& a : cloud.attributes) header += "property float " + a.name + "\n";
-  if (cloud.has_labels()) header += "property int " + options.label_field + "\n";
+  for (std::size_t k = 0; k < columns.size(); ++k)
+    header += std::string("property ") + detail::ply_type_name(columns[k].type) + " " + names[k] + "\n";
   header += "end_header\n";
 
   AtomicFile out(path);
   out.write(header);
   const auto n = static_cast<std::size_t>(cloud.size());
-  const std::vector<const std::vector<double>*> coords{&cloud.x, &cloud.y, &cloud.z};
   if (options.encoding == PlyEncoding::ascii) {
     std::string text;
     for (std::size_t i = 0; i < n; ++i) {
-      for (int axis = 0; axis < 3; ++axis) {
-        if (axis > 0) text += ' ';
-        const double v = (*coords[static_cast<std::size_t>(axis)])[i];
-        if (as_float) detail::append_number(text, static_cast<float>(v));
-        else detail::append_number(text, v);
-      }
-      for (const auto& a : cloud.attributes) {
-        text += ' ';
-        detail::append_number(text, a.values[i]);
-      }
-      if (cloud.has_labels()) {
-        text += ' ';
-        detail::append_number(text, cloud.labels[i]);
+      for (std::size_t k = 0; k < columns.size(); ++k) {
+        if (k > 0) text += ' ';
+        const double v = columns[k].value(i);
+        detail::visit_ply_type(columns[k].type, [&](auto tag) {
+          using T = decltype(tag);
+          if constexpr (std::is_integral_v<T>) detail::append_number(text, static_cast<long long>(v));
+          else detail::append_number(text, static_cast<T>(v));
+        });
       }
       text += '\n';
       if (text.size() > (1u << 20)) {
@@ -567,34 +638,25 @@ inline void write_ply(const std::string& path, const PointCloud& cloud, const Pl
     out.write(text);
   } else {
     const bool swap = (options.encoding == PlyEncoding::binary_big_endian) == (std::endian::native == std::endian::little);
-    const std::size_t record = 3 * (as_float ? 4 : 8) + 4 * cloud.attributes.size() + (cloud.has_labels() ? 4 : 0);
+    std::size_t record = 0;
+    for (const auto& c : columns) record += ply_type_size(c.type);
     constexpr std::size_t block = 4096;
     std::vector<std::byte> buffer(block * record);
-    auto put = [&](std::byte* p, auto v) {
-      if (swap) v = byteswap_value(v);
-      std::memcpy(p, &v, sizeof(v));
-    };
     for (std::size_t begin = 0; begin < n; begin += block) {
       const std::size_t end = std::min(n, begin + block);
       // Column by column within a block, so each inner loop is one simple strided store.
       std::size_t offset = 0;
-      for (int axis = 0; axis < 3; ++axis) {
-        const auto& c = *coords[static_cast<std::size_t>(axis)];
-        std::byte* p = buffer.data() + offset;
-        if (as_float)
-          for (std::size_t i = begin; i < end; ++i, p += record) put(p, static_cast<float>(c[i]));
-        else
-          for (std::size_t i = begin; i < end; ++i, p += record) put(p, c[i]);
-        offset += as_float ? 4 : 8;
-      }
-      for (const auto& a : cloud.attributes) {
-        std::byte* p = buffer.data() + offset;
-        for (std::size_t i = begin; i < end; ++i, p += record) put(p, a.values[i]);
-        offset += 4;
-      }
-      if (cloud.has_labels()) {
-        std::byte* p = buffer.data() + offset;
-        for (std::size_t i = begin; i < end; ++i, p += record) put(p, cloud.labels[i]);
+      for (const auto& c : columns) {
+        detail::visit_ply_type(c.type, [&](auto tag) {
+          using T = decltype(tag);
+          std::byte* p = buffer.data() + offset;
+          for (std::size_t i = begin; i < end; ++i, p += record) {
+            T v = static_cast<T>(c.value(i));
+            if (swap) v = byteswap_value(v);
+            std::memcpy(p, &v, sizeof(v));
+          }
+        });
+        offset += ply_type_size(c.type);
       }
       out.write(buffer.data(), (end - begin) * record);
     }
