@@ -90,3 +90,137 @@ TEST_CASE("describe_cloud lists points, bbox, attributes and the label histogram
   CHECK(text.find("labels:     1 distinct\n") != std::string::npos);
   CHECK(text.find(" 7            2  100.00%") != std::string::npos);
 }
+
+namespace {
+
+/// Whether `image` shows exactly `text` (drawn black at scale 2) in the box of text() at (x, y):
+/// the same pixels dark as a blank picture with only that text.
+bool shows_text(const dvs::RasterImage& image, dvs::index_t x, dvs::index_t y, const std::string& text) {
+  dvs::RasterImage expect(image.width(), image.height());
+  expect.text(x, y, text, 2, {0, 0, 0});
+  int dark = 0;
+  for (dvs::index_t py = y; py < y + 10; ++py)
+    for (dvs::index_t px = x; px < x + dvs::RasterImage::text_width(text, 2); ++px) {
+      const bool want = expect.at(px, py) == dvs::Rgb{0, 0, 0};
+      if (want != (image.at(px, py) == dvs::Rgb{0, 0, 0})) return false;
+      dark += want ? 1 : 0;
+    }
+  return dark > 0;
+}
+
+int pixels_of(const dvs::RasterImage& im, dvs::Rgb colour, dvs::index_t x0, dvs::index_t y0, dvs::index_t x1, dvs::index_t y1) {
+  int n = 0;
+  for (dvs::index_t y = y0; y < y1; ++y)
+    for (dvs::index_t x = x0; x < x1; ++x) n += im.at(x, y) == colour ? 1 : 0;
+  return n;
+}
+
+}  // namespace
+
+TEST_CASE("scale_bar_metres picks 1, 2 or 5 times a power of ten, at most a quarter of the width") {
+  CHECK(dvs::scale_bar_metres(100.25) == 20.0);
+  CHECK(dvs::scale_bar_metres(4.0) == 1.0);
+  CHECK(dvs::scale_bar_metres(7.0) == 1.0);
+  CHECK(dvs::scale_bar_metres(2000.0) == 500.0);
+  CHECK(dvs::scale_bar_metres(0.3) == doctest::Approx(0.05));
+  CHECK(dvs::metres_text(20.0) == "20 M");
+  CHECK(dvs::metres_text(0.5) == "0.5 M");
+}
+
+TEST_CASE("render_classified_top_view: a legend of colour, name and share, and a scale bar as long as its metres") {
+  // A 100 m x 20 m grid of points 1 m apart: x < 25 ground (25 of 101 columns: 24.8%), the rest building.
+  dvs::PointCloud cloud;
+  std::vector<std::int32_t> classes;
+  for (int x = 0; x <= 100; ++x)
+    for (int y = 0; y <= 20; ++y) {
+      cloud.push_back(x, y, 0.0);
+      classes.push_back(x < 25 ? 0 : 1);
+    }
+  const std::vector<dvs::Rgb> colours{{200, 100, 50}, {0, 250, 0}, {10, 20, 200}};
+  const std::vector<std::string> names{"ground", "building"};  // the third class unnamed, no point
+  const dvs::RasterImage image = dvs::render_classified_top_view(cloud, classes, colours, names, 401);
+  using L = dvs::TopViewLayout;
+  // The map: 401 x 81 pixels of 0.25 m, as render_top_view draws it.
+  const dvs::RasterImage map = dvs::render_top_view(cloud, classes, colours, 401);
+  REQUIRE(map.width() == 401);
+  REQUIRE(map.height() == 81);
+  CHECK(image.at(10, 40) == map.at(10, 40));
+  CHECK(image.at(300, 40) == map.at(300, 40));
+  // Legend rows: swatch in the class colour, then the name and the share.
+  const dvs::index_t lx = 401 + L::margin, tx = lx + L::swatch + L::text_gap;
+  for (std::size_t c = 0; c < 3; ++c) {
+    CAPTURE(c);
+    const dvs::index_t y = L::margin + L::row * static_cast<dvs::index_t>(c);
+    CHECK(pixels_of(image, colours[c], lx, y, lx + L::swatch, y + L::swatch) == L::swatch * L::swatch);
+  }
+  CHECK(shows_text(image, tx, L::margin + 1, "GROUND 24.8%"));
+  CHECK(shows_text(image, tx, L::margin + L::row + 1, "BUILDING 75.2%"));
+  CHECK(shows_text(image, tx, L::margin + 2 * L::row + 1, "CLASS_2 0.0%"));
+  CHECK(image.width() == tx + dvs::RasterImage::text_width("BUILDING 75.2%", 2) + L::margin);
+  // Scale bar: a quarter of 100 m rounds to 20 m = 80 pixels of 0.25 m, labelled "20 M".
+  const dvs::index_t bar_y = 81 + L::margin;
+  dvs::index_t run = 0;
+  while (image.at(L::margin + run, bar_y + 1) == dvs::Rgb{0, 0, 0}) ++run;
+  CHECK(run == 80);
+  CHECK(image.at(L::margin - 1, bar_y + 1) == dvs::Rgb{255, 255, 255});
+  CHECK(shows_text(image, L::margin + 80 + L::text_gap, bar_y - 3, "20 M"));
+  CHECK(image.height() == 81 + L::band);
+}
+
+TEST_CASE("render_confusion names its rows and columns") {
+  dvs::ConfusionMatrix cm(2);
+  cm.add(0, 0);
+  cm.add(1, 0);
+  cm.add(1, 1);
+  const std::vector<dvs::Rgb> colours{{255, 0, 0}, {0, 0, 255}};
+  const std::vector<std::string> names{"ground", "car"};
+  const dvs::RasterImage image = dvs::render_confusion(cm, colours, 20, names);
+  const dvs::index_t label = dvs::RasterImage::text_width("ground", 2) + 12, origin = label + 5;
+  CHECK(image.width() == origin + 2 * 20 + 1);
+  CHECK(image.at(label + 2, origin + 10) == dvs::Rgb{255, 0, 0});    // row strip of class 0
+  CHECK(image.at(origin + 30, label + 2) == dvs::Rgb{0, 0, 255});    // column strip of class 1
+  CHECK(image.at(origin + 10, origin + 10)[0] < image.at(origin + 30, origin + 30)[0]);  // 1.0 vs 0.5
+  // Row names right-aligned before the strips, centred on their rows.
+  CHECK(shows_text(image, label - 6 - dvs::RasterImage::text_width("ground", 2), origin + 5, "ground"));
+  CHECK(shows_text(image, label - 6 - dvs::RasterImage::text_width("car", 2), origin + 20 + 5, "car"));
+  // Column names written upwards above their strips: "car" fills column 1, not column 0.
+  const int above_0 = pixels_of(image, {0, 0, 0}, origin, 0, origin + 20, label);
+  const int above_1 = pixels_of(image, {0, 0, 0}, origin + 20, 0, origin + 40, label);
+  dvs::RasterImage up(20, 40);
+  up.text_up(5, 30, "car", 2, {0, 0, 0});
+  CHECK(above_1 == pixels_of(up, {0, 0, 0}, 0, 0, 20, 40));
+  CHECK(above_0 > above_1);  // "ground" has more ink than "car"
+  // Without names the picture is the plain heat map with strips.
+  CHECK(dvs::render_confusion(cm, colours, 20).width() == 5 + 2 * 20 + 1);
+}
+
+TEST_CASE("render_curves draws one colour per run and a legend naming each run") {
+  const std::vector<dvs::Curve> runs{{"seed_1", {0.2, 0.5, 0.7}}, {"seed_2", {0.1, 0.3, 0.4, 0.6}}};
+  const dvs::RasterImage image = dvs::render_curves(runs, 400, 300, "val_miou");
+  for (std::size_t k = 0; k < 2; ++k) {
+    CAPTURE(k);
+    CHECK(pixels_of(image, dvs::curve_colour(k), 40, 24, 380, 260) > 50);
+  }
+  CHECK(dvs::curve_colour(0) != dvs::curve_colour(1));
+  // The legend box in the top-right corner: each colour's bar and each name.
+  const dvs::index_t box_w = 6 + 16 + 6 + dvs::RasterImage::text_width("seed_1", 2) + 6;
+  const dvs::index_t bx = 400 - 20 - box_w - 4, by = 24 + 4;
+  CHECK(pixels_of(image, dvs::curve_colour(0), bx + 6, by + 9, bx + 22, by + 13) == 64);
+  CHECK(pixels_of(image, dvs::curve_colour(1), bx + 6, by + 25, bx + 22, by + 29) == 64);
+  CHECK(shows_text(image, bx + 28, by + 6, "seed_1"));
+  CHECK(shows_text(image, bx + 28, by + 22, "seed_2"));
+  // One unnamed curve: the first colour only, no legend.
+  const dvs::RasterImage single = dvs::render_curve(std::vector<double>{0.2, 0.5, 0.7}, 400, 300);
+  CHECK(pixels_of(single, dvs::curve_colour(1), 0, 0, 400, 300) == 0);
+  CHECK(pixels_of(single, {0, 0, 0}, bx + 28, by + 6, 380, by + 16) == 0);
+  CHECK_THROWS_AS(dvs::render_curves(std::vector<dvs::Curve>{{"empty", {}}}), dvs::error);
+}
+
+TEST_CASE("the font has the characters of shares and names: % / ( ) + , = ' < > #") {
+  for (const char ch : std::string("%/()+,='<>#")) {
+    CAPTURE(ch);
+    dvs::RasterImage image(5, 7);
+    image.text(1, 1, std::string(1, ch), 1, {0, 0, 0});
+    CHECK(pixels_of(image, {0, 0, 0}, 0, 0, 5, 7) > 0);
+  }
+}
