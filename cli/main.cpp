@@ -122,7 +122,7 @@ int run_eval(const EvalCommand& c) {
     if (pairs.size() > 1) j["files"] = files;
     write_text(c.json, j.dump(2) + "\n");
   }
-  if (!c.png.empty()) write_png(c.png, dvs::render_confusion(cm, class_colours(names, cm.num_classes(), c.class_map)));
+  if (!c.png.empty()) write_png(c.png, dvs::render_confusion(cm, class_colours(names, cm.num_classes(), c.class_map), 40, names));
   return 0;
 }
 
@@ -281,7 +281,8 @@ int run_synth(std::uint64_t seed, bool small, double length, const std::string& 
   return 0;
 }
 
-int run_plot(const std::string& csv_path, const std::string& column, const std::string& out) {
+/// One metrics.csv column per epoch (NaN where a row has no value); fails naming the file and line.
+std::vector<double> read_metrics_column(const std::string& csv_path, const std::string& column) {
   std::ifstream in(csv_path);
   if (!in) dvs::fail(csv_path, "cannot open");
   std::string line;
@@ -308,8 +309,25 @@ int run_plot(const std::string& csv_path, const std::string& column, const std::
     }
   }
   if (values.empty()) dvs::fail(csv_path, "has no epoch rows");
-  write_png(out, dvs::render_curve(values, 640, 400, column));
-  std::printf("wrote %s (%zu epochs of %s)\n", out.c_str(), values.size(), column.c_str());
+  return values;
+}
+
+/// `dvs plot RUN...`: each argument a run folder (its metrics.csv) or a metrics file; one curve
+/// per run, named by its folder in a legend when there are several.
+int run_plot(const std::vector<std::string>& runs, const std::string& column, const std::string& out) {
+  namespace fs = std::filesystem;
+  std::vector<dvs::Curve> curves;
+  for (const auto& run : runs) {
+    if (!fs::exists(run)) dvs::fail(run, "no such run folder or metrics file");
+    const fs::path path = fs::is_directory(run) ? fs::path(run) / "metrics.csv" : fs::path(run);
+    const fs::path folder = fs::is_directory(run) ? fs::path(run) : path.parent_path();
+    std::string name = fs::weakly_canonical(folder.empty() ? fs::path(".") : folder).filename().string();
+    for (const auto& c : curves)
+      if (c.name == name) name = run;  // two runs of one name: the argument as given
+    curves.push_back({runs.size() > 1 ? name : std::string(), read_metrics_column(path.string(), column)});
+  }
+  write_png(out, dvs::render_curves(curves, 640, 400, column));
+  std::printf("wrote %s (%zu run(s) of %s)\n", out.c_str(), curves.size(), column.c_str());
   return 0;
 }
 
@@ -447,9 +465,10 @@ int main(int argc, char** argv) {
   s->add_option("-o,--out", synth_out, "output point file")->required();
 
   // plot
-  std::string plot_csv, plot_out, plot_column = "val_miou";
-  auto* p = app.add_subcommand("plot", "draw a metrics.csv column per epoch (default validation mIoU) as PNG");
-  p->add_option("metrics", plot_csv, "RUN/metrics.csv")->required();
+  std::vector<std::string> plot_runs;
+  std::string plot_out, plot_column = "val_miou";
+  auto* p = app.add_subcommand("plot", "draw a metrics.csv column per epoch (default validation mIoU) as PNG, one curve per run");
+  p->add_option("runs", plot_runs, "run folders (RUN or RUN/metrics.csv), one curve each")->required();
   p->add_option("-o,--out", plot_out, "output PNG")->required();
   p->add_option("--column", plot_column, "column to draw (default val_miou)");
 
@@ -543,7 +562,7 @@ int main(int argc, char** argv) {
     if (rw->parsed()) return run_reweight(reweight);
     if (i->parsed()) return run_info(info_path, info_read);
     if (s->parsed()) return run_synth(synth_seed, synth_small, synth_length, synth_out);
-    if (p->parsed()) return run_plot(plot_csv, plot_column, plot_out);
+    if (p->parsed()) return run_plot(plot_runs, plot_column, plot_out);
   } catch (const std::exception& ex) {
     std::fflush(stdout);
     if (::isatty(STDERR_FILENO) == 1) std::fputs("\n", stderr);  // end a progress bar's line

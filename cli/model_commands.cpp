@@ -125,7 +125,7 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   dvs::write_cloud(command.output, out, options);
   std::fprintf(stderr, "wrote %s\n", command.output.c_str());
   if (!command.png.empty()) {
-    write_png(command.png, dvs::render_top_view(out, out.labels, colours));
+    write_png(command.png, dvs::render_classified_top_view(out, out.labels, colours, net.info().class_names));
     std::fprintf(stderr, "wrote %s\n", command.png.c_str());
   }
   std::vector<long long> histogram(classes, 0);

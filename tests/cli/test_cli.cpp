@@ -121,6 +121,15 @@ TEST_CASE("dvs train writes a run folder; dvs info reads its checkpoint; dvs plo
   const Result plot = dvs("plot run/metrics.csv -o curve.png");
   CHECK(plot.status == 0);
   CHECK(slurp(at("curve.png")).substr(1, 3) == "PNG");
+  // Several runs, as folders or metrics files: one curve each.
+  fs::create_directories(at("run2"));
+  fs::copy_file(at("run/metrics.csv"), at("run2/metrics.csv"), fs::copy_options::overwrite_existing);
+  const Result runs = dvs("plot run run2/metrics.csv -o curves.png");
+  CHECK_MESSAGE(runs.status == 0, runs.err);
+  CHECK(contains(runs.out, "2 run(s) of val_miou"));
+  CHECK(slurp(at("curves.png")).substr(1, 3) == "PNG");
+  check_one_line_failure(dvs("plot run absent_run -o none.png"), "absent_run: no such run folder or metrics file");
+  CHECK_FALSE(fs::exists(at("none.png")));
 }
 
 TEST_CASE("dvs train --stop-after 1 then --resume gives the uninterrupted run's weights") {
@@ -171,6 +180,12 @@ TEST_CASE("dvs classify labels every point; dvs eval scores it") {
   CHECK(points_line(info.out) == points_line(truth.out));
   for (const char* a : {"confidence", "red", "green", "blue", "label "}) CHECK_MESSAGE(contains(info.out, a), a);
   CHECK(slurp(at("top.png")).substr(1, 3) == "PNG");
+  // Colours as uchar (what viewers read as 0-255), the class as an integer, confidence as float.
+  const std::string ply = slurp(at("classified.ply"));
+  const std::string header = ply.substr(0, ply.find("end_header"));
+  for (const char* p : {"property uchar red\n", "property uchar green\n", "property uchar blue\n",
+                        "property float confidence\n", "property uchar class\n"})
+    CHECK_MESSAGE(contains(header, p), p);
 
   const Result e = dvs("eval --pred classified.ply --truth val.ply --class-map synthetic_street --csv m.csv --json m.json --png cm.png");
   REQUIRE_MESSAGE(e.status == 0, e.err);
