@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <sstream>
 
 #include "data/helpers.hpp"
@@ -93,6 +94,7 @@ TEST_CASE("ClassMap: CSV round trip keeps ids, classes, names and colours") {
     for (dvs::index_t c = 0; c < m.num_classes(); ++c) {
       CHECK(back.name(c) == m.name(c));
       CHECK(back.colour(c) == m.colour(c));
+      CHECK(back.asprs_code(c) == m.asprs_code(c));
     }
   }
   const auto path = std::filesystem::temp_directory_path() / "dvs_test_class_map.csv";
@@ -176,4 +178,55 @@ TEST_CASE("ClassMap: semantickitti agrees with the learning_map table of the dat
     ++rows;
   }
   CHECK(rows == 34);
+}
+
+TEST_CASE("ClassMap: ASPRS codes, standard where one fits, distinct user codes from 64 otherwise") {
+  using dvs::test::error_message;
+  const ClassMap oak = ClassMap::builtin("oakland3d-5");
+  CHECK(oak.asprs_codes() == std::vector<std::uint8_t>{2, 6, 5, 15, 14});
+  const ClassMap street = ClassMap::builtin("paris_lille3d");
+  CHECK(street.asprs_code(street.find("ground")) == 2);
+  CHECK(street.asprs_code(street.find("building")) == 6);
+  CHECK(street.asprs_code(street.find("vegetation")) == 5);
+  CHECK(street.asprs_code(street.find("bollard")) == 64);  // the first class without a standard code
+  CHECK(street.asprs_code(street.find("car")) == 68);
+  const ClassMap kitti = ClassMap::builtin("semantickitti");
+  CHECK(kitti.asprs_code(kitti.find("road")) == 11);
+  CHECK(kitti.asprs_code(kitti.find("terrain")) == 2);
+  CHECK(kitti.asprs_code(kitti.find("car")) == 64);
+  const ClassMap s3d = ClassMap::builtin("semantic3d");
+  CHECK(s3d.asprs_codes() == std::vector<std::uint8_t>{11, 2, 5, 3, 6, 64, 65, 66});
+  for (const auto& name : ClassMap::builtin_names()) {
+    CAPTURE(name);
+    const auto codes = ClassMap::builtin(name).asprs_codes();
+    CHECK(std::set<std::uint8_t>(codes.begin(), codes.end()).size() == codes.size());
+  }
+
+  // A CSV column gives codes; classes without one get the lowest unused from 64 up.
+  const ClassMap m = ClassMap::parse("raw_id,class_index,name,asprs\n1,0,ground,2\n2,1,car,\n3,1,car,\n4,2,sign,64\n5,3,wire,14\n",
+                                     "m.csv");
+  CHECK(m.asprs_codes() == std::vector<std::uint8_t>{2, 65, 64, 14});
+  CHECK(ClassMap::parse(m.to_csv(), "again").asprs_codes() == m.asprs_codes());
+  CHECK(error_message([] { (void)ClassMap::parse("raw_id,class_index,name,asprs\n1,0,ground,256\n", "m.csv"); })
+            .find("m.csv:2: expected an ASPRS code in 0..255, got '256'") != std::string::npos);
+  CHECK(error_message([] { (void)ClassMap::parse("raw_id,class_index,name,asprs\n1,0,ground,2\n2,0,ground,3\n", "m.csv"); })
+            .find("m.csv:3: class 0 has ASPRS code 2 on an earlier line") != std::string::npos);
+
+  // A checkpoint without codes: class c -> 64 + c; past 255 the rest are 1 (unclassified).
+  CHECK(dvs::complete_asprs_codes({}, 3) == std::vector<std::uint8_t>{64, 65, 66});
+  const auto many = dvs::complete_asprs_codes({}, 200);
+  CHECK(many[191] == 255);
+  CHECK(many[192] == 1);
+  CHECK(error_message([] { (void)dvs::complete_asprs_codes({2, 3}, 3); }).find("2 ASPRS codes for 3 classes") !=
+        std::string::npos);
+}
+
+TEST_CASE("model_asprs_codes: stored codes, else the named map's, else the built-in map of the same names, else 64 + c") {
+  const ClassMap oak = ClassMap::builtin("oakland3d-5");
+  const ClassMap street = ClassMap::builtin("synthetic_street");
+  CHECK(dvs::model_asprs_codes({3, 4, 5, 6, 7}, oak.names(), 5, &street) == std::vector<std::uint8_t>{3, 4, 5, 6, 7});
+  CHECK(dvs::model_asprs_codes({}, {"a", "b", "c", "d", "e"}, 5, &oak) == oak.asprs_codes());
+  CHECK(dvs::model_asprs_codes({}, oak.names(), 5, nullptr) == oak.asprs_codes());
+  CHECK(dvs::model_asprs_codes({}, {"a", "b"}, 2, nullptr) == std::vector<std::uint8_t>{64, 65});
+  CHECK(dvs::model_asprs_codes({}, {}, 2, &oak) == std::vector<std::uint8_t>{64, 65});  // a map of another class count
 }

@@ -57,6 +57,7 @@ TEST_CASE("a checkpoint round trip restores parameters, running statistics, mode
   train_a_little(net, 2);
   net.info().class_names = {"ground", "building", "pole"};
   net.info().voxel_sizes = {0.05, 0.10};
+  net.info().asprs_codes = {2, 6, 15};
   save_checkpoint(net, dir / "tiny.safetensors");
 
   Network<TinyMS2> loaded(99);
@@ -65,6 +66,7 @@ TEST_CASE("a checkpoint round trip restores parameters, running statistics, mode
   CHECK(std::equal(net.state().begin(), net.state().end(), loaded.state().begin()));
   CHECK(loaded.info().class_names == net.info().class_names);
   CHECK(loaded.info().voxel_sizes == net.info().voxel_sizes);
+  CHECK(loaded.info().asprs_codes == std::vector<int>{2, 6, 15});
   CHECK(loaded.info().model_type == "MSK_DVS");
   CHECK(loaded.info().grid_size == 20);
 
@@ -88,6 +90,7 @@ TEST_CASE("a checkpoint written by tools/torch_reference.py loads, names and sha
   load_checkpoint(net, std::string(DVS_TEST_DATA) + "/fixtures/ckpt_tiny_ms2.safetensors");
   CHECK(net.info().class_names == std::vector<std::string>{"ground", "building", "pole"});
   CHECK(net.info().voxel_sizes == std::vector<double>{0.05, 0.1});
+  CHECK(net.info().asprs_codes.empty());  // written before asprs_codes existed
   const auto file = SafetensorsFile::read(std::string(DVS_TEST_DATA) + "/fixtures/ckpt_tiny_ms2.safetensors");
   for (const auto& t : net.tensors())
     CHECK_MESSAGE(torch_tensor(t, t.is_state ? net.state().data() : net.parameters().data()) == file.floats(t.name), t.name);

@@ -13,6 +13,12 @@
 /// The header may also name the columns `fine_id`/`id`/`raw` and `class`/`train_id`/`class_name`
 /// (the form of oakland3d/classmap-5.csv); columns are then found by name, and a missing colour
 /// gets the built-in palette. Every class index 0..Nc-1 must occur, with one name (and one colour).
+///
+/// Each class also has an ASPRS code, the LAS classification it is written as: an optional
+/// column `asprs` (or `asprs_code`, `las_code`, `las_class`) gives it, 0..255; a class without
+/// one gets a user-definable code, the lowest from 64 up that no class of the map uses
+/// (complete_asprs_codes; 1, "unclassified", once 64..255 are used up). Built-in maps use the
+/// ASPRS standard codes where one fits (docs/data.md lists them).
 #include <algorithm>
 #include <array>
 #include <cctype>
@@ -35,6 +41,33 @@ namespace dvs {
 
 using Colour = std::array<std::uint8_t, 3>;
 
+/// ASPRS codes of `classes` classes from `given` (empty, or one per class; -1: none given):
+/// given codes kept, the others the lowest unused codes from 64 up (the LAS 1.4 user-definable
+/// range), in class order, 1 ("unclassified") once those run out. Also the codes of a
+/// checkpoint that stores none (given empty: class c -> 64 + c). Throws on a code outside
+/// -1..255 or a count that is neither 0 nor `classes`.
+inline std::vector<std::uint8_t> complete_asprs_codes(const std::vector<int>& given, index_t classes) {
+  if (!given.empty() && static_cast<index_t>(given.size()) != classes)
+    fail("complete_asprs_codes", std::to_string(given.size()) + " ASPRS codes for " + std::to_string(classes) + " classes");
+  std::array<bool, 256> used{};
+  for (const int code : given) {
+    if (code < -1 || code > 255) fail("complete_asprs_codes", "ASPRS code " + std::to_string(code) + " outside 0..255");
+    if (code >= 0) used[static_cast<std::size_t>(code)] = true;
+  }
+  std::vector<std::uint8_t> out(static_cast<std::size_t>(classes));
+  std::size_t next = 64;
+  for (std::size_t c = 0; c < out.size(); ++c) {
+    const int code = given.empty() ? -1 : given[c];
+    if (code >= 0) {
+      out[c] = static_cast<std::uint8_t>(code);
+      continue;
+    }
+    while (next < 256 && used[next]) ++next;
+    out[c] = next < 256 ? static_cast<std::uint8_t>(next++) : std::uint8_t{1};
+  }
+  return out;
+}
+
 class ClassMap {
  public:
   /// One raw id and the class it trains (-1: ignored).
@@ -47,8 +80,11 @@ class ClassMap {
 
   /// Builds a map from class names (index = position), their colours and the raw-id entries.
   /// Throws dvs::error on duplicate raw ids, class indices out of range, or unused classes.
-  ClassMap(std::vector<std::string> names, std::vector<Colour> colours, std::vector<Entry> entries)
+  /// `asprs`: empty or one per class, -1 for "a user code" (complete_asprs_codes).
+  ClassMap(std::vector<std::string> names, std::vector<Colour> colours, std::vector<Entry> entries,
+           const std::vector<int>& asprs = {})
       : names_(std::move(names)), colours_(std::move(colours)), entries_(std::move(entries)) {
+    asprs_ = complete_asprs_codes(asprs, static_cast<index_t>(names_.size()));
     finish("ClassMap");
   }
 
@@ -72,9 +108,10 @@ class ClassMap {
   /// Parses CSV text; `source` names it in error messages ("source:line: ...").
   static ClassMap parse(std::string_view text, std::string_view source);
 
-  /// The map as CSV text (header `raw_id,class_index,name,r,g,b`), entries by raw id; parse() reads it back.
+  /// The map as CSV text (header `raw_id,class_index,name,r,g,b,asprs`), entries by raw id;
+  /// parse() reads it back.
   std::string to_csv() const {
-    std::string out = "raw_id,class_index,name,r,g,b\n";
+    std::string out = "raw_id,class_index,name,r,g,b,asprs\n";
     for (const auto& e : entries_) {
       out += std::to_string(e.raw_id) + "," + std::to_string(e.class_index) + ",";
       if (e.class_index < 0) {
@@ -83,7 +120,7 @@ class ClassMap {
       }
       const auto c = static_cast<std::size_t>(e.class_index);
       out += names_[c] + "," + std::to_string(colours_[c][0]) + "," + std::to_string(colours_[c][1]) + "," +
-             std::to_string(colours_[c][2]) + "\n";
+             std::to_string(colours_[c][2]) + "," + std::to_string(asprs_[c]) + "\n";
     }
     return out;
   }
@@ -108,6 +145,10 @@ class ClassMap {
   }
   const std::string& name(index_t c) const { return names_.at(static_cast<std::size_t>(c)); }
   Colour colour(index_t c) const { return colours_.at(static_cast<std::size_t>(c)); }
+  /// ASPRS code (LAS classification) of class c.
+  std::uint8_t asprs_code(index_t c) const { return asprs_.at(static_cast<std::size_t>(c)); }
+  /// ASPRS code of every class, by class index.
+  const std::vector<std::uint8_t>& asprs_codes() const { return asprs_; }
   /// Index of the class with this name, -1 when none.
   index_t find(std::string_view class_name) const {
     for (std::size_t c = 0; c < names_.size(); ++c)
@@ -168,6 +209,7 @@ class ClassMap {
   std::vector<std::string> names_;
   std::vector<Colour> colours_;
   std::vector<Entry> entries_;
+  std::vector<std::uint8_t> asprs_;
   std::vector<std::int32_t> lut_;
   std::int64_t lut_base_ = 0;
 };
@@ -206,11 +248,12 @@ inline std::string lower(std::string_view s) {
 
 inline ClassMap ClassMap::parse(std::string_view text, std::string_view source) {
   // Column positions; the defaults are the header-less order raw,class,name,r,g,b.
-  int col_raw = 0, col_class = 1, col_name = 2, col_r = 3, col_g = 4, col_b = 5;
+  int col_raw = 0, col_class = 1, col_name = 2, col_r = 3, col_g = 4, col_b = 5, col_asprs = 6;
   bool header_seen = false, data_seen = false;
   std::vector<std::string> names;
   std::vector<Colour> colours;
   std::vector<bool> has_colour;
+  std::vector<int> asprs;  // per class, -1 until a line gives one
   std::vector<std::int64_t> first_line;  // per class: line that named it
   std::vector<Entry> entries;
   std::unordered_map<std::int64_t, std::int64_t> line_of_raw;
@@ -226,7 +269,7 @@ inline ClassMap ClassMap::parse(std::string_view text, std::string_view source) 
     std::int64_t probe = 0;
     if (!header_seen && !data_seen && !detail::parse_int(fields[0], probe)) {
       header_seen = true;
-      col_raw = col_class = col_name = col_r = col_g = col_b = -1;
+      col_raw = col_class = col_name = col_r = col_g = col_b = col_asprs = -1;
       for (std::size_t i = 0; i < fields.size(); ++i) {
         const std::string f = detail::lower(fields[i]);
         const int c = static_cast<int>(i);
@@ -236,6 +279,7 @@ inline ClassMap ClassMap::parse(std::string_view text, std::string_view source) 
         else if (f == "r" || f == "red") col_r = c;
         else if (f == "g" || f == "green") col_g = c;
         else if (f == "b" || f == "blue") col_b = c;
+        else if (f == "asprs" || f == "asprs_code" || f == "las_code" || f == "las_class") col_asprs = c;
       }
       if (col_raw < 0 || col_class < 0 || col_name < 0)
         fail_at_line(source, line_number,
@@ -271,6 +315,7 @@ inline ClassMap ClassMap::parse(std::string_view text, std::string_view source) 
       names.resize(c + 1);
       colours.resize(c + 1);
       has_colour.resize(c + 1, false);
+      asprs.resize(c + 1, -1);
       first_line.resize(c + 1, 0);
     }
     if (names[c].empty()) {
@@ -295,6 +340,15 @@ inline ClassMap ClassMap::parse(std::string_view text, std::string_view source) 
       colours[c] = rgb;
       has_colour[c] = true;
     }
+    if (const std::string_view code_text = field(col_asprs); !code_text.empty()) {
+      std::int64_t code = 0;
+      if (!detail::parse_int(code_text, code) || code < 0 || code > 255)
+        fail_at_line(source, line_number, "expected an ASPRS code in 0..255, got '" + std::string(code_text) + "'");
+      if (asprs[c] >= 0 && asprs[c] != code)
+        fail_at_line(source, line_number, "class " + std::to_string(cls) + " has ASPRS code " + std::to_string(asprs[c]) +
+                                              " on an earlier line");
+      asprs[c] = static_cast<int>(code);
+    }
   }
   for (std::size_t c = 0; c < names.size(); ++c) {
     if (names[c].empty())
@@ -302,7 +356,7 @@ inline ClassMap ClassMap::parse(std::string_view text, std::string_view source) 
                                             " never occurs");
     if (!has_colour[c]) colours[c] = palette(static_cast<index_t>(c));
   }
-  return ClassMap(std::move(names), std::move(colours), std::move(entries));
+  return ClassMap(std::move(names), std::move(colours), std::move(entries), asprs);
 }
 
 namespace detail {
@@ -310,26 +364,29 @@ namespace detail {
 struct BuiltinClass {
   const char* name;
   Colour colour;
+  int asprs = -1;  ///< ASPRS code; -1: a user code from 64 up
 };
 
 inline ClassMap make_class_map(std::initializer_list<BuiltinClass> classes,
                                std::initializer_list<ClassMap::Entry> entries) {
   std::vector<std::string> names;
   std::vector<Colour> colours;
+  std::vector<int> asprs;
   for (const auto& c : classes) {
     names.emplace_back(c.name);
     colours.push_back(c.colour);
+    asprs.push_back(c.asprs);
   }
-  return ClassMap(std::move(names), std::move(colours), std::vector<ClassMap::Entry>(entries));
+  return ClassMap(std::move(names), std::move(colours), std::vector<ClassMap::Entry>(entries), asprs);
 }
 
 // Paris-Lille-3D's coarse classes and the synthetic street share these names, order and colours
 // (the colours of synth/street_class.hpp);
 // raw 0 is "unclassified" in both and listed as ignored.
 inline ClassMap street_map() {
-  return make_class_map({{"ground", {170, 170, 170}}, {"building", {230, 120, 60}}, {"pole", {250, 230, 30}},
+  return make_class_map({{"ground", {170, 170, 170}, 2}, {"building", {230, 120, 60}, 6}, {"pole", {250, 230, 30}, 15},
                          {"bollard", {240, 60, 200}}, {"trash_can", {120, 60, 20}}, {"barrier", {60, 220, 230}},
-                         {"pedestrian", {230, 20, 20}}, {"car", {30, 60, 230}}, {"vegetation", {40, 170, 40}}},
+                         {"pedestrian", {230, 20, 20}}, {"car", {30, 60, 230}}, {"vegetation", {40, 170, 40}, 5}},
                         {{0, -1}, {1, 0}, {2, 1}, {3, 2}, {4, 3}, {5, 4}, {6, 5}, {7, 6}, {8, 7}, {9, 8}});
 }
 
@@ -339,8 +396,8 @@ inline ClassMap ClassMap::builtin(std::string_view name) {
   if (name == "oakland3d-5") {
     // The 5-class protocol of Munoz et al. 2009, id for id as in oakland3d/classmap-5.csv.
     return detail::make_class_map(
-        {{"ground", {150, 110, 70}}, {"facade", {200, 60, 50}}, {"vegetation", {40, 170, 40}},
-         {"pole", {250, 210, 0}}, {"wire", {0, 120, 255}}},
+        {{"ground", {150, 110, 70}, 2}, {"facade", {200, 60, 50}, 6}, {"vegetation", {40, 170, 40}, 5},
+         {"pole", {250, 210, 0}, 15}, {"wire", {0, 120, 255}, 14}},
         {{1000, -1}, {1001, -1}, {1002, -1}, {1003, -1}, {1004, 2},  {1005, -1}, {1100, 4},  {1101, 4},
          {1102, 4},  {1103, 3},  {1104, -1}, {1105, -1}, {1106, -1}, {1107, -1}, {1108, -1}, {1109, -1},
          {1110, 3},  {1111, -1}, {1112, -1}, {1113, -1}, {1114, -1}, {1115, -1}, {1116, -1}, {1117, -1},
@@ -356,10 +413,10 @@ inline ClassMap ClassMap::builtin(std::string_view name) {
     return detail::make_class_map(
         {{"car", {100, 150, 245}},          {"bicycle", {100, 230, 245}},   {"motorcycle", {30, 60, 150}},
          {"truck", {80, 30, 180}},          {"other-vehicle", {0, 0, 255}}, {"person", {255, 30, 30}},
-         {"bicyclist", {255, 40, 200}},     {"motorcyclist", {150, 30, 90}}, {"road", {255, 0, 255}},
+         {"bicyclist", {255, 40, 200}},     {"motorcyclist", {150, 30, 90}}, {"road", {255, 0, 255}, 11},
          {"parking", {255, 150, 255}},      {"sidewalk", {75, 0, 75}},      {"other-ground", {175, 0, 75}},
-         {"building", {255, 200, 0}},       {"fence", {255, 120, 50}},      {"vegetation", {0, 175, 0}},
-         {"trunk", {135, 60, 0}},           {"terrain", {150, 240, 80}},    {"pole", {255, 240, 150}},
+         {"building", {255, 200, 0}, 6},    {"fence", {255, 120, 50}},      {"vegetation", {0, 175, 0}, 5},
+         {"trunk", {135, 60, 0}},           {"terrain", {150, 240, 80}, 2}, {"pole", {255, 240, 150}, 15},
          {"traffic-sign", {255, 0, 0}}},
         {{0, -1},   {1, -1},   {10, 0},   {11, 1},   {13, 4},   {15, 2},   {16, 4},   {18, 3},   {20, 4},
          {30, 5},   {31, 6},   {32, 7},   {40, 8},   {44, 9},   {48, 10},  {49, 11},  {50, 12},  {51, 13},
@@ -386,9 +443,9 @@ inline ClassMap ClassMap::builtin(std::string_view name) {
   if (name == "semantic3d") {
     // Semantic3D's .labels: 0 unlabelled (ignored), 1..8 the benchmark classes.
     return detail::make_class_map(
-        {{"man-made terrain", {160, 160, 160}}, {"natural terrain", {150, 110, 70}},
-         {"high vegetation", {0, 120, 0}},       {"low vegetation", {120, 220, 60}},
-         {"buildings", {200, 60, 50}},           {"hard scape", {250, 210, 0}},
+        {{"man-made terrain", {160, 160, 160}, 11}, {"natural terrain", {150, 110, 70}, 2},
+         {"high vegetation", {0, 120, 0}, 5},       {"low vegetation", {120, 220, 60}, 3},
+         {"buildings", {200, 60, 50}, 6},           {"hard scape", {250, 210, 0}},
          {"scanning artefacts", {255, 0, 255}},  {"cars", {0, 200, 230}}},
         {{0, -1}, {1, 0}, {2, 1}, {3, 2}, {4, 3}, {5, 4}, {6, 5}, {7, 6}, {8, 7}});
   }
@@ -413,6 +470,20 @@ inline ClassMap ClassMap::builtin(std::string_view name) {
   std::string known;
   for (const auto& n : builtin_names()) known += (known.empty() ? "" : ", ") + n;
   fail("ClassMap::builtin", "no built-in class map '" + std::string(name) + "' (known: " + known + ")");
+}
+
+/// ASPRS codes of a model's classes, first found of: the codes its checkpoint stores (`stored`),
+/// those of the class map the user names (`map`, may be null), those of the built-in map whose
+/// class names are the model's (older checkpoints store names only), and 64 + class index.
+inline std::vector<std::uint8_t> model_asprs_codes(const std::vector<int>& stored, const std::vector<std::string>& names,
+                                                   index_t classes, const ClassMap* map) {
+  if (!stored.empty()) return complete_asprs_codes(stored, classes);
+  if (map != nullptr && map->num_classes() == classes) return map->asprs_codes();
+  for (const auto& builtin : ClassMap::builtin_names()) {
+    ClassMap candidate = ClassMap::builtin(builtin);
+    if (!names.empty() && candidate.names() == names) return candidate.asprs_codes();
+  }
+  return complete_asprs_codes({}, classes);
 }
 
 }  // namespace dvs

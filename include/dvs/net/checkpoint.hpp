@@ -3,7 +3,8 @@
 /// Checkpoints: a Network's tensors in a safetensors file, named and laid out as the PyTorch
 /// module of the same network (see docs/interop.md), with `__metadata__` describing the model:
 /// format, dvs_version, model_type, num_classes, class_names, voxel_sizes, grid_size,
-/// input_channels. Optimizer state goes in a file of its own (save_optimizer / load_optimizer),
+/// input_channels, asprs_codes (the LAS classification of each class; absent from checkpoints
+/// before it, which then read as empty: complete_asprs_codes gives them 64 + class). Optimizer state goes in a file of its own (save_optimizer / load_optimizer),
 /// with PyTorch's Adam names `exp_avg.<tensor>` / `exp_avg_sq.<tensor>`.
 ///
 /// Writes are atomic. Loading checks everything before changing the network: a truncated,
@@ -76,6 +77,7 @@ inline ModelInfo read_model_info(const SafetensorsFile& file) {
     for (const auto& s : sizes) info.voxel_sizes.push_back(s.get<double>());
     info.grid_size = std::stoll(file.meta("grid_size", "32"));
     info.input_channels = std::stoll(file.meta("input_channels", "1"));
+    for (const auto& code : nlohmann::json::parse(file.meta("asprs_codes", "[]"))) info.asprs_codes.push_back(code.get<int>());
   } catch (const std::exception& e) {
     fail(file.path(), std::string("malformed __metadata__: ") + e.what());
   }
@@ -106,6 +108,7 @@ void save_checkpoint(const Network<Arch>& net, const std::string& path) {
   writer.set_metadata("voxel_sizes", nlohmann::json(info.voxel_sizes).dump());
   writer.set_metadata("grid_size", std::to_string(info.grid_size));
   writer.set_metadata("input_channels", std::to_string(info.input_channels));
+  if (!info.asprs_codes.empty()) writer.set_metadata("asprs_codes", nlohmann::json(info.asprs_codes).dump());
   writer.write(path);
 }
 

@@ -16,6 +16,7 @@ struct ModelInfo {
   std::vector<double> voxel_sizes;       ///< metres, one per scale
   index_t grid_size = 32;                ///< voxels per side
   index_t input_channels = 1;            ///< occupancy only by default
+  std::vector<int> asprs_codes;          ///< LAS code per class (ClassMap::asprs_codes); empty in older checkpoints
 };
 
 }  // namespace dvs

@@ -170,6 +170,7 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
   if (!config.model.empty() && !net.info().model_type.empty() && config.model != net.info().model_type)
     fail("train_network", "config names model '" + config.model + "' but the network is " + net.info().model_type);
   net.info().class_names = map.names();
+  net.info().asprs_codes.assign(map.asprs_codes().begin(), map.asprs_codes().end());
   if (!config.voxel_sizes.empty()) {
     if (static_cast<index_t>(config.voxel_sizes.size()) != Network<Arch>::num_scales)
       fail("train_network", std::to_string(config.voxel_sizes.size()) + " voxel sizes for a model of " +
