@@ -104,7 +104,7 @@ inline PointCloud read_cloud(const std::string& path, const ReadOptions& options
     }
     case CloudFormat::las:
     case CloudFormat::laz:
-      return read_las(path);
+      return read_las(path, options.label_field);
     case CloudFormat::text: {
       CsvOptions o;
       o.columns = options.columns;
