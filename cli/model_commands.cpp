@@ -101,9 +101,11 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   // The output keeps every input attribute; input labels become the attribute `label` (or
   // `input_label`), the prediction is the integer field `class`.
   dvs::PointCloud out = std::move(cloud);
+  std::vector<std::string> new_fields{"confidence"};  // what a LAS output adds as extra bytes
   if (out.has_labels()) {
     std::vector<float> truth(out.labels.begin(), out.labels.end());
-    out.set_attribute(out.find_attribute("label") ? "input_label" : "label", std::move(truth));
+    new_fields.insert(new_fields.begin(), out.find_attribute("label") ? "input_label" : "label");
+    out.set_attribute(new_fields.front(), std::move(truth));
   }
   std::erase_if(out.attributes, [](const dvs::Attribute& a) { return a.name == "class"; });
   out.labels = result.classes;
@@ -118,11 +120,14 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
       for (std::size_t i = 0; i < column.size(); ++i)
         column[i] = result.probabilities[i * static_cast<std::size_t>(classes) + static_cast<std::size_t>(c)];
       out.set_attribute(probability_field(class_name(c)), std::move(column));
+      new_fields.push_back(probability_field(class_name(c)));
     }
   if (command.colour) set_class_colours(out, colours);
   dvs::WriteOptions options;
   options.label_field = "class";
-  dvs::write_cloud(command.output, out, options);
+  const auto map = command.class_map.empty() ? nullptr : std::make_unique<dvs::ClassMap>(dvs::resolve_class_map(command.class_map));
+  const auto codes = dvs::model_asprs_codes(net.info().asprs_codes, net.info().class_names, classes, map.get());
+  dvs::write_classified_cloud(command.input, command.output, out, codes, new_fields, options);
   std::fprintf(stderr, "wrote %s\n", command.output.c_str());
   if (!command.png.empty()) {
     write_png(command.png, dvs::render_top_view(out, out.labels, colours));

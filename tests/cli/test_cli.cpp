@@ -432,3 +432,22 @@ TEST_CASE("bad arguments and bad files: one line naming the problem, exit 1, no 
   check_one_line_failure(dvs("plot run/config.json -o p.png"), "val_miou");
   CHECK_FALSE(fs::exists(at("p.png")));
 }
+
+TEST_CASE("dvs classify to LAS: ASPRS codes, dvs_class and confidence by name; a LAS input is copied") {
+  prepare();
+  const Result r = dvs("classify --model run/best.safetensors val.ply -o c.las --cell 1");
+  REQUIRE_MESSAGE(r.status == 0, r.err);
+  const Result info = dvs("info c.las");
+  for (const char* a : {"dvs_class", "confidence", "label"}) CHECK_MESSAGE(contains(info.out, a), a);
+  // eval reads dvs_class (the class indices), not the codes (ground 2 ... car 68) of the classification.
+  const Result e = dvs("eval --pred c.las --truth val.ply --class-map synthetic_street");
+  CHECK_MESSAGE(e.status == 0, e.err);
+  // LAS in, LAS out: the copy (c.las holds millimetre coordinates, so its classes may differ a little).
+  const Result copy = dvs("classify --model run/best.safetensors c.las -o c2.las --cell 1 --probabilities");
+  REQUIRE_MESSAGE(copy.status == 0, copy.err);
+  const Result info2 = dvs("info c2.las");
+  for (const char* a : {"dvs_class", "confidence", "prob_ground", "input_label"}) CHECK_MESSAGE(contains(info2.out, a), a);
+  const Result e2 = dvs("eval --pred c2.las --truth val.ply --class-map synthetic_street");
+  CHECK_MESSAGE(e2.status == 0, e2.err);
+  CHECK(contains(e2.out, "mIoU"));
+}
