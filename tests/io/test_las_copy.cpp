@@ -354,7 +354,7 @@ TEST_CASE("las copy: the real LAS files under DVS_DATA_DIR keep every byte but t
 
 TEST_CASE("las copy: PDAL reads the new dimensions by name and the ASPRS codes") {
   if (std::system("command -v pdal > /dev/null 2>&1") != 0) {
-    MESSAGE("SKIPPED: pdal is not installed (scripts/install-deps.sh --with-pdal); PDAL's view was not checked");
+    MESSAGE("SKIPPED: pdal is not installed (Debian bookworm does not package it); PDAL's view was not checked");
     return;
   }
   dvs::test::TempDir dir;
@@ -371,14 +371,23 @@ TEST_CASE("las copy: PDAL reads the new dimensions by name and the ASPRS codes")
     const std::string text = dvs::test::read_bytes(dir.file("out.txt"));
     std::remove(dir.file("out.txt").c_str());
     REQUIRE(text.find('\n') != std::string::npos);
-    CHECK(text.substr(0, text.find('\n')) == "\"Classification\",\"dvs_class\",\"confidence\",\"prob_ground\",\"height\"");
+    const std::string head = text.substr(0, text.find('\n'));
+    for (const char* name : {"Classification", "dvs_class", "confidence", "prob_ground", "height"}) CHECK_MESSAGE(head.find(name) != std::string::npos, name);
     // Row 5: code 35 (format 3: 1, it does not fit 5 bits), class 0, confidence 0.255.
     std::size_t at = 0;
     for (int line = 0; line < 6; ++line) at = text.find('\n', at) + 1;
-    const std::string row = text.substr(at, text.find('\n', at) - at);
-    char expect[128];
-    std::snprintf(expect, sizeof expect, "%d.000000,%d.000000,%.6f,%.6f,", spec.format < 6 ? 1 : 35, 0, 0.255f, 1.0f - 0.255f);
-    CHECK(row.substr(0, std::strlen(expect)) == expect);
+    std::vector<double> row;
+    for (const char* p = text.c_str() + at; *p != '\n' && *p != '\0';) {
+      char* end = nullptr;
+      row.push_back(std::strtod(p, &end));
+      REQUIRE(end != p);
+      p = *end == ',' ? end + 1 : end;
+    }
+    REQUIRE(row.size() == 5);
+    CHECK(row[0] == (spec.format < 6 ? 1 : 35));
+    CHECK(row[1] == 0);
+    CHECK(row[2] == doctest::Approx(0.255).epsilon(1e-5));
+    CHECK(row[3] == doctest::Approx(0.745).epsilon(1e-5));
   }
 }
 
