@@ -3,8 +3,10 @@
 /// Checkpoints: a Network's tensors in a safetensors file, named and laid out as the PyTorch
 /// module of the same network (see docs/interop.md), with `__metadata__` describing the model:
 /// format, dvs_version, model_type, num_classes, class_names, voxel_sizes, grid_size,
-/// input_channels, and where training recorded them class_frequencies and prior_exponent (the
-/// prior correction dvs classify applies by default). Optimizer state goes in a file of its own (save_optimizer / load_optimizer),
+/// input_channels, asprs_codes (the LAS classification of each class; absent from checkpoints
+/// before it, which then read as empty: complete_asprs_codes gives them 64 + class), and where
+/// training recorded them class_frequencies and prior_exponent (the prior correction dvs classify
+/// applies by default). Optimizer state goes in a file of its own (save_optimizer / load_optimizer),
 /// with PyTorch's Adam names `exp_avg.<tensor>` / `exp_avg_sq.<tensor>`.
 ///
 /// Writes are atomic. Loading checks everything before changing the network: a truncated,
@@ -80,6 +82,7 @@ inline ModelInfo read_model_info(const SafetensorsFile& file) {
     for (const auto& f : nlohmann::json::parse(file.meta("class_frequencies", "[]")))
       info.class_frequencies.push_back(f.get<double>());
     info.prior_exponent = std::stod(file.meta("prior_exponent", "-1"));
+    for (const auto& code : nlohmann::json::parse(file.meta("asprs_codes", "[]"))) info.asprs_codes.push_back(code.get<int>());
   } catch (const std::exception& e) {
     fail(file.path(), std::string("malformed __metadata__: ") + e.what());
   }
@@ -112,6 +115,7 @@ void save_checkpoint(const Network<Arch>& net, const std::string& path) {
   writer.set_metadata("input_channels", std::to_string(info.input_channels));
   if (!info.class_frequencies.empty()) writer.set_metadata("class_frequencies", nlohmann::json(info.class_frequencies).dump());
   if (info.prior_exponent >= 0.0) writer.set_metadata("prior_exponent", nlohmann::json(info.prior_exponent).dump());
+  if (!info.asprs_codes.empty()) writer.set_metadata("asprs_codes", nlohmann::json(info.asprs_codes).dump());
   writer.write(path);
 }
 

@@ -21,6 +21,7 @@ struct ModelInfo {
   std::vector<double> class_frequencies;
   /// The exponent chosen when training ended (on the training files); negative: none recorded.
   double prior_exponent = -1.0;
+  std::vector<int> asprs_codes;          ///< LAS code per class (ClassMap::asprs_codes); empty in older checkpoints
 };
 
 }  // namespace dvs
