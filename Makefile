@@ -19,15 +19,16 @@ build: configure
 test: build
 	@cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
-demo: build
+# The demo needs the `dvs` program only: the tests are not built for it.
+demo: configure
+	@cmake --build $(BUILD) -j $(JOBS) --target dvs_cli
 	@scripts/demo.sh $(BUILD)
 
 # -O1 -g1: the sanitizers need little optimisation and only line tables for their reports, and
-# the build stays quick enough for CI; so does dispatching the ready-made models for 2-12 classes
-# only (every test uses fewer; the Release build keeps the full 2-32).
+# the build stays quick enough for CI.
 asan: deps
 	@cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=None -DDVS_BUILD_BENCH=OFF \
-	  -DCMAKE_CXX_FLAGS="-O1 -g1 -DDVS_MAX_DISPATCH_CLASSES=12 -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all" > /dev/null
+	  -DCMAKE_CXX_FLAGS="-O1 -g1 -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all" > /dev/null
 	@cmake --build build-asan -j $(JOBS)
 	@# Compile-fail and install tests run no code of ours; the Release run covers them.
 	@cd build-asan && ctest --output-on-failure -j $(JOBS) -E 'compile_fail|consumer'

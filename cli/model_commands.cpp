@@ -99,8 +99,12 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
     if (!config.class_weights.empty())
       std::fprintf(stderr, "prior correction: class frequencies of the training files ^ %g%s\n", a,
                    command.prior_exponent >= 0.0 ? "" : " (chosen when the model was trained; --prior-exponent 0: off)");
-    else if (command.prior_exponent < 0.0 && (info.class_frequencies.empty() || info.prior_exponent < 0.0))
+    else if (command.prior_exponent == 0.0)
+      std::fprintf(stderr, "prior correction: off (--prior-exponent 0)\n");
+    else if (info.class_frequencies.empty() || info.prior_exponent < 0.0)
       std::fprintf(stderr, "prior correction: none (the checkpoint records none; see --priors-from)\n");
+    else
+      std::fprintf(stderr, "prior correction: none (exponent 0 was chosen when the model was trained)\n");
   }
   const dvs::Classification result =
       dvs::classify_cloud(net, cloud, config, [&](dvs::index_t done, dvs::index_t total) { bar.update(done, total); });

@@ -1,8 +1,12 @@
 find_package(doctest REQUIRED)
 
+# doctest's main and runner, compiled once for every test program (~20 s of compile each).
+add_library(dvs_doctest_main OBJECT ${PROJECT_SOURCE_DIR}/tests/doctest_main.cpp)
+target_link_libraries(dvs_doctest_main PRIVATE dvs_project_flags doctest::doctest)
+
 # One doctest executable per area; each area folder lists its sources in its own CMakeLists.txt.
 function(dvs_add_test name)
-  add_executable(${name} ${PROJECT_SOURCE_DIR}/tests/doctest_main.cpp ${ARGN})
+  add_executable(${name} $<TARGET_OBJECTS:dvs_doctest_main> ${ARGN})
   target_link_libraries(${name} PRIVATE dvs::dvs dvs_project_flags doctest::doctest)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_compile_definitions(${name} PRIVATE DVS_TEST_DATA="${PROJECT_SOURCE_DIR}/tests/data" DVS_ENABLE_ASSERT=1)

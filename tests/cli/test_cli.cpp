@@ -207,7 +207,8 @@ TEST_CASE("dvs classify labels every point; dvs eval scores it") {
 
 TEST_CASE("dvs classify --probabilities, then dvs reweight relabels from the probabilities") {
   prepare();
-  const Result r = dvs("classify --model run/best.safetensors val.ply -o probs.ply --probabilities --cell 1");
+  // One pass at 1 m with the network's own argmax: reweighting its probabilities is then exact.
+  const Result r = dvs("classify --model run/best.safetensors val.ply -o probs.ply --probabilities --cell 1 --no-refine --prior-exponent 0");
   REQUIRE_MESSAGE(r.status == 0, r.err);
   const Result info = dvs("info probs.ply");
   for (const char* a : {"prob_ground", "prob_trash_can", "prob_vegetation", "confidence"}) CHECK_MESSAGE(contains(info.out, a), a);
@@ -220,7 +221,7 @@ TEST_CASE("dvs classify --probabilities, then dvs reweight relabels from the pro
   REQUIRE_MESSAGE(same.status == 0, same.err);
   CHECK(contains(same.out, "OA 1.0000"));
   // The same weights given to classify give the same file's classes.
-  REQUIRE(dvs("classify --model run/best.safetensors val.ply -o ones_direct.ply --cell 1 --class-weights 1 1 1 1 1 1 1 1 1").status == 0);
+  REQUIRE(dvs("classify --model run/best.safetensors val.ply -o ones_direct.ply --cell 1 --no-refine --class-weights 1 1 1 1 1 1 1 1 1").status == 0);
   CHECK(contains(dvs("eval --pred ones_direct.ply --truth probs.ply --truth-field class").out, "OA 1.0000"));
 
   // Only class 2 (pole) weighted: every point becomes a pole, with confidence 1.
@@ -254,7 +255,7 @@ TEST_CASE("dvs classify --probabilities, then dvs reweight relabels from the pro
   CHECK(contains(prior.out, "class weights (for dvs classify --class-weights): "));
   CHECK(contains(prior.out, "wrote prior.ply"));
   // The same correction in classify itself (--priors-from): the classes of the reweighted file.
-  const Result direct = dvs("classify --model run/best.safetensors val.ply -o prior_direct.ply --cell 1 --class-map "
+  const Result direct = dvs("classify --model run/best.safetensors val.ply -o prior_direct.ply --cell 1 --no-refine --class-map "
                             "synthetic_street --priors-from train.ply --prior-exponent 0.5");
   REQUIRE_MESSAGE(direct.status == 0, direct.err);
   CHECK(contains(direct.out, "class frequencies of 1 file(s): "));
@@ -265,8 +266,10 @@ TEST_CASE("dvs classify --probabilities, then dvs reweight relabels from the pro
                          "--priors-from: needs --prior-exponent");
   check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o bad.ply --priors-from train.ply --prior-exponent 1"),
                          "--priors-from: needs --class-map");
-  check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o bad.ply --prior-exponent 1"),
-                         "--prior-exponent: needs --priors-from");
+  // --prior-exponent alone uses the frequencies the checkpoint recorded: those of train.ply.
+  REQUIRE(dvs("reweight probs.ply -o prior1.ply --class-map synthetic_street --priors-from train.ply --prior-exponent 1").status == 0);
+  REQUIRE(dvs("classify --model run/best.safetensors val.ply -o prior1_direct.ply --cell 1 --no-refine --prior-exponent 1").status == 0);
+  CHECK(contains(dvs("eval --pred prior1_direct.ply --truth prior1.ply --truth-field class").out, "OA 1.0000"));
 
   check_one_line_failure(dvs("reweight val.ply -o bad.ply --class-map synthetic_street --class-weights 1 1 1 1 1 1 1 1 1"),
                          "prob_ground");
@@ -306,6 +309,58 @@ TEST_CASE("dvs classify --refine classifies again near class boundaries; cells n
   check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o bad.ply --cell 1 --refine 0.5,0.5"),
                          "got 0.5 m after 0.5 m");
   CHECK_FALSE(fs::exists(at("bad.ply")));
+}
+
+TEST_CASE("dvs classify by default: 1 m cells refined at 0.5 and 0.25 m, the prior correction chosen in training") {
+  prepare();
+  // Training chose the exponent on its training file and recorded it with the class frequencies.
+  const Result info = dvs("info run/best.safetensors");
+  REQUIRE_MESSAGE(info.status == 0, info.err);
+  CHECK(contains(info.out, "% of the training points)"));
+  const std::string marker = "prior:       class frequencies ^ ";
+  REQUIRE_MESSAGE(contains(info.out, marker), info.out);
+  const std::size_t at_a = info.out.find(marker) + marker.size();
+  const std::string a = info.out.substr(at_a, info.out.find(' ', at_a) - at_a);
+
+  const Result d = dvs("classify --model run/best.safetensors val.ply -o default.csv");
+  REQUIRE_MESSAGE(d.status == 0, d.err);
+  CHECK(contains(d.err, "point labels made again near class boundaries"));
+  if (a != "0") CHECK_MESSAGE(contains(d.err, "prior correction: class frequencies of the training files ^ " + a), d.err);
+  // The same as the protocol spelled out.
+  const Result e = dvs("classify --model run/best.safetensors val.ply -o explicit.csv --cell 1 --refine 0.5,0.25 --prior-exponent " + a);
+  REQUIRE_MESSAGE(e.status == 0, e.err);
+  CHECK(slurp(at("default.csv")) == slurp(at("explicit.csv")));
+  // Switched off: one pass at 1 m, the network's own argmax.
+  const Result off = dvs("classify --model run/best.safetensors val.ply -o off.csv --no-refine --prior-exponent 0");
+  REQUIRE_MESSAGE(off.status == 0, off.err);
+  CHECK(contains(off.err, "prior correction: off (--prior-exponent 0)"));
+  CHECK_FALSE(contains(off.err, "made again near class boundaries"));
+  // --cell alone keeps the default refinement cells finer than it.
+  const Result half = dvs("classify --model run/best.safetensors val.ply -o half.csv --cell 0.5");
+  REQUIRE_MESSAGE(half.status == 0, half.err);
+  CHECK(contains(half.err, "point labels made again near class boundaries"));
+
+  // dvs train says how it chose; a fixed exponent is recorded as given; a bad one is refused.
+  const Result t = dvs(std::string(train_args) + " --class-map synthetic_street --out run_prior_fixed --prior-exponent 0.5");
+  REQUIRE_MESSAGE(t.status == 0, t.err);
+  CHECK_FALSE(contains(t.err, "choosing the prior exponent"));
+  CHECK(contains(dvs("info run_prior_fixed/last.safetensors").out, "prior:       class frequencies ^ 0.5 "));
+  check_one_line_failure(dvs(std::string(train_args) + " --out run_bad_prior --prior-exponent x"),
+                         "--prior-exponent: expected tune or a number >= 0, got 'x'");
+  CHECK_FALSE(fs::exists(at("run_bad_prior")));
+  check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o bad.ply --class-weights 1 1 1 1 1 1 1 1 1 "
+                             "--prior-exponent 1"),
+                         "--prior-exponent: give it or --class-weights, not both");
+}
+
+TEST_CASE("dvs train chooses the prior exponent on the training files when it ends") {
+  prepare();
+  const Result t = dvs(std::string(train_args) + " --class-map synthetic_street --out run_prior_tuned");
+  REQUIRE_MESSAGE(t.status == 0, t.err);
+  CHECK(contains(t.err, "choosing the prior exponent on the 1 training file(s), one centre per 1 m cell"));
+  CHECK(contains(t.err, "prior exponent (mean IoU on the files): 0:"));
+  CHECK(contains(t.err, "; chosen "));
+  CHECK(contains(slurp(at("run_prior_tuned/state.json")), "\"prior_exponent\""));
 }
 
 namespace {
