@@ -9,3 +9,5 @@ if(TARGET dvs-forward)
            COMMAND ${CMAKE_COMMAND} -Dforward=$<TARGET_FILE:dvs-forward> -Dhelper=$<TARGET_FILE:forward_case>
                    -Ddir=${CMAKE_CURRENT_BINARY_DIR}/forward_case_files -P ${CMAKE_CURRENT_SOURCE_DIR}/forward_check.cmake)
 endif()
+# The Eigen Tensor overloads, on their own: only this test pays for <unsupported/Eigen/CXX11/Tensor>.
+dvs_add_test(test_eigen_tensor test_eigen_tensor.cpp)
