@@ -1,6 +1,8 @@
 #pragma once
 /// \file
 /// The whole of dvs in one include. Each header can also be included on its own.
+/// Not here: dvs/net/eigen_tensor.hpp (Eigen Tensor overloads), so only its users pay for
+/// <unsupported/Eigen/CXX11/Tensor>.
 #include "dvs/core/index.hpp"
 #include "dvs/core/error.hpp"
 #include "dvs/core/assert.hpp"
