@@ -30,8 +30,9 @@ asan: deps
 	@cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=None -DDVS_BUILD_BENCH=OFF \
 	  -DCMAKE_CXX_FLAGS="-O1 -g1 -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all" > /dev/null
 	@cmake --build build-asan -j $(JOBS)
-	@# Compile-fail and install tests run no code of ours; the Release run covers them.
-	@cd build-asan && ctest --output-on-failure -j $(JOBS) -E 'compile_fail|consumer'
+	@# Compile-fail and install tests run no code of ours, and the MS3 training example is the
+	@# library's pipeline again at full size (minutes under the sanitizers): the Release run covers them.
+	@cd build-asan && ctest --output-on-failure -j $(JOBS) -E 'compile_fail|consumer|train_ms3_example'
 
 bench: deps
 	@cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DDVS_BUILD_BENCH=ON $(CMAKE_FLAGS) > /dev/null

@@ -1,27 +1,29 @@
 #!/usr/bin/env bash
-# The README's demo: two different synthetic streets; train MS3_DVS on one, classify the other,
+# The README's demo: two different synthetic streets; train a network on one, classify the other,
 # print the per-class IoU, the mIoU and the time taken; writes out/classified.ply and out/top.png.
 # Usage: scripts/demo.sh BUILD_DIR        (run by `make demo`)
 #
-# The budget comes from the environment (defaults chosen so the demo ends in about 10 minutes on
-# 2 cores with the reference network kernels; raise them as the kernels get faster):
-#   DVS_DEMO_MODEL=ms3          model (ms3, ms1, voxnet)
-#   DVS_DEMO_LENGTH=20          street length in metres (the small scanner: ~4.5k points per metre)
-#   DVS_DEMO_EPOCHS=3           training epochs
-#   DVS_DEMO_POINTS=60          training centres per class and epoch (the paper: 1000)
-#   DVS_DEMO_CELL=0.75          classification: one network call per cell of this size (metres);
-#                               every point still gets a label (from its cell's centre)
+# The budget comes from the environment (defaults chosen so that a fresh `make demo`, build
+# included, ends within 6 minutes on 2 cores; README.md gives the measured times and scores):
+#   DVS_DEMO_MODEL=voxnet       model (ms3, ms1, voxnet); VoxNet trains ~10x as many samples per
+#                               second as MS3, which this budget needs to learn the street
+#   DVS_DEMO_LENGTH=30          street length in metres (the small scanner: ~4.5k points per metre)
+#   DVS_DEMO_EPOCHS=8           training epochs
+#   DVS_DEMO_POINTS=300         training centres per class and epoch (the paper: 1000)
+#   DVS_DEMO_CELL=1             classification: one network call per cell of this size (metres),
+#                               refined near class boundaries at 0.5 and 0.25 m (dvs classify's
+#                               default); every point still gets a label (from its cell's centre)
 #   DVS_DEMO_TRAIN_SEED=1, DVS_DEMO_TEST_SEED=2   the two streets
 #   DVS_DEMO_OUT=out            output folder (replaced)
 set -euo pipefail
 build=${1:?usage: scripts/demo.sh BUILD_DIR}
 dvs="$build/cli/dvs"
 [ -x "$dvs" ] || { echo "demo.sh: $dvs not found; build first (make build)" >&2; exit 1; }
-model=${DVS_DEMO_MODEL:-ms3}
-length=${DVS_DEMO_LENGTH:-20}
-epochs=${DVS_DEMO_EPOCHS:-3}
-points=${DVS_DEMO_POINTS:-60}
-cell=${DVS_DEMO_CELL:-0.75}
+model=${DVS_DEMO_MODEL:-voxnet}
+length=${DVS_DEMO_LENGTH:-30}
+epochs=${DVS_DEMO_EPOCHS:-8}
+points=${DVS_DEMO_POINTS:-300}
+cell=${DVS_DEMO_CELL:-1}
 train_seed=${DVS_DEMO_TRAIN_SEED:-1}
 test_seed=${DVS_DEMO_TEST_SEED:-2}
 out=${DVS_DEMO_OUT:-out}
