@@ -10,7 +10,6 @@
 /// Cost: 2 * InFeatures * classes multiply-adds per sample (Eigen GEMM).
 #include <string>
 
-#include "dvs/core/error.hpp"
 #include "dvs/kernels/matmul.hpp"
 #include "dvs/layers/layer.hpp"
 
@@ -22,10 +21,6 @@ struct ClassifierHead {
   static constexpr index_t in_features = InFeatures;
 
   static constexpr index_t num_params(index_t classes) { return InFeatures * classes + classes; }
-
-  static void check_classes(const char* where, index_t classes) {
-    if (classes < 1) fail(where, "a classifier needs at least 1 class, got " + std::to_string(classes));
-  }
 
   static void init(float* params, index_t classes, Rng& rng) {
     init_uniform_fan_in(params, InFeatures * classes, InFeatures, rng);
