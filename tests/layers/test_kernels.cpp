@@ -74,7 +74,12 @@ void compare_conv(index_t batch, index_t d, index_t h, index_t w, index_t k, ind
   std::vector<float> y_ref(static_cast<std::size_t>(batch * g.out_size())), y(y_ref.size(), 9.0f);
   kernels::conv3d_forward_ref(g, x.data(), wt.data(), b.data(), y_ref.data(), batch);
   kernels::conv3d_forward<Out>(g, x.data(), wt.data(), b.data(), y.data(), batch);
-  CHECK(test::max_relative_error(y, y_ref) <= 1e-4);
+  // Sums of up to 27 x 64 products, added in another order by the SIMD kernel (8 or 16 lanes,
+  // FMA or not with the compiler's -O level): bounded in norm, and loosely element by element
+  // (outputs near cancellation), as the backward checks below. Seen: 1.5e-4 max-relative with
+  // AVX2 at -O1.
+  CHECK(test::norm_relative_error(y, y_ref) <= 1e-5);
+  CHECK(test::max_relative_error(y, y_ref) <= 1e-3);
 
   std::vector<float> dx_ref(x.size(), 0.5f), dx(x.size(), 0.5f);  // both add into what is there
   kernels::conv3d_backward_data_ref(g, dy.data(), wt.data(), dx_ref.data(), batch);
@@ -231,7 +236,8 @@ TEST_CASE("masked conv3d (activity masks) equals the reference on inputs with a 
     std::vector<float> y_ref(static_cast<std::size_t>(batch * g.out_size())), y(y_ref.size(), 5.0f);
     kernels::conv3d_forward_ref(g, x.data(), wt.data(), b.data(), y_ref.data(), batch);
     kernels::conv3d_forward_masked<32>(g, x.data(), wt.data(), b.data(), y.data(), batch, in_mask.data(), out_mask.data());
-    CHECK(test::max_relative_error(y, y_ref) <= 1e-4);
+    CHECK(test::norm_relative_error(y, y_ref) <= 1e-5);  // summation order, as in the dense test above
+    CHECK(test::max_relative_error(y, y_ref) <= 1e-3);
     // Winograd on the tiles with an active output; inactive outputs take the same background.
     std::vector<float> y_winograd(y.size(), 5.0f);
     kernels::winograd::forward_masked<16, 32>(g, x.data(), wt.data(), b.data(), y_winograd.data(), batch,
@@ -323,7 +329,9 @@ void compare_voxel_ops(index_t count) {
     const auto expect_equal = [&] {
       if (overwrite)
         for (auto& v : out_ref) v -= 0.5f;
-      CHECK(test::max_relative_error(out, out_ref) <= 1e-5);
+      // The reference went through 0.5 + v - 0.5: an ulp of 0.5 (6e-8) against the error's floor
+      // of 1e-3 x the largest value makes ~1e-5 of rounding by itself (seen: 1.1e-5 with AVX2).
+      CHECK(test::max_relative_error(out, out_ref) <= 3e-5);
       std::fill(out.begin(), out.end(), overwrite ? nan : 0.5f);
       std::fill(out_ref.begin(), out_ref.end(), 0.5f);
     };
