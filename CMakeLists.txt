@@ -49,6 +49,58 @@ if(DVS_NATIVE)
   target_compile_options(dvs_project_flags INTERFACE -march=native)
 endif()
 
+# The ready-made models' passes compiled once for all the project's programs and tests instead of
+# once per file that uses them (include/dvs/net/prebuilt_models.hpp; docs/performance.md "Build
+# time"). Every file of a program must see the same inline functions, so the tests are built with
+# the programs' flags; DVS_ASSERT is checked in the sanitizer build (`make asan`), which runs the
+# same tests without NDEBUG.
+option(DVS_PREBUILT_MODELS "Compile the ready-made models once for the project's programs" ON)
+if(DVS_PREBUILT_MODELS)
+  add_library(dvs_prebuilt_models STATIC src/prebuilt_ms_dvs.cpp src/prebuilt_voxnet.cpp)
+  target_link_libraries(dvs_prebuilt_models PUBLIC dvs PRIVATE dvs_project_flags)
+  target_compile_definitions(dvs_prebuilt_models PUBLIC DVS_PREBUILT_MODELS)
+  set_target_properties(dvs_prebuilt_models PROPERTIES EXCLUDE_FROM_ALL ON)
+else()
+  add_library(dvs_prebuilt_models INTERFACE)
+  target_link_libraries(dvs_prebuilt_models INTERFACE dvs)
+endif()
+
+# One precompiled header for every program and test of the project: each file parses the
+# standard library, Eigen, xsimd, nlohmann/json and dvs's own headers, ~13 s of its compile at -O3
+# without it. Each file still includes what it uses; the header only makes those includes cheap.
+# A file whose macros or flags differ from the header's gets a -Winvalid-pch warning and parses
+# the headers as usual (slower, never wrong).
+option(DVS_PRECOMPILED_HEADERS "Precompile the common headers of the project's programs and tests" ON)
+set(dvs_common_headers
+  <algorithm> <array> <atomic> <chrono> <cmath> <cstdint> <cstdio> <cstring> <filesystem> <fstream>
+  <functional> <limits> <map> <memory> <mutex> <numeric> <optional> <random> <span> <sstream> <string>
+  <string_view> <thread> <unordered_map> <vector>
+  <Eigen/Core> <nlohmann/json.hpp> <xsimd/xsimd.hpp> <dvs/dvs.hpp>)
+# Not doctest: its header registers a test suite in every file that includes it, so programs
+# would need its runner. Not CLI11: its header defines global validator objects, whose classes'
+# code every file that sees them compiles again (8 s a file at -O3, used or not).
+# dvs_use_precompiled(<target>...): the targets reuse the shared header (their flags must match).
+function(dvs_use_precompiled)
+  if(DVS_PRECOMPILED_HEADERS)
+    foreach(target ${ARGN})
+      target_precompile_headers(${target} REUSE_FROM ${dvs_pch_owner})
+    endforeach()
+  endif()
+endfunction()
+# The header is built for dvs_prebuilt_models, whose flags every program shares (or, without
+# it, for an empty stand-in).
+if(DVS_PRECOMPILED_HEADERS)
+  target_compile_options(dvs_project_flags INTERFACE -Winvalid-pch)
+  if(DVS_PREBUILT_MODELS)
+    set(dvs_pch_owner dvs_prebuilt_models)
+  else()
+    add_library(dvs_pch OBJECT cmake/precompiled.cpp)
+    target_link_libraries(dvs_pch PRIVATE dvs dvs_project_flags)
+    set(dvs_pch_owner dvs_pch)
+  endif()
+  target_precompile_headers(${dvs_pch_owner} PRIVATE ${dvs_common_headers})
+endif()
+
 if(DVS_BUILD_TESTS)
   enable_testing()
 endif()

@@ -25,7 +25,8 @@ demo: configure
 	@scripts/demo.sh $(BUILD)
 
 # -O1 -g1: the sanitizers need little optimisation and only line tables for their reports, and
-# the build stays quick enough for CI.
+# the build stays quick enough for CI. No NDEBUG: DVS_ASSERT's internal checks are on here (the
+# Release tests build without them, so that every file shares one precompiled header).
 asan: deps
 	@cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=None -DDVS_BUILD_BENCH=OFF \
 	  -DCMAKE_CXX_FLAGS="-O1 -g1 -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all" > /dev/null

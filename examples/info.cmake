@@ -1,7 +1,8 @@
 # dvs-info: prints what a point file holds (format, points, attributes, bbox, label histogram).
 find_package(CLI11 REQUIRED)
 add_executable(dvs-info ${CMAKE_CURRENT_LIST_DIR}/dvs_info.cpp)
-target_link_libraries(dvs-info PRIVATE dvs::dvs dvs_project_flags CLI11::CLI11)
+target_link_libraries(dvs-info PRIVATE dvs::dvs dvs_project_flags dvs_prebuilt_models CLI11::CLI11)
+dvs_use_precompiled(dvs-info)
 
 if(DVS_BUILD_TESTS)
   # A small generated file must be described (exit 0, its point count and a label printed);

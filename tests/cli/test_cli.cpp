@@ -41,7 +41,7 @@ const std::string& folder() {
 std::string at(const std::string& name) { return folder() + "/" + name; }
 
 /// Runs `dvs ARGS` in the test folder, capturing stdout and stderr.
-Result dvs(const std::string& args) {
+Result run_dvs(const std::string& args) {
   const std::string cmd = "cd '" + folder() + "' && '" DVS_CLI_PROGRAM "' " + args + " > cli.out 2> cli.err";
   const int raw = std::system(cmd.c_str());
   Result r;
@@ -71,9 +71,9 @@ void prepare() {
   static bool done = false;
   if (done) return;
   done = true;
-  REQUIRE(dvs("synth --seed 1 --small --length 10 -o train.ply").status == 0);
-  REQUIRE(dvs("synth --seed 2 --small --length 10 -o val.ply").status == 0);
-  const Result r = dvs("train --model voxnet --class-map synthetic_street --train train.ply --val val.ply --out run "
+  REQUIRE(run_dvs("synth --seed 1 --small --length 10 -o train.ply").status == 0);
+  REQUIRE(run_dvs("synth --seed 2 --small --length 10 -o val.ply").status == 0);
+  const Result r = run_dvs("train --model voxnet --class-map synthetic_street --train train.ply --val val.ply --out run "
                        "--epochs 2 --points-per-class 4 --batch-size 8 --val-cell 2 --seed 3 --threads 1");
   REQUIRE_MESSAGE(r.status == 0, r.err);
 }
@@ -84,24 +84,24 @@ const char* const train_args =
 }  // namespace
 
 TEST_CASE("dvs --help and every subcommand's --help list their options") {
-  const Result top = dvs("--help");
+  const Result top = run_dvs("--help");
   CHECK(top.status == 0);
   for (const char* sub : {"train", "classify", "eval", "smooth", "reweight", "info", "synth", "plot"}) CHECK(contains(top.out, sub));
-  CHECK(contains(dvs("train --help").out, "--points-per-class"));
-  CHECK(contains(dvs("classify --help").out, "--png"));
-  CHECK(contains(dvs("eval --help").out, "--truth"));
-  CHECK(contains(dvs("smooth --help").out, "--radius"));
-  CHECK(contains(dvs("reweight --help").out, "--prior-exponent"));
-  CHECK(dvs("").status != 0);  // a subcommand is required
+  CHECK(contains(run_dvs("train --help").out, "--points-per-class"));
+  CHECK(contains(run_dvs("classify --help").out, "--png"));
+  CHECK(contains(run_dvs("eval --help").out, "--truth"));
+  CHECK(contains(run_dvs("smooth --help").out, "--radius"));
+  CHECK(contains(run_dvs("reweight --help").out, "--prior-exponent"));
+  CHECK(run_dvs("").status != 0);  // a subcommand is required
 }
 
 TEST_CASE("dvs synth and dvs info describe a street") {
   prepare();
-  const Result info = dvs("info train.ply");
+  const Result info = run_dvs("info train.ply");
   CHECK(info.status == 0);
   CHECK(contains(info.out, "format:     PLY"));
   CHECK(contains(info.out, "labels:     "));
-  const Result bad = dvs("synth --seed 1 --length 3 -o short.ply");
+  const Result bad = run_dvs("synth --seed 1 --length 3 -o short.ply");
   check_one_line_failure(bad, "length");
   CHECK_FALSE(fs::exists(at("short.ply")));
 }
@@ -112,33 +112,33 @@ TEST_CASE("dvs train writes a run folder; dvs info reads its checkpoint; dvs plo
     CHECK_MESSAGE(fs::exists(at(std::string("run/") + f)), f);
   const std::string csv = slurp(at("run/metrics.csv"));
   CHECK(std::count(csv.begin(), csv.end(), '\n') == 3);
-  const Result info = dvs("info run/best.safetensors");
+  const Result info = run_dvs("info run/best.safetensors");
   CHECK(info.status == 0);
   CHECK(contains(info.out, "model:       VoxNet"));
   CHECK(contains(info.out, "classes:     9"));
   CHECK(contains(info.out, "pedestrian"));
   CHECK(contains(info.out, "parameters:  "));
-  const Result plot = dvs("plot run/metrics.csv -o curve.png");
+  const Result plot = run_dvs("plot run/metrics.csv -o curve.png");
   CHECK(plot.status == 0);
   CHECK(slurp(at("curve.png")).substr(1, 3) == "PNG");
   // Several runs, as folders or metrics files: one curve each.
   fs::create_directories(at("run2"));
   fs::copy_file(at("run/metrics.csv"), at("run2/metrics.csv"), fs::copy_options::overwrite_existing);
-  const Result runs = dvs("plot run run2/metrics.csv -o curves.png");
+  const Result runs = run_dvs("plot run run2/metrics.csv -o curves.png");
   CHECK_MESSAGE(runs.status == 0, runs.err);
   CHECK(contains(runs.out, "2 run(s) of val_miou"));
   CHECK(slurp(at("curves.png")).substr(1, 3) == "PNG");
-  check_one_line_failure(dvs("plot run absent_run -o none.png"), "absent_run: no such run folder or metrics file");
+  check_one_line_failure(run_dvs("plot run absent_run -o none.png"), "absent_run: no such run folder or metrics file");
   CHECK_FALSE(fs::exists(at("none.png")));
 }
 
 TEST_CASE("dvs train --stop-after 1 then --resume gives the uninterrupted run's weights") {
   prepare();
-  REQUIRE(dvs(std::string(train_args) + " --out whole").status == 0);
-  REQUIRE(dvs(std::string(train_args) + " --out cut --stop-after 1").status == 0);
+  REQUIRE(run_dvs(std::string(train_args) + " --out whole").status == 0);
+  REQUIRE(run_dvs(std::string(train_args) + " --out cut --stop-after 1").status == 0);
   CHECK(contains(slurp(at("cut/metrics.csv")), "\n1,"));
   CHECK_FALSE(contains(slurp(at("cut/metrics.csv")), "\n2,"));
-  const Result resumed = dvs("train --resume cut");
+  const Result resumed = run_dvs("train --resume cut");
   CHECK_MESSAGE(resumed.status == 0, resumed.err);
   CHECK(contains(resumed.out, "epoch 2/2"));
   CHECK(slurp(at("cut/last.safetensors")) == slurp(at("whole/last.safetensors")));
@@ -152,30 +152,30 @@ TEST_CASE("dvs train --stop-after 1 then --resume gives the uninterrupted run's 
   };
   CHECK(first_columns(slurp(at("cut/metrics.csv"))) == first_columns(slurp(at("whole/metrics.csv"))));
   // A resume may raise the epoch count; the epoch lines count to the new total.
-  const Result extended = dvs("train --resume cut --epochs 3");
+  const Result extended = run_dvs("train --resume cut --epochs 3");
   CHECK_MESSAGE(extended.status == 0, extended.err);
   CHECK(contains(extended.out, "epoch 3/3"));
   CHECK_FALSE(contains(extended.out + extended.err, "epoch 3/2"));
   CHECK(contains(slurp(at("cut/metrics.csv")), "\n3,"));
 
   // A new decay for the later epochs is accepted and recorded; other settings are refused, named.
-  const Result decayed = dvs("train --resume cut --epochs 4 --lr-decay 0.5");
+  const Result decayed = run_dvs("train --resume cut --epochs 4 --lr-decay 0.5");
   CHECK_MESSAGE(decayed.status == 0, decayed.err);
   CHECK(contains(slurp(at("cut/config.json")), "\"lr_decay\": 0.5"));
   CHECK(contains(slurp(at("cut/metrics.csv")), "\n4,"));
-  check_one_line_failure(dvs("train --resume cut --epochs 5 --lr 0.01"), "give only --epochs and --lr-decay, not --lr");
-  check_one_line_failure(dvs("train --resume cut --epochs 5 --seed 3"), "not --seed");
-  check_one_line_failure(dvs("train --resume cut --epochs 5 --sampling-exponent 0.5"), "not --sampling-exponent");
-  check_one_line_failure(dvs("train --resume cut --epochs 5 --lr-decay 2"), "--lr-decay: must lie in (0, 1]");
+  check_one_line_failure(run_dvs("train --resume cut --epochs 5 --lr 0.01"), "give only --epochs and --lr-decay, not --lr");
+  check_one_line_failure(run_dvs("train --resume cut --epochs 5 --seed 3"), "not --seed");
+  check_one_line_failure(run_dvs("train --resume cut --epochs 5 --sampling-exponent 0.5"), "not --sampling-exponent");
+  check_one_line_failure(run_dvs("train --resume cut --epochs 5 --lr-decay 2"), "--lr-decay: must lie in (0, 1]");
   CHECK_FALSE(contains(slurp(at("cut/metrics.csv")), "\n5,"));
 }
 
 TEST_CASE("dvs classify labels every point; dvs eval scores it") {
   prepare();
-  const Result r = dvs("classify --model run/best.safetensors val.ply -o classified.ply --colour --png top.png --cell 1");
+  const Result r = run_dvs("classify --model run/best.safetensors val.ply -o classified.ply --colour --png top.png --cell 1");
   REQUIRE_MESSAGE(r.status == 0, r.err);
-  const Result info = dvs("info classified.ply");
-  const Result truth = dvs("info val.ply");
+  const Result info = run_dvs("info classified.ply");
+  const Result truth = run_dvs("info val.ply");
   const auto points_line = [](const std::string& s) { return s.substr(s.find("points:"), s.find('\n', s.find("points:")) - s.find("points:")); };
   CHECK(points_line(info.out) == points_line(truth.out));
   for (const char* a : {"confidence", "red", "green", "blue", "label "}) CHECK_MESSAGE(contains(info.out, a), a);
@@ -187,7 +187,7 @@ TEST_CASE("dvs classify labels every point; dvs eval scores it") {
                         "property float confidence\n", "property uchar class\n"})
     CHECK_MESSAGE(contains(header, p), p);
 
-  const Result e = dvs("eval --pred classified.ply --truth val.ply --class-map synthetic_street --csv m.csv --json m.json --png cm.png");
+  const Result e = run_dvs("eval --pred classified.ply --truth val.ply --class-map synthetic_street --csv m.csv --json m.json --png cm.png");
   REQUIRE_MESSAGE(e.status == 0, e.err);
   CHECK(contains(e.out, "ground"));
   CHECK(contains(e.out, "mIoU"));
@@ -196,36 +196,36 @@ TEST_CASE("dvs classify labels every point; dvs eval scores it") {
   CHECK(slurp(at("cm.png")).substr(1, 3) == "PNG");
 
   // Smoothing keeps the points (and so stays comparable with the truth) and every field.
-  const Result sm = dvs("smooth classified.ply -o smoothed.ply --k 5");
+  const Result sm = run_dvs("smooth classified.ply -o smoothed.ply --k 5");
   REQUIRE_MESSAGE(sm.status == 0, sm.err);
   CHECK(contains(sm.out, "changed class (k 5)"));
-  const Result smoothed_info = dvs("info smoothed.ply");
+  const Result smoothed_info = run_dvs("info smoothed.ply");
   CHECK(points_line(smoothed_info.out) == points_line(truth.out));
   for (const char* a : {"confidence", "red", "green", "blue", "label "}) CHECK_MESSAGE(contains(smoothed_info.out, a), a);
-  CHECK(dvs("eval --pred smoothed.ply --truth val.ply --class-map synthetic_street").status == 0);
+  CHECK(run_dvs("eval --pred smoothed.ply --truth val.ply --class-map synthetic_street").status == 0);
 }
 
 TEST_CASE("dvs classify --probabilities, then dvs reweight relabels from the probabilities") {
   prepare();
   // One pass at 1 m with the network's own argmax: reweighting its probabilities is then exact.
-  const Result r = dvs("classify --model run/best.safetensors val.ply -o probs.ply --probabilities --cell 1 --no-refine --prior-exponent 0");
+  const Result r = run_dvs("classify --model run/best.safetensors val.ply -o probs.ply --probabilities --cell 1 --no-refine --prior-exponent 0");
   REQUIRE_MESSAGE(r.status == 0, r.err);
-  const Result info = dvs("info probs.ply");
+  const Result info = run_dvs("info probs.ply");
   for (const char* a : {"prob_ground", "prob_trash_can", "prob_vegetation", "confidence"}) CHECK_MESSAGE(contains(info.out, a), a);
 
   // All-one weights keep every class; the scores against the unweighted labels are perfect.
-  const Result ones = dvs("reweight probs.ply -o ones.ply --class-map synthetic_street --class-weights 1 1 1 1 1 1 1 1 1");
+  const Result ones = run_dvs("reweight probs.ply -o ones.ply --class-map synthetic_street --class-weights 1 1 1 1 1 1 1 1 1");
   REQUIRE_MESSAGE(ones.status == 0, ones.err);
   CHECK(contains(ones.out, " 0 of "));
-  const Result same = dvs("eval --pred ones.ply --truth probs.ply --truth-field class");
+  const Result same = run_dvs("eval --pred ones.ply --truth probs.ply --truth-field class");
   REQUIRE_MESSAGE(same.status == 0, same.err);
   CHECK(contains(same.out, "OA 1.0000"));
   // The same weights given to classify give the same file's classes.
-  REQUIRE(dvs("classify --model run/best.safetensors val.ply -o ones_direct.ply --cell 1 --no-refine --class-weights 1 1 1 1 1 1 1 1 1").status == 0);
-  CHECK(contains(dvs("eval --pred ones_direct.ply --truth probs.ply --truth-field class").out, "OA 1.0000"));
+  REQUIRE(run_dvs("classify --model run/best.safetensors val.ply -o ones_direct.ply --cell 1 --no-refine --class-weights 1 1 1 1 1 1 1 1 1").status == 0);
+  CHECK(contains(run_dvs("eval --pred ones_direct.ply --truth probs.ply --truth-field class").out, "OA 1.0000"));
 
   // Only class 2 (pole) weighted: every point becomes a pole, with confidence 1.
-  const Result pole = dvs("reweight probs.ply -o pole.csv --class-map synthetic_street --class-weights 0 0 1 0 0 0 0 0 0");
+  const Result pole = run_dvs("reweight probs.ply -o pole.csv --class-map synthetic_street --class-weights 0 0 1 0 0 0 0 0 0");
   REQUIRE_MESSAGE(pole.status == 0, pole.err);
   std::stringstream lines(slurp(at("pole.csv")));
   std::string header;
@@ -249,50 +249,50 @@ TEST_CASE("dvs classify --probabilities, then dvs reweight relabels from the pro
   CHECK(rows > 100);
 
   // Weights from class frequencies: printed, so they can be given to classify.
-  const Result prior = dvs("reweight probs.ply -o prior.ply --class-map synthetic_street --priors-from train.ply --prior-exponent 0.5");
+  const Result prior = run_dvs("reweight probs.ply -o prior.ply --class-map synthetic_street --priors-from train.ply --prior-exponent 0.5");
   REQUIRE_MESSAGE(prior.status == 0, prior.err);
   CHECK(contains(prior.out, "class frequencies of 1 file(s): "));
   CHECK(contains(prior.out, "class weights (for dvs classify --class-weights): "));
   CHECK(contains(prior.out, "wrote prior.ply"));
   // The same correction in classify itself (--priors-from): the classes of the reweighted file.
-  const Result direct = dvs("classify --model run/best.safetensors val.ply -o prior_direct.ply --cell 1 --no-refine --class-map "
+  const Result direct = run_dvs("classify --model run/best.safetensors val.ply -o prior_direct.ply --cell 1 --no-refine --class-map "
                             "synthetic_street --priors-from train.ply --prior-exponent 0.5");
   REQUIRE_MESSAGE(direct.status == 0, direct.err);
   CHECK(contains(direct.out, "class frequencies of 1 file(s): "));
-  CHECK(contains(dvs("eval --pred prior_direct.ply --truth prior.ply --truth-field class").out, "OA 1.0000"));
-  CHECK_FALSE(contains(dvs("eval --pred prior_direct.ply --truth probs.ply --truth-field class").out, "OA 1.0000"));
-  check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o bad.ply --class-map synthetic_street "
+  CHECK(contains(run_dvs("eval --pred prior_direct.ply --truth prior.ply --truth-field class").out, "OA 1.0000"));
+  CHECK_FALSE(contains(run_dvs("eval --pred prior_direct.ply --truth probs.ply --truth-field class").out, "OA 1.0000"));
+  check_one_line_failure(run_dvs("classify --model run/best.safetensors val.ply -o bad.ply --class-map synthetic_street "
                              "--priors-from train.ply"),
                          "--priors-from: needs --prior-exponent");
-  check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o bad.ply --priors-from train.ply --prior-exponent 1"),
+  check_one_line_failure(run_dvs("classify --model run/best.safetensors val.ply -o bad.ply --priors-from train.ply --prior-exponent 1"),
                          "--priors-from: needs --class-map");
   // --prior-exponent alone uses the frequencies the checkpoint recorded: those of train.ply.
-  REQUIRE(dvs("reweight probs.ply -o prior1.ply --class-map synthetic_street --priors-from train.ply --prior-exponent 1").status == 0);
-  REQUIRE(dvs("classify --model run/best.safetensors val.ply -o prior1_direct.ply --cell 1 --no-refine --prior-exponent 1").status == 0);
-  CHECK(contains(dvs("eval --pred prior1_direct.ply --truth prior1.ply --truth-field class").out, "OA 1.0000"));
+  REQUIRE(run_dvs("reweight probs.ply -o prior1.ply --class-map synthetic_street --priors-from train.ply --prior-exponent 1").status == 0);
+  REQUIRE(run_dvs("classify --model run/best.safetensors val.ply -o prior1_direct.ply --cell 1 --no-refine --prior-exponent 1").status == 0);
+  CHECK(contains(run_dvs("eval --pred prior1_direct.ply --truth prior1.ply --truth-field class").out, "OA 1.0000"));
 
-  check_one_line_failure(dvs("reweight val.ply -o bad.ply --class-map synthetic_street --class-weights 1 1 1 1 1 1 1 1 1"),
+  check_one_line_failure(run_dvs("reweight val.ply -o bad.ply --class-map synthetic_street --class-weights 1 1 1 1 1 1 1 1 1"),
                          "prob_ground");
-  check_one_line_failure(dvs("reweight probs.ply -o bad.ply --class-map synthetic_street --class-weights 1 1"), "2 weight(s) for 9");
-  check_one_line_failure(dvs("reweight probs.ply -o bad.ply --class-map synthetic_street --class-weights 1 1 1 1 1 1 1 1 1 "
+  check_one_line_failure(run_dvs("reweight probs.ply -o bad.ply --class-map synthetic_street --class-weights 1 1"), "2 weight(s) for 9");
+  check_one_line_failure(run_dvs("reweight probs.ply -o bad.ply --class-map synthetic_street --class-weights 1 1 1 1 1 1 1 1 1 "
                              "--priors-from train.ply --prior-exponent 1"),
                          "either");
-  check_one_line_failure(dvs("reweight probs.ply -o bad.ply --class-map synthetic_street --priors-from train.ply"),
+  check_one_line_failure(run_dvs("reweight probs.ply -o bad.ply --class-map synthetic_street --priors-from train.ply"),
                          "--prior-exponent");
   CHECK_FALSE(fs::exists(at("bad.ply")));
-  check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o bad.ply --class-weights 1 2"), "2 weight(s) for 9");
+  check_one_line_failure(run_dvs("classify --model run/best.safetensors val.ply -o bad.ply --class-weights 1 2"), "2 weight(s) for 9");
   CHECK_FALSE(fs::exists(at("bad.ply")));
 }
 
 TEST_CASE("dvs classify --views averages symmetric views of each grid; other counts are refused") {
   prepare();
-  const Result r = dvs("classify --model run/best.safetensors val.ply -o views.ply --views 8 --cell 1 --probabilities --colour");
+  const Result r = run_dvs("classify --model run/best.safetensors val.ply -o views.ply --views 8 --cell 1 --probabilities --colour");
   REQUIRE_MESSAGE(r.status == 0, r.err);
-  const Result info = dvs("info views.ply");
+  const Result info = run_dvs("info views.ply");
   for (const char* a : {"prob_ground", "confidence", "red", "green", "blue"}) CHECK_MESSAGE(contains(info.out, a), a);
-  CHECK(dvs("eval --pred views.ply --truth val.ply --class-map synthetic_street").status == 0);
+  CHECK(run_dvs("eval --pred views.ply --truth val.ply --class-map synthetic_street").status == 0);
   for (const char* bad : {"3", "0", "16"}) {
-    check_one_line_failure(dvs(std::string("classify --model run/best.safetensors val.ply -o bad.ply --views ") + bad),
+    check_one_line_failure(run_dvs(std::string("classify --model run/best.safetensors val.ply -o bad.ply --views ") + bad),
                            "--views: expected 1, 2, 4 or 8, got " + std::string(bad));
     CHECK_FALSE(fs::exists(at("bad.ply")));
   }
@@ -300,13 +300,13 @@ TEST_CASE("dvs classify --views averages symmetric views of each grid; other cou
 
 TEST_CASE("dvs classify --refine classifies again near class boundaries; cells not finer are refused") {
   prepare();
-  const Result r = dvs("classify --model run/best.safetensors val.ply -o refined.ply --cell 1 --refine 0.5,0.25 --probabilities");
+  const Result r = run_dvs("classify --model run/best.safetensors val.ply -o refined.ply --cell 1 --refine 0.5,0.25 --probabilities");
   REQUIRE_MESSAGE(r.status == 0, r.err);
   CHECK(contains(r.err, "point labels made again near class boundaries"));
-  CHECK(dvs("eval --pred refined.ply --truth val.ply --class-map synthetic_street").status == 0);
-  check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o bad.ply --cell 1 --refine 1"),
+  CHECK(run_dvs("eval --pred refined.ply --truth val.ply --class-map synthetic_street").status == 0);
+  check_one_line_failure(run_dvs("classify --model run/best.safetensors val.ply -o bad.ply --cell 1 --refine 1"),
                          "--refine: each cell must be positive and finer than the one before it, got 1 m after 1 m");
-  check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o bad.ply --cell 1 --refine 0.5,0.5"),
+  check_one_line_failure(run_dvs("classify --model run/best.safetensors val.ply -o bad.ply --cell 1 --refine 0.5,0.5"),
                          "got 0.5 m after 0.5 m");
   CHECK_FALSE(fs::exists(at("bad.ply")));
 }
@@ -314,7 +314,7 @@ TEST_CASE("dvs classify --refine classifies again near class boundaries; cells n
 TEST_CASE("dvs classify by default: 1 m cells refined at 0.5 and 0.25 m, the prior correction chosen in training") {
   prepare();
   // Training chose the exponent on its training file and recorded it with the class frequencies.
-  const Result info = dvs("info run/best.safetensors");
+  const Result info = run_dvs("info run/best.safetensors");
   REQUIRE_MESSAGE(info.status == 0, info.err);
   CHECK(contains(info.out, "% of the training points)"));
   const std::string marker = "prior:       class frequencies ^ ";
@@ -322,40 +322,40 @@ TEST_CASE("dvs classify by default: 1 m cells refined at 0.5 and 0.25 m, the pri
   const std::size_t at_a = info.out.find(marker) + marker.size();
   const std::string a = info.out.substr(at_a, info.out.find(' ', at_a) - at_a);
 
-  const Result d = dvs("classify --model run/best.safetensors val.ply -o default.csv");
+  const Result d = run_dvs("classify --model run/best.safetensors val.ply -o default.csv");
   REQUIRE_MESSAGE(d.status == 0, d.err);
   CHECK(contains(d.err, "point labels made again near class boundaries"));
   if (a != "0") CHECK_MESSAGE(contains(d.err, "prior correction: class frequencies of the training files ^ " + a), d.err);
   // The same as the protocol spelled out.
-  const Result e = dvs("classify --model run/best.safetensors val.ply -o explicit.csv --cell 1 --refine 0.5,0.25 --prior-exponent " + a);
+  const Result e = run_dvs("classify --model run/best.safetensors val.ply -o explicit.csv --cell 1 --refine 0.5,0.25 --prior-exponent " + a);
   REQUIRE_MESSAGE(e.status == 0, e.err);
   CHECK(slurp(at("default.csv")) == slurp(at("explicit.csv")));
   // Switched off: one pass at 1 m, the network's own argmax.
-  const Result off = dvs("classify --model run/best.safetensors val.ply -o off.csv --no-refine --prior-exponent 0");
+  const Result off = run_dvs("classify --model run/best.safetensors val.ply -o off.csv --no-refine --prior-exponent 0");
   REQUIRE_MESSAGE(off.status == 0, off.err);
   CHECK(contains(off.err, "prior correction: off (--prior-exponent 0)"));
   CHECK_FALSE(contains(off.err, "made again near class boundaries"));
   // --cell alone keeps the default refinement cells finer than it.
-  const Result half = dvs("classify --model run/best.safetensors val.ply -o half.csv --cell 0.5");
+  const Result half = run_dvs("classify --model run/best.safetensors val.ply -o half.csv --cell 0.5");
   REQUIRE_MESSAGE(half.status == 0, half.err);
   CHECK(contains(half.err, "point labels made again near class boundaries"));
 
   // dvs train says how it chose; a fixed exponent is recorded as given; a bad one is refused.
-  const Result t = dvs(std::string(train_args) + " --class-map synthetic_street --out run_prior_fixed --prior-exponent 0.5");
+  const Result t = run_dvs(std::string(train_args) + " --class-map synthetic_street --out run_prior_fixed --prior-exponent 0.5");
   REQUIRE_MESSAGE(t.status == 0, t.err);
   CHECK_FALSE(contains(t.err, "choosing the prior exponent"));
-  CHECK(contains(dvs("info run_prior_fixed/last.safetensors").out, "prior:       class frequencies ^ 0.5 "));
-  check_one_line_failure(dvs(std::string(train_args) + " --out run_bad_prior --prior-exponent x"),
+  CHECK(contains(run_dvs("info run_prior_fixed/last.safetensors").out, "prior:       class frequencies ^ 0.5 "));
+  check_one_line_failure(run_dvs(std::string(train_args) + " --out run_bad_prior --prior-exponent x"),
                          "--prior-exponent: expected tune or a number >= 0, got 'x'");
   CHECK_FALSE(fs::exists(at("run_bad_prior")));
-  check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o bad.ply --class-weights 1 1 1 1 1 1 1 1 1 "
+  check_one_line_failure(run_dvs("classify --model run/best.safetensors val.ply -o bad.ply --class-weights 1 1 1 1 1 1 1 1 1 "
                              "--prior-exponent 1"),
                          "--prior-exponent: give it or --class-weights, not both");
 }
 
 TEST_CASE("dvs train chooses the prior exponent on the training files when it ends") {
   prepare();
-  const Result t = dvs(std::string(train_args) + " --class-map synthetic_street --out run_prior_tuned");
+  const Result t = run_dvs(std::string(train_args) + " --class-map synthetic_street --out run_prior_tuned");
   REQUIRE_MESSAGE(t.status == 0, t.err);
   CHECK(contains(t.err, "choosing the prior exponent on the 1 training file(s), one centre per 1 m cell"));
   CHECK(contains(t.err, "prior exponent (mean IoU on the files): 0:"));
@@ -404,9 +404,9 @@ TEST_CASE("dvs eval of several pairs scores their summed matrix, as one concaten
   write_rows("ab_pred.csv", "class", ab_pred);
   write_rows("ab_truth.csv", "label", ab_truth);
 
-  const Result two = dvs("eval --pred a_pred.csv b_pred.csv --truth a_truth.csv b_truth.csv --csv two.csv --json two.json");
+  const Result two = run_dvs("eval --pred a_pred.csv b_pred.csv --truth a_truth.csv b_truth.csv --csv two.csv --json two.json");
   REQUIRE_MESSAGE(two.status == 0, two.err);
-  const Result one = dvs("eval --pred ab_pred.csv --truth ab_truth.csv --csv one.csv --json one.json");
+  const Result one = run_dvs("eval --pred ab_pred.csv --truth ab_truth.csv --csv one.csv --json one.json");
   REQUIRE_MESSAGE(one.status == 0, one.err);
   CHECK(slurp(at("two.csv")) == slurp(at("one.csv")));
   // The combined table closes the several-pair output; a single pair prints the table alone.
@@ -422,10 +422,10 @@ TEST_CASE("dvs eval of several pairs scores their summed matrix, as one concaten
   CHECK_FALSE(contains(one_json, "\"files\""));
   CHECK(contains(two_json, one_json.substr(0, one_json.find("\"matrix\""))));
 
-  check_one_line_failure(dvs("eval --pred a_pred.csv b_pred.csv --truth a_truth.csv --csv bad.csv"), "--truth");
+  check_one_line_failure(run_dvs("eval --pred a_pred.csv b_pred.csv --truth a_truth.csv --csv bad.csv"), "--truth");
   CHECK_FALSE(fs::exists(at("bad.csv")));
   // A bad pair anywhere fails the whole evaluation and names the file.
-  check_one_line_failure(dvs("eval --pred a_pred.csv b_pred.csv --truth a_truth.csv ab_truth.csv --csv bad.csv"), "b_pred.csv");
+  check_one_line_failure(run_dvs("eval --pred a_pred.csv b_pred.csv --truth a_truth.csv ab_truth.csv --csv bad.csv"), "b_pred.csv");
   CHECK_FALSE(fs::exists(at("bad.csv")));
 }
 
@@ -439,7 +439,7 @@ TEST_CASE("dvs smooth fixes an isolated label and keeps every other field") {
                      (odd ? "0.25" : "0.75") + "," + (odd ? "3" : "1"));
     }
   write_rows("grid.csv", "intensity,confidence,class", rows);
-  const Result r = dvs("smooth grid.csv -o grid_smoothed.csv");
+  const Result r = run_dvs("smooth grid.csv -o grid_smoothed.csv");
   REQUIRE_MESSAGE(r.status == 0, r.err);
   CHECK(contains(r.out, "1 of 49 points changed class (k 10)"));
   const std::string text = slurp(at("grid_smoothed.csv"));
@@ -457,14 +457,14 @@ TEST_CASE("dvs smooth fixes an isolated label and keeps every other field") {
   CHECK(contains(text, "\n3,3,0,33,0.75,1\n"));  // its own intensity
 
   // k = 1 changes nothing; a radius below the grid spacing leaves every point alone.
-  REQUIRE(dvs("smooth grid.csv -o grid_k1.csv --k 1").status == 0);
+  REQUIRE(run_dvs("smooth grid.csv -o grid_k1.csv --k 1").status == 0);
   CHECK(contains(slurp(at("grid_k1.csv")), "\n3,3,0,33,0.25,3\n"));
-  REQUIRE(dvs("smooth grid.csv -o grid_r.csv --radius 0.5").status == 0);
+  REQUIRE(run_dvs("smooth grid.csv -o grid_r.csv --radius 0.5").status == 0);
   CHECK(contains(slurp(at("grid_r.csv")), "\n3,3,0,33,0.25,3\n"));
 
-  check_one_line_failure(dvs("smooth grid.csv -o grid_bad.csv --k 0"), "--k");
+  check_one_line_failure(run_dvs("smooth grid.csv -o grid_bad.csv --k 0"), "--k");
   CHECK_FALSE(fs::exists(at("grid_bad.csv")));
-  check_one_line_failure(dvs("smooth grid.csv -o grid_bad.csv --pred-field prediction"), "grid.csv");
+  check_one_line_failure(run_dvs("smooth grid.csv -o grid_bad.csv --pred-field prediction"), "grid.csv");
   CHECK_FALSE(fs::exists(at("grid_bad.csv")));
 }
 
@@ -490,12 +490,12 @@ TEST_CASE("labels the class map does not know are reported by dvs eval and dvs t
   const std::string ignored = "odd_truth.csv: 10 points with ignored labels (id 0: 10)\n";
   const std::string unknown = "odd_truth.csv: 7 points with label 77, not in the class map 'synthetic_street', ignored\n"
                               "odd_truth.csv: 3 points with label 12, not in the class map 'synthetic_street', ignored\n";
-  const Result e = dvs("eval --pred odd_pred.csv --truth odd_truth.csv --class-map synthetic_street");
+  const Result e = run_dvs("eval --pred odd_pred.csv --truth odd_truth.csv --class-map synthetic_street");
   REQUIRE_MESSAGE(e.status == 0, e.err);
   CHECK(e.err == ignored + unknown);  // stderr; stdout keeps the table alone
   CHECK_FALSE(contains(e.out, "not in the class map"));
 
-  const Result t = dvs("train --model voxnet --class-map synthetic_street --train odd_truth.csv --val odd_truth.csv "
+  const Result t = run_dvs("train --model voxnet --class-map synthetic_street --train odd_truth.csv --val odd_truth.csv "
                        "--out odd_run --epochs 1 --points-per-class 4 --batch-size 8 --seed 4 --threads 1");
   REQUIRE_MESSAGE(t.status == 0, t.err);
   // Once for the training file, once for the same file as validation.
@@ -505,62 +505,62 @@ TEST_CASE("labels the class map does not know are reported by dvs eval and dvs t
   CHECK_MESSAGE(t.err.find(both, first + both.size()) != std::string::npos, t.err);
 
   // A --class-map that names nothing: the built-in names, or that the file does not exist.
-  check_one_line_failure(dvs("eval --pred odd_pred.csv --truth odd_truth.csv --class-map oakland"),
+  check_one_line_failure(run_dvs("eval --pred odd_pred.csv --truth odd_truth.csv --class-map oakland"),
                          "'oakland' is neither a built-in class map (oakland3d-5, semantickitti,");
-  check_one_line_failure(dvs("eval --pred odd_pred.csv --truth odd_truth.csv --class-map maps/oakland.csv"),
+  check_one_line_failure(run_dvs("eval --pred odd_pred.csv --truth odd_truth.csv --class-map maps/oakland.csv"),
                          "class map file 'maps/oakland.csv' does not exist (built-in maps: oakland3d-5,");
 }
 
 TEST_CASE("bad arguments and bad files: one line naming the problem, exit 1, no output left") {
   prepare();
-  check_one_line_failure(dvs("classify --model missing.safetensors val.ply -o out1.ply"), "missing.safetensors");
+  check_one_line_failure(run_dvs("classify --model missing.safetensors val.ply -o out1.ply"), "missing.safetensors");
   CHECK_FALSE(fs::exists(at("out1.ply")));
 
   std::ofstream(at("broken.safetensors")) << "not a checkpoint";
-  check_one_line_failure(dvs("classify --model broken.safetensors val.ply -o out2.ply"), "broken.safetensors");
+  check_one_line_failure(run_dvs("classify --model broken.safetensors val.ply -o out2.ply"), "broken.safetensors");
   CHECK_FALSE(fs::exists(at("out2.ply")));
 
   std::ofstream(at("bad.ply")) << "ply\nformat binary_little_endian 1.0\nelement vertex 99\nproperty float x\nend_header\nxx";
-  check_one_line_failure(dvs("classify --model run/best.safetensors bad.ply -o out3.ply --png out3.png"), "bad.ply");
+  check_one_line_failure(run_dvs("classify --model run/best.safetensors bad.ply -o out3.ply --png out3.png"), "bad.ply");
   CHECK_FALSE(fs::exists(at("out3.ply")));
   CHECK_FALSE(fs::exists(at("out3.png")));
 
-  check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o out4.npy"), "out4.npy");
-  check_one_line_failure(dvs("classify --model run/best.safetensors val.ply -o no/such/dir/out5.ply"), "out5.ply");
+  check_one_line_failure(run_dvs("classify --model run/best.safetensors val.ply -o out4.npy"), "out4.npy");
+  check_one_line_failure(run_dvs("classify --model run/best.safetensors val.ply -o no/such/dir/out5.ply"), "out5.ply");
 
-  check_one_line_failure(dvs("train --model ms7 --train train.ply --out r1"), "ms7");
-  check_one_line_failure(dvs("train --model voxnet --train nothere.ply --out r2"), "nothere.ply");
+  check_one_line_failure(run_dvs("train --model ms7 --train train.ply --out r1"), "ms7");
+  check_one_line_failure(run_dvs("train --model voxnet --train nothere.ply --out r2"), "nothere.ply");
   CHECK_FALSE(fs::exists(at("r2")));
-  check_one_line_failure(dvs(std::string(train_args) + " --out run"), "already holds");
-  check_one_line_failure(dvs("train --model voxnet --train train.ply --class-map nomap.csv --out r3"), "nomap.csv");
+  check_one_line_failure(run_dvs(std::string(train_args) + " --out run"), "already holds");
+  check_one_line_failure(run_dvs("train --model voxnet --train train.ply --class-map nomap.csv --out r3"), "nomap.csv");
   std::ofstream(at("typo.json")) << "{\"epoch\": 3}";
-  check_one_line_failure(dvs("train --config typo.json --train train.ply --out r4"), "unknown setting 'epoch'");
-  check_one_line_failure(dvs("train --resume nowhere"), "nowhere");
-  check_one_line_failure(dvs("train --model voxnet --train train.ply --sampling-exponent 2 --out r5"),
+  check_one_line_failure(run_dvs("train --config typo.json --train train.ply --out r4"), "unknown setting 'epoch'");
+  check_one_line_failure(run_dvs("train --resume nowhere"), "nowhere");
+  check_one_line_failure(run_dvs("train --model voxnet --train train.ply --sampling-exponent 2 --out r5"),
                          "sampling_exponent must lie in [0, 1]");
   CHECK_FALSE(fs::exists(at("r5")));
 
-  check_one_line_failure(dvs("eval --pred train.ply --truth val.ply --class-map synthetic_street"), "points");
-  check_one_line_failure(dvs("info nothing.ply"), "nothing.ply");
-  check_one_line_failure(dvs("plot run/config.json -o p.png"), "val_miou");
+  check_one_line_failure(run_dvs("eval --pred train.ply --truth val.ply --class-map synthetic_street"), "points");
+  check_one_line_failure(run_dvs("info nothing.ply"), "nothing.ply");
+  check_one_line_failure(run_dvs("plot run/config.json -o p.png"), "val_miou");
   CHECK_FALSE(fs::exists(at("p.png")));
 }
 
 TEST_CASE("dvs classify to LAS: ASPRS codes, dvs_class and confidence by name; a LAS input is copied") {
   prepare();
-  const Result r = dvs("classify --model run/best.safetensors val.ply -o c.las --cell 1");
+  const Result r = run_dvs("classify --model run/best.safetensors val.ply -o c.las --cell 1");
   REQUIRE_MESSAGE(r.status == 0, r.err);
-  const Result info = dvs("info c.las");
+  const Result info = run_dvs("info c.las");
   for (const char* a : {"dvs_class", "confidence", "label"}) CHECK_MESSAGE(contains(info.out, a), a);
   // eval reads dvs_class (the class indices), not the codes (ground 2 ... car 68) of the classification.
-  const Result e = dvs("eval --pred c.las --truth val.ply --class-map synthetic_street");
+  const Result e = run_dvs("eval --pred c.las --truth val.ply --class-map synthetic_street");
   CHECK_MESSAGE(e.status == 0, e.err);
   // LAS in, LAS out: the copy (c.las holds millimetre coordinates, so its classes may differ a little).
-  const Result copy = dvs("classify --model run/best.safetensors c.las -o c2.las --cell 1 --probabilities");
+  const Result copy = run_dvs("classify --model run/best.safetensors c.las -o c2.las --cell 1 --probabilities");
   REQUIRE_MESSAGE(copy.status == 0, copy.err);
-  const Result info2 = dvs("info c2.las");
+  const Result info2 = run_dvs("info c2.las");
   for (const char* a : {"dvs_class", "confidence", "prob_ground", "input_label"}) CHECK_MESSAGE(contains(info2.out, a), a);
-  const Result e2 = dvs("eval --pred c2.las --truth val.ply --class-map synthetic_street");
+  const Result e2 = run_dvs("eval --pred c2.las --truth val.ply --class-map synthetic_street");
   CHECK_MESSAGE(e2.status == 0, e2.err);
   CHECK(contains(e2.out, "mIoU"));
 }

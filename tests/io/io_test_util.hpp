@@ -6,14 +6,29 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <cstddef>
 #include <cstdlib>
 #include <fstream>
 #include <stdexcept>
 #include <iterator>
+#include <span>
 #include <string>
 #include <vector>
 
+#include "dvs/io/byte_order.hpp"
+
 namespace dvs::test {
+
+/// The bytes of a file image held in a string.
+inline std::span<const std::byte> bytes_of(const std::string& s) {
+  return {reinterpret_cast<const std::byte*>(s.data()), s.size()};
+}
+
+/// Writes `v` little-endian at byte `at` of a file image.
+template <class T>
+void put(std::string& s, std::size_t at, T v) {
+  store_le(s.data() + at, v);
+}
 
 /// A fresh folder under $TMPDIR (or /tmp), removed with its files at scope exit.
 class TempDir {

@@ -9,14 +9,13 @@
 #include "dvs/io/las.hpp"
 #include "io_test_util.hpp"
 
+using dvs::test::bytes_of;
+using dvs::test::put;
+
 using dvs::test::error_message;
 
 namespace {
 
-template <class T>
-void put(std::string& s, std::size_t at, T v) {
-  dvs::store_le(s.data() + at, v);
-}
 
 struct HandPoint {
   std::int32_t X, Y, Z;
@@ -72,7 +71,6 @@ std::string hand_las(int format, int minor, std::size_t extra, std::size_t gap, 
   return s;
 }
 
-std::span<const std::byte> bytes_of(const std::string& s) { return {reinterpret_cast<const std::byte*>(s.data()), s.size()}; }
 
 }  // namespace
 

@@ -19,14 +19,13 @@
 #include "cloud_test_util.hpp"
 #include "io_test_util.hpp"
 
+using dvs::test::bytes_of;
+using dvs::test::put;
+
 using dvs::test::error_message;
 
 namespace {
 
-template <class T>
-void put(std::string& s, std::size_t at, T v) {
-  dvs::store_le(s.data() + at, v);
-}
 
 std::string vlr(const char* user, std::uint16_t id, const std::string& payload, bool extended = false) {
   std::string v(extended ? 60 : 54, '\0');
@@ -97,7 +96,6 @@ std::string make_las(const Spec& spec, std::size_t n) {
   return s;
 }
 
-std::span<const std::byte> bytes_of(const std::string& s) { return {reinterpret_cast<const std::byte*>(s.data()), s.size()}; }
 
 struct Columns {
   std::vector<float> cls, confidence, prob;

@@ -9,11 +9,12 @@
 #include "dvs/io/ply.hpp"
 #include "io_test_util.hpp"
 
+using dvs::test::bytes_of;
+
 using dvs::test::error_message;
 
 namespace {
 
-std::span<const std::byte> bytes_of(const std::string& s) { return {reinterpret_cast<const std::byte*>(s.data()), s.size()}; }
 
 dvs::PointCloud parse(const std::string& image, const dvs::PlyReadOptions& o = {}) {
   return dvs::parse_ply(bytes_of(image), "t.ply", o);

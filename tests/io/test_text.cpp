@@ -13,7 +13,7 @@
 using dvs::test::error_message;
 
 namespace {
-dvs::PointCloud parse(const std::string& text, const dvs::CsvOptions& o = {}) { return dvs::parse_csv(text, "t.csv", o); }
+dvs::PointCloud parse_text(const std::string& text, const dvs::CsvOptions& o = {}) { return dvs::parse_csv(text, "t.csv", o); }
 }  // namespace
 
 TEST_CASE("csv: delimiters are detected, runs of blanks are one, comments and CRLF skipped") {
@@ -21,7 +21,7 @@ TEST_CASE("csv: delimiters are detected, runs of blanks are one, comments and CR
                                        "# comment\n  1    2 \t 3  \n\n# more\n4 5 6", "1 , 2 , 3\n4,5 ,6\n"};
   for (const auto& t : texts) {
     CAPTURE(t);
-    const auto c = parse(t);
+    const auto c = parse_text(t);
     CHECK(c.x == std::vector<double>{1, 4});
     CHECK(c.y == std::vector<double>{2, 5});
     CHECK(c.z == std::vector<double>{3, 6});
@@ -31,26 +31,26 @@ TEST_CASE("csv: delimiters are detected, runs of blanks are one, comments and CR
 }
 
 TEST_CASE("csv: header names map to coordinates, labels and attributes") {
-  const auto c = parse("//X,Y,Z,Intensity,scalar_class,Nx\n512345.678,2,3,10,7,0.5\n-1e3,5,6,20,2,-0.25\n");
+  const auto c = parse_text("//X,Y,Z,Intensity,scalar_class,Nx\n512345.678,2,3,10,7,0.5\n-1e3,5,6,20,2,-0.25\n");
   CHECK(c.x == std::vector<double>{512345.678, -1000});
   CHECK(c.labels == std::vector<std::int32_t>{7, 2});
   REQUIRE(c.attributes.size() == 2);
   CHECK(c.attributes[0].name == "Intensity");
   CHECK(c.attributes[1].values == std::vector<float>{0.5f, -0.25f});
   // The search order prefers `class` over `label`.
-  const auto d = parse("x y z label class\n1 2 3 4 5\n");
+  const auto d = parse_text("x y z label class\n1 2 3 4 5\n");
   CHECK(d.labels == std::vector<std::int32_t>{5});
   CHECK(d.find_attribute("label") != nullptr);
   dvs::CsvOptions o;
   o.label_field = "label";
-  CHECK(parse("x y z label class\n1 2 3 4 5\n", o).labels == std::vector<std::int32_t>{4});
+  CHECK(parse_text("x y z label class\n1 2 3 4 5\n", o).labels == std::vector<std::int32_t>{4});
   // Defaults by count: 7 columns are Semantic3D / PTS (x y z intensity r g b); a PTS count line is skipped.
-  const auto p = parse("2\n1 2 3 -1200 10 20 30\n4 5 6 300 40 50 60\n");
+  const auto p = parse_text("2\n1 2 3 -1200 10 20 30\n4 5 6 300 40 50 60\n");
   REQUIRE(p.size() == 2);
   REQUIRE(p.find_attribute("green") != nullptr);
   CHECK(p.find_attribute("intensity")->values == std::vector<float>{-1200, 300});
   CHECK(p.find_attribute("green")->values == std::vector<float>{20, 50});
-  const auto q = parse("1 2 3 4 5\n");
+  const auto q = parse_text("1 2 3 4 5\n");
   CHECK(q.attributes.size() == 2);
   CHECK(q.attributes[1].name == "column_4");
 }
@@ -58,11 +58,11 @@ TEST_CASE("csv: header names map to coordinates, labels and attributes") {
 TEST_CASE("csv: column specs, positional and by index") {
   dvs::CsvOptions o;
   o.columns = "x,y,z,label,skip";
-  const auto c = parse("# Oakland style\n1 2 3 1400 2\n4 5 6 1004 2\n", o);
+  const auto c = parse_text("# Oakland style\n1 2 3 1400 2\n4 5 6 1004 2\n", o);
   CHECK(c.labels == std::vector<std::int32_t>{1400, 1004});
   CHECK(c.attributes.empty());
   o.columns = "label=0, z=1, x=3, y=4, echo=2";
-  const auto d = parse("7,30,99,10,20\n", o);
+  const auto d = parse_text("7,30,99,10,20\n", o);
   CHECK(d.labels == std::vector<std::int32_t>{7});
   CHECK(d.x == std::vector<double>{10});
   CHECK(d.z == std::vector<double>{30});
@@ -70,26 +70,26 @@ TEST_CASE("csv: column specs, positional and by index") {
   CHECK(d.attributes[0].name == "echo");
   // A spec also overrides a header line.
   o.columns = "a,x,y,z";
-  const auto e = parse("p q r s\n9 1 2 3\n", o);
+  const auto e = parse_text("p q r s\n9 1 2 3\n", o);
   CHECK(e.x == std::vector<double>{1});
   CHECK(e.find_attribute("a")->values == std::vector<float>{9});
 }
 
 TEST_CASE("csv: bad lines are errors with the line number") {
-  CHECK(error_message([] { (void)parse("1 2 3\n4 5\n"); }).find("t.csv:2: expected 3 fields, found 2") == 0);
-  CHECK(error_message([] { (void)parse("x,y,z\n1,2,3\n4,b,6\n"); }).find("t.csv:3: field 2 ('b') is not a number; expected coordinate y") == 0);
-  CHECK(error_message([] { (void)parse("1 2 nan\n"); }).find("t.csv:1: non-finite coordinate z") == 0);
-  CHECK(error_message([] { (void)parse("x y z class\n1 2 3 4.5\n"); }).find("t.csv:2: field 4 ('4.5') is not an integer label") == 0);
-  CHECK(error_message([] { (void)parse("a b c\n1 2 3\n"); }).find("must include x, y and z") != std::string::npos);
-  CHECK(error_message([] { (void)parse("# only comments\n\n"); }).find("no data lines") != std::string::npos);
-  CHECK(error_message([] { (void)parse("x y z\n1 2 3 4\n"); }).find("t.csv:2: expected 3 fields as in the header, found 4") == 0);
+  CHECK(error_message([] { (void)parse_text("1 2 3\n4 5\n"); }).find("t.csv:2: expected 3 fields, found 2") == 0);
+  CHECK(error_message([] { (void)parse_text("x,y,z\n1,2,3\n4,b,6\n"); }).find("t.csv:3: field 2 ('b') is not a number; expected coordinate y") == 0);
+  CHECK(error_message([] { (void)parse_text("1 2 nan\n"); }).find("t.csv:1: non-finite coordinate z") == 0);
+  CHECK(error_message([] { (void)parse_text("x y z class\n1 2 3 4.5\n"); }).find("t.csv:2: field 4 ('4.5') is not an integer label") == 0);
+  CHECK(error_message([] { (void)parse_text("a b c\n1 2 3\n"); }).find("must include x, y and z") != std::string::npos);
+  CHECK(error_message([] { (void)parse_text("# only comments\n\n"); }).find("no data lines") != std::string::npos);
+  CHECK(error_message([] { (void)parse_text("x y z\n1 2 3 4\n"); }).find("t.csv:2: expected 3 fields as in the header, found 4") == 0);
   dvs::CsvOptions o;
   o.columns = "x,y,z,label,skip,more";
-  CHECK(error_message([&] { (void)parse("1 2 3 4 5\n", o); }).find("column spec names 6 columns, the line has 5") != std::string::npos);
+  CHECK(error_message([&] { (void)parse_text("1 2 3 4 5\n", o); }).find("column spec names 6 columns, the line has 5") != std::string::npos);
   o.columns = "x=0,y=1,z=banana";
-  CHECK(error_message([&] { (void)parse("1 2 3\n", o); }).find("needs an index") != std::string::npos);
+  CHECK(error_message([&] { (void)parse_text("1 2 3\n", o); }).find("needs an index") != std::string::npos);
   // NaN attributes are fine (CloudCompare writes them for missing scalar values).
-  CHECK(std::isnan(parse("x y z v\n1 2 3 nan\n").attributes[0].values[0]));
+  CHECK(std::isnan(parse_text("x y z v\n1 2 3 nan\n").attributes[0].values[0]));
 }
 
 TEST_CASE("csv and txt: write/read round trips keep UTM doubles exactly") {

@@ -5,12 +5,19 @@
 #include <string>
 
 #include "dvs/net/models.hpp"
+#include "dvs/net/network.hpp"
 #include "dvs/synth/synthesize_street.hpp"
 
 namespace dvs_test {
 
 using TinyExtractor = dvs::DVSExtractor<16, 2, 2, 4, 4, 8, 2>;  // 16 -> 14 -> 12 -> 6 -> 4 -> 2 -> 1; 4 -> 8
 using TinyStreetNet = dvs::MSK_DVS<2, TinyExtractor>;        // the street's 9 classes
+}  // namespace dvs_test
+
+// Compiled once, in tiny_street.cpp, for the test files that train or run it.
+extern template struct dvs::ArchitecturePasses<dvs_test::TinyStreetNet>;
+
+namespace dvs_test {
 
 /// A street of `length` metres (at least 10).
 inline dvs::PointCloud tiny_street(std::uint64_t seed, double length = 10.0) {

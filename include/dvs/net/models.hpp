@@ -72,3 +72,7 @@ struct BasicVoxNet : MultiScale<1, VoxNetBody<Grid, C, Hidden>, SequentialNames>
 using VoxNet = BasicVoxNet<>;
 
 }  // namespace dvs
+
+#ifdef DVS_PREBUILT_MODELS
+#include "dvs/net/prebuilt_models.hpp"
+#endif

@@ -43,6 +43,28 @@ concept StaticArchitecture = requires {
 template <class A>
 concept Architecture = RuntimeClassArchitecture<A> || StaticArchitecture<A>;
 
+/// An architecture's forward and backward passes behind one non-inline door. Where nothing says
+/// otherwise they are instantiated in each translation unit that uses them, as any template; a
+/// program whose many files share a few models can compile them once instead
+/// (dvs/net/prebuilt_models.hpp declares the ready-made ones so, for the dvs::prebuilt_models
+/// library), which is most of those files' build time.
+template <Architecture Arch>
+struct ArchitecturePasses {
+  static const float* forward(const float* grids, const Run& run);
+  static void backward(const float* grids, const float* dlogits, float* grads, const Run& run);
+};
+
+// Defined outside the class, so not inline: an explicit instantiation declaration then keeps
+// every translation unit that sees it from instantiating the passes again.
+template <Architecture Arch>
+const float* ArchitecturePasses<Arch>::forward(const float* grids, const Run& run) {
+  return Arch::forward(grids, run);
+}
+template <Architecture Arch>
+void ArchitecturePasses<Arch>::backward(const float* grids, const float* dlogits, float* grads, const Run& run) {
+  Arch::backward(grids, dlogits, nullptr, grads, run);
+}
+
 template <Architecture Arch>
 class Network {
  public:
@@ -95,13 +117,13 @@ class Network {
     run_.fuse = fuse_;
     run_.winograd = winograd_;
     last_input_ = grids;
-    return Arch::forward(grids, run_);
+    return ArchitecturePasses<Arch>::forward(grids, run_);
   }
 
   /// Gradients of every parameter for the last forward pass, given d loss / d logits.
   void backward(const float* dlogits) {
     if (last_input_ == nullptr) fail("Network::backward", "call forward before backward");
-    Arch::backward(last_input_, dlogits, nullptr, grads_.data(), run_);
+    ArchitecturePasses<Arch>::backward(last_input_, dlogits, grads_.data(), run_);
   }
 
   /// Class probabilities `[batch][num_classes]` in evaluation mode.

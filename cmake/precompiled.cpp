@@ -1,0 +1,1 @@
+// Compiles a shared precompiled header (CMakeLists.txt, dvs_use_precompiled); holds no code.
