@@ -17,7 +17,7 @@ build: configure
 	@cmake --build $(BUILD) -j $(JOBS)
 
 test: build
-	@cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
+	@cd $(BUILD) && ctest --output-on-failure --no-tests=error -j $(JOBS)
 
 # The demo needs the `dvs` program only: the tests are not built for it.
 demo: configure
@@ -33,7 +33,7 @@ asan: deps
 	@cmake --build build-asan -j $(JOBS)
 	@# Compile-fail and install tests run no code of ours, and the MS3 training example is the
 	@# library's pipeline again at full size (minutes under the sanitizers): the Release run covers them.
-	@cd build-asan && ctest --output-on-failure -j $(JOBS) -E 'compile_fail|consumer|train_ms3_example'
+	@cd build-asan && ctest --output-on-failure --no-tests=error -j $(JOBS) -E 'compile_fail|consumer|train_ms3_example'
 
 bench: deps
 	@cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DDVS_BUILD_BENCH=ON $(CMAKE_FLAGS) > /dev/null

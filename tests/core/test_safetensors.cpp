@@ -2,9 +2,9 @@
 
 #include <cstring>
 #include <filesystem>
-#include <unistd.h>
 
 #include "dvs/io/safetensors.hpp"
+#include "support/temp_dir.hpp"
 
 using namespace dvs;
 
@@ -27,7 +27,8 @@ std::string error_of(const std::vector<std::byte>& bytes) {
 }  // namespace
 
 TEST_CASE("safetensors: write then read every tensor, dtype and metadata back") {
-  const auto path = (std::filesystem::temp_directory_path() / ("dvs_st_" + std::to_string(::getpid()) + ".safetensors")).string();
+  const dvs::test::TempDir dir("safetensors");
+  const std::string path = dir.file("roundtrip.safetensors");
   SafetensorsWriter w;
   const std::vector<float> f{1.5f, -2.0f, 3.25f, 0.0f, 5.0f, 6.0f};
   const std::vector<std::int32_t> i{-1, 7, 9};
@@ -53,7 +54,6 @@ TEST_CASE("safetensors: write then read every tensor, dtype and metadata back") 
     std::fclose(fp);
   }
   CHECK(header % 8 == 0);
-  std::filesystem::remove(path);
 }
 
 TEST_CASE("safetensors: malformed files are errors naming the file and the problem") {

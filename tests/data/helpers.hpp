@@ -1,6 +1,6 @@
 #pragma once
 // Test helpers of the data area. A reader of the Oakland 3-D ascii segments ('#' header lines, then `x y z label conf`),
-// so the data tests do not depend on the io area. Also finds DVS_DATA_DIR.
+// so the data tests do not depend on the io area.
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -9,18 +9,13 @@
 
 #include "dvs/core/error.hpp"
 #include "support/error_message.hpp"
+#include "support/skip.hpp"
 #include "dvs/data/point_cloud.hpp"
 
 namespace dvs_test {
 
-/// $DVS_DATA_DIR, or empty when unset.
-inline std::string data_dir() {
-  const char* dir = std::getenv("DVS_DATA_DIR");
-  return dir != nullptr ? std::string(dir) : std::string();
-}
-
 inline std::string oakland_file(const std::string& segment = "ac") {
-  return data_dir() + "/oakland3d/oakland_part2_" + segment + ".xyz_label_conf";
+  return dvs::test::data_dir() + "/oakland3d/oakland_part2_" + segment + ".xyz_label_conf";
 }
 
 inline dvs::PointCloud read_oakland_ascii(const std::string& path) {

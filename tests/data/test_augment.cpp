@@ -159,10 +159,12 @@ TEST_CASE("augment: the full default pipeline is seeded; both layouts agree; bad
   dvs::Rng rc(12);
   dvs::augment(x, y, z, 1.0f, dvs::AugmentConfig{}, rc);
   REQUIRE(3 * x.size() == a.size());
-  for (std::size_t i = 0; i < x.size(); ++i) {
-    CHECK(x[i] == a[3 * i]);
-    CHECK(z[i] == a[3 * i + 2]);
-  }
+  REQUIRE(y.size() == x.size());
+  REQUIRE(z.size() == x.size());
+  std::size_t differing = 0;
+  for (std::size_t i = 0; i < x.size(); ++i) differing += x[i] != a[3 * i] || y[i] != a[3 * i + 1] || z[i] != a[3 * i + 2];
+  CHECK(differing == 0);
+  CHECK(a != p);  // the pipeline did change the points
   auto c = dvs::AugmentConfig{};
   c.scale_min = 1.2;
   CHECK_THROWS_AS(dvs::augment(a, 1.0f, c, ra), dvs::error);

@@ -136,11 +136,8 @@ TEST_CASE("ClassBalancedSampler: errors") {
   CHECK_THROWS_AS(dvs::ClassBalancedSampler(ok, 2, 10, 0, std::nan("")), dvs::error);
 }
 
-TEST_CASE("ClassBalancedSampler: a real Oakland segment under the 5-class map") {
-  if (dvs_test::data_dir().empty()) {
-    MESSAGE("SKIPPED: DVS_DATA_DIR is unset, real-scan sampling not checked");
-    return;
-  }
+TEST_CASE("ClassBalancedSampler: a real Oakland segment under the 5-class map" * doctest::test_suite("real_data")) {
+  DVS_REQUIRE_DATA(data);
   const auto cloud = dvs_test::read_oakland_ascii(dvs_test::oakland_file("ac"));
   const auto map = dvs::ClassMap::builtin("oakland3d-5");
   const auto classes = map.apply(cloud.labels);

@@ -12,6 +12,7 @@
 
 #if __has_include("dvs/synth/street_class.hpp")
 #include "dvs/synth/street_class.hpp"
+#include "support/temp_dir.hpp"
 #define DVS_TEST_HAVE_STREET_CLASS 1
 #endif
 
@@ -122,12 +123,12 @@ TEST_CASE("ClassMap::resolve: built-in names, files, and errors that list the bu
   CHECK(error_message([] { ClassMap::resolve("maps.csv"); }).find("does not exist") != std::string::npos);
   CHECK(error_message([] { ClassMap::builtin("no-such-map"); }).find("(built-in maps: " + list + ")") != std::string::npos);
 
-  const auto path = std::filesystem::temp_directory_path() / "dvs_test_resolve_map.csv";
+  const dvs::test::TempDir dir("classmap");
+  const std::string path = dir.file("resolve_map.csv");
   { std::ofstream(path) << "7,0,road\n8,1,tree\n"; }
-  const ClassMap file = ClassMap::resolve(path.string());
+  const ClassMap file = ClassMap::resolve(path);
   CHECK(file.num_classes() == 2);
-  CHECK(file.source() == path.string());  // reports name the file
-  std::filesystem::remove(path);
+  CHECK(file.source() == path);  // reports name the file
 }
 
 #ifdef DVS_TEST_HAVE_STREET_CLASS
@@ -176,11 +177,10 @@ TEST_CASE("ClassMap: CSV round trip keeps ids, classes, names and colours") {
       CHECK(back.asprs_code(c) == m.asprs_code(c));
     }
   }
-  const auto path = std::filesystem::temp_directory_path() / "dvs_test_class_map.csv";
-  ClassMap::builtin("semantickitti").save(path.string());
-  const ClassMap loaded = ClassMap::load(path.string());
+  const dvs::test::TempDir dir("classmap");
+  ClassMap::builtin("semantickitti").save(dir.file("class_map.csv"));
+  const ClassMap loaded = ClassMap::load(dir.file("class_map.csv"));
   CHECK(loaded.class_of(252) == loaded.find("car"));
-  std::filesystem::remove(path);
 }
 
 TEST_CASE("ClassMap: header-less files, comments and the fine_id,class_index,class_name form") {
@@ -229,12 +229,8 @@ TEST_CASE("ClassMap: file errors name the file, the line and what was expected")
         std::string::npos);
 }
 
-TEST_CASE("ClassMap: oakland3d-5 agrees id for id with the dataset's classmap-5.csv") {
-  const std::string dir = dvs_test::data_dir();
-  if (dir.empty()) {
-    MESSAGE("SKIPPED: DVS_DATA_DIR is unset, oakland3d/classmap-5.csv not checked");
-    return;
-  }
+TEST_CASE("ClassMap: oakland3d-5 agrees id for id with the dataset's classmap-5.csv" * doctest::test_suite("real_data")) {
+  DVS_REQUIRE_DATA(dir);
   const std::string path = dir + "/oakland3d/classmap-5.csv";
   const ClassMap file = ClassMap::load(path);
   const ClassMap builtin = ClassMap::builtin("oakland3d-5");
@@ -247,12 +243,8 @@ TEST_CASE("ClassMap: oakland3d-5 agrees id for id with the dataset's classmap-5.
   }
 }
 
-TEST_CASE("ClassMap: semantickitti agrees with the learning_map table of the dataset README") {
-  const std::string dir = dvs_test::data_dir();
-  if (dir.empty()) {
-    MESSAGE("SKIPPED: DVS_DATA_DIR is unset, semantickitti/README.md not checked");
-    return;
-  }
+TEST_CASE("ClassMap: semantickitti agrees with the learning_map table of the dataset README" * doctest::test_suite("real_data")) {
+  DVS_REQUIRE_DATA(dir);
   std::ifstream in(dir + "/semantickitti/README.md");
   REQUIRE(in);
   const ClassMap m = ClassMap::builtin("semantickitti");

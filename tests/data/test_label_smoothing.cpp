@@ -125,11 +125,8 @@ TEST_CASE("smooth_labels: ties keep the point's own class, else go to the neares
   CHECK_THROWS_AS(dvs::smooth_labels(index, classes, {3, -1.0f}), dvs::error);
 }
 
-TEST_CASE("smooth_labels on a real Oakland segment: the reference agrees, the ground truth barely changes") {
-  if (dvs_test::data_dir().empty()) {
-    MESSAGE("SKIPPED: DVS_DATA_DIR is unset, real-scan smoothing not checked");
-    return;
-  }
+TEST_CASE("smooth_labels on a real Oakland segment: the reference agrees, the ground truth barely changes" * doctest::test_suite("real_data")) {
+  DVS_REQUIRE_DATA(data);
   const auto cloud = dvs_test::read_oakland_ascii(dvs_test::oakland_file("ai"));
   const auto xyz = cloud.local_positions();
   const auto out = dvs::smooth_labels(dvs::SpatialIndex(xyz), cloud.labels);

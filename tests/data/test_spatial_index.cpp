@@ -95,11 +95,8 @@ TEST_CASE("SpatialIndex: moves keep working, errors on bad input, empty index") 
   CHECK(empty.cube({0, 0, 0}, 1.0f).empty());
 }
 
-TEST_CASE("SpatialIndex: cube queries of 0.8 m on a real Oakland segment subsampled at 2 cm") {
-  if (dvs_test::data_dir().empty()) {
-    MESSAGE("SKIPPED: DVS_DATA_DIR is unset, real-scan cube queries not checked");
-    return;
-  }
+TEST_CASE("SpatialIndex: cube queries of 0.8 m on a real Oakland segment subsampled at 2 cm" * doctest::test_suite("real_data")) {
+  DVS_REQUIRE_DATA(data);
   const auto cloud = dvs::subsample_cloud(dvs_test::read_oakland_ascii(dvs_test::oakland_file("ad")), 0.02);
   const auto xyz = cloud.local_positions();
   const dvs::SpatialIndex index(xyz);

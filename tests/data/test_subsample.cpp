@@ -127,11 +127,8 @@ TEST_CASE("subsample: select_points carries labels, attributes and offset; error
   CHECK(dvs::subsample(dvs::PointCloud{}, 0.1).size() == 0);
 }
 
-TEST_CASE("subsample: a real Oakland segment matches the reference at 2 and 10 cm") {
-  if (dvs_test::data_dir().empty()) {
-    MESSAGE("SKIPPED: DVS_DATA_DIR is unset, real-scan subsampling not checked");
-    return;
-  }
+TEST_CASE("subsample: a real Oakland segment matches the reference at 2 and 10 cm" * doctest::test_suite("real_data")) {
+  DVS_REQUIRE_DATA(data);
   const auto cloud = dvs_test::read_oakland_ascii(dvs_test::oakland_file("ac"));
   REQUIRE(cloud.size() == 100000);
   for (const double s : {0.02, 0.1}) {

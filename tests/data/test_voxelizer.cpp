@@ -174,11 +174,8 @@ TEST_CASE("Voxelizer: errors") {
   CHECK_THROWS_AS(v.voxelize(std::span<const dvs::index_t>(outside), out), dvs::error);
 }
 
-TEST_CASE("Voxelizer: MS3 grids of a real Oakland segment at 2 cm equal the reference") {
-  if (dvs_test::data_dir().empty()) {
-    MESSAGE("SKIPPED: DVS_DATA_DIR is unset, real-scan voxelization not checked");
-    return;
-  }
+TEST_CASE("Voxelizer: MS3 grids of a real Oakland segment at 2 cm equal the reference" * doctest::test_suite("real_data")) {
+  DVS_REQUIRE_DATA(data);
   const auto cloud = dvs::subsample_cloud(dvs_test::read_oakland_ascii(dvs_test::oakland_file("ae")), 0.02);
   const auto xyz = cloud.local_positions();
   const dvs::SpatialIndex index(xyz);

@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "dvs/eval/confusion_matrix.hpp"
+#include "support/temp_dir.hpp"
 
 namespace {
 
@@ -110,18 +111,16 @@ TEST_CASE("ConfusionMatrix: aligned table, CSV and JSON carry the same numbers")
   CHECK(j["matrix"][0][2] == 1);
   CHECK(j["matrix"][1][0] == 1);
 
-  const auto dir = std::filesystem::temp_directory_path();
-  m.write_json((dir / "dvs_test_metrics.json").string(), names);
-  m.write_csv((dir / "dvs_test_metrics.csv").string(), names);
-  std::ifstream jin(dir / "dvs_test_metrics.json");
+  const dvs::test::TempDir dir("metrics");
+  m.write_json(dir.file("metrics.json"), names);
+  m.write_csv(dir.file("metrics.csv"), names);
+  std::ifstream jin(dir.file("metrics.json"));
   const auto back = nlohmann::json::parse(jin);
   CHECK(back == j);
-  std::ifstream cin(dir / "dvs_test_metrics.csv");
+  std::ifstream cin(dir.file("metrics.csv"));
   std::stringstream csv_back;
   csv_back << cin.rdbuf();
   CHECK(csv_back.str() == csv);
-  std::filesystem::remove(dir / "dvs_test_metrics.json");
-  std::filesystem::remove(dir / "dvs_test_metrics.csv");
   CHECK_THROWS_AS(m.write_csv("/nonexistent/dir/m.csv"), dvs::error);
   // Without names classes are numbered.
   CHECK(m.to_csv().find("\n2,2,2,2,") != std::string::npos);

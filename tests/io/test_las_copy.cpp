@@ -329,17 +329,11 @@ TEST_CASE("las: write_las from any cloud writes ASPRS codes, dvs_class and every
   CHECK(dvs::test::file_count(dir) == 1);
 }
 
-TEST_CASE("las copy: the real LAS files under DVS_DATA_DIR keep every byte but the classification") {
-  const char* root = std::getenv("DVS_DATA_DIR");
-  if (root == nullptr || *root == '\0') {
-    MESSAGE("SKIPPED: DVS_DATA_DIR is not set; the real-LAS round trip did not run");
-    return;
-  }
-  const std::string path = std::string(root) + "/odm_semantic3d/brighton_small.las";
-  if (!dvs::file_exists(path)) {
-    MESSAGE("SKIPPED: " << path << " is missing");
-    return;
-  }
+TEST_CASE("las copy: the real LAS files under DVS_DATA_DIR keep every byte but the classification" *
+          doctest::test_suite("real_data")) {
+  DVS_REQUIRE_DATA(root);
+  const std::string path = root + "/odm_semantic3d/brighton_small.las";
+  REQUIRE_MESSAGE(dvs::file_exists(path), path << " is missing from DVS_DATA_DIR");
   dvs::test::TempDir dir;
   const dvs::MappedFile file(path);
   const auto h = dvs::parse_las_header(file.bytes(), path);
@@ -350,11 +344,9 @@ TEST_CASE("las copy: the real LAS files under DVS_DATA_DIR keep every byte but t
   check_copy(in, dvs::test::read_bytes(dir.file("out.las")), c, true);
 }
 
-TEST_CASE("las copy: PDAL reads the new dimensions by name and the ASPRS codes") {
-  if (std::system("command -v pdal > /dev/null 2>&1") != 0) {
-    MESSAGE("SKIPPED: pdal is not installed (Debian bookworm does not package it); PDAL's view was not checked");
-    return;
-  }
+TEST_CASE("las copy: PDAL reads the new dimensions by name and the ASPRS codes" * doctest::test_suite("pdal")) {
+  if (std::system("command -v pdal > /dev/null 2>&1") != 0)
+    DVS_SKIP_WITHOUT_TOOL("pdal is not installed (Debian bookworm does not package it); PDAL's view was not checked");
   dvs::test::TempDir dir;
   const std::size_t n = 20;
   for (const Spec& spec : {Spec{3, 2, true, false, 0, false, 0}, Spec{7, 4, true, false, 0, true, 0}}) {

@@ -42,7 +42,7 @@ std::map<std::int32_t, std::int64_t> oakland_stats(const std::string& path, std:
 
 }  // namespace
 
-TEST_CASE("real data: Oakland 3-D part2 files match their .stats histograms") {
+TEST_CASE("real data: Oakland 3-D part2 files match their .stats histograms" * doctest::test_suite("real_data")) {
   DVS_REQUIRE_DATA(data);
   const std::vector<std::string> parts{"ac", "ad", "ae", "ag", "ah", "ai", "aj", "ak", "al", "ao"};
   std::int64_t all = 0;
@@ -61,7 +61,7 @@ TEST_CASE("real data: Oakland 3-D part2 files match their .stats histograms") {
   CHECK(all == 999998);
 }
 
-TEST_CASE("real data: SemanticKITTI sequence 00 scans and labels") {
+TEST_CASE("real data: SemanticKITTI sequence 00 scans and labels" * doctest::test_suite("real_data")) {
   DVS_REQUIRE_DATA(data);
   const std::string seq = data + "/semantickitti/sequences/00/";
   const std::int64_t counts[3] = {124668, 124605, 124478};
@@ -89,7 +89,7 @@ TEST_CASE("real data: SemanticKITTI sequence 00 scans and labels") {
   }
 }
 
-TEST_CASE("real data: ScanNet VoteNet npy scans and full vertices") {
+TEST_CASE("real data: ScanNet VoteNet npy scans and full vertices" * doctest::test_suite("real_data")) {
   DVS_REQUIRE_DATA(data);
   const std::vector<std::string> scans{"0000_00", "0000_01", "0000_02", "0001_00", "0001_01", "0002_00",
                                        "0002_01", "0003_00", "0003_01", "0003_02", "0004_00", "0005_00",
@@ -118,7 +118,7 @@ TEST_CASE("real data: ScanNet VoteNet npy scans and full vertices") {
   CHECK(histogram(full.labels) == expected);
 }
 
-TEST_CASE("real data: ODMSemantic3D brighton_small.las and its LAZ original") {
+TEST_CASE("real data: ODMSemantic3D brighton_small.las and its LAZ original" * doctest::test_suite("real_data")) {
   DVS_REQUIRE_DATA(data);
   const auto cloud = dvs::read_cloud(data + "/odm_semantic3d/brighton_small.las");
   CHECK(cloud.size() == 401286);
@@ -134,7 +134,7 @@ TEST_CASE("real data: ODMSemantic3D brighton_small.las and its LAZ original") {
   CHECK(message.find("brighton_small.laz") != std::string::npos);
 }
 
-TEST_CASE("real data: Lille street PLY (CloudCompare binary)") {
+TEST_CASE("real data: Lille street PLY (CloudCompare binary)" * doctest::test_suite("real_data")) {
   DVS_REQUIRE_DATA(data);
   const auto cloud = dvs::read_cloud(data + "/npm3d_lille_street/Lille_street_small.ply");
   CHECK(cloud.size() == 170610);

@@ -1,10 +1,8 @@
 // The classified PLY files write_ply makes, read by the programs users open them with: CloudCompare
 // (command-line mode under xvfb-run, exporting ASCII with a header) and Open3D (Debian's
 // python3-open3d). Each check reads back the class colours, and the class and confidence fields.
-// A program that is not installed makes its test case say so and, when nothing else ran, the
-// executable exit 77, which ctest reports as skipped (scripts/install-deps.sh --with-viewers
-// installs them; CI does).
-#define DOCTEST_CONFIG_IMPLEMENT
+// A program that is not installed makes its test case skip (support/skip.hpp: exit 77, which
+// ctest reports as skipped; scripts/install-deps.sh --with-viewers installs them, CI does).
 #include <doctest/doctest.h>
 
 #include <array>
@@ -19,20 +17,13 @@
 
 #include "dvs/io/ply.hpp"
 #include "io/io_test_util.hpp"
+#include "support/skip.hpp"
 
 namespace {
 
-int cases_skipped = 0, cases_run = 0;
-
 /// Skips the rest of a test case, visibly, when `why` is not empty.
-#define DVS_SKIP_UNLESS(why)                                                     \
-  if (const std::string reason = (why); !reason.empty()) {                       \
-    MESSAGE("SKIPPED: " << reason);                                              \
-    std::fprintf(stderr, "SKIPPED %s:%d: %s\n", __FILE__, __LINE__, reason.c_str()); \
-    ++cases_skipped;                                                             \
-    return;                                                                      \
-  }                                                                              \
-  ++cases_run
+#define DVS_SKIP_UNLESS(why)                                        \
+  if (const std::string reason = (why); !reason.empty()) DVS_SKIP_WITHOUT_TOOL(reason)
 
 std::string quoted(const std::string& s) { return "'" + s + "'"; }
 
@@ -225,15 +216,4 @@ TEST_CASE("Open3D reads the class colours, the class and the confidence of write
     check_colours(t, cloud, "r", "g", "b", 255.0);
     check_class_and_confidence(t, cloud, "class", "confidence");
   });
-}
-
-int main(int argc, char** argv) {
-  doctest::Context context(argc, argv);
-  const int rc = context.run();
-  if (context.shouldExit() || rc != 0) return rc;
-  if (cases_skipped > 0 && cases_run == 0) {
-    std::printf("test_viewers: every selected check was skipped (programs missing); exit 77 = skipped\n");
-    return 77;
-  }
-  return rc;
 }

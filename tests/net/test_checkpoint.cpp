@@ -10,6 +10,7 @@
 #include "dvs/net/trainer.hpp"
 #include "support/error_message.hpp"
 #include "support/fixture.hpp"
+#include "support/temp_dir.hpp"
 #include "tiny_models.hpp"
 
 using namespace dvs;
@@ -18,19 +19,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    path = fs::temp_directory_path() / ("dvs_ckpt_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter()++));
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
-  std::string operator/(const std::string& name) const { return (path / name).string(); }
-  static int& counter() {
-    static int c = 0;
-    return c;
-  }
-};
 
 std::vector<float> random_grids(index_t count, std::uint64_t seed) {
   Rng rng(seed);
@@ -97,7 +85,7 @@ TEST_CASE("a checkpoint round trip restores parameters, running statistics, mode
   CHECK(file.entry("classifier.weight").shape == std::vector<index_t>{3, 32});
   // No temporary file is left beside it.
   index_t files = 0;
-  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir.path)) ++files;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir.path())) ++files;
   CHECK(files == 1);
 }
 

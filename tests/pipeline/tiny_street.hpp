@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <string>
 
+#include "support/temp_dir.hpp"
 #include "dvs/net/models.hpp"
 #include "dvs/net/network.hpp"
 #include "dvs/synth/synthesize_street.hpp"
@@ -28,12 +29,13 @@ inline dvs::PointCloud tiny_street(std::uint64_t seed, double length = 10.0) {
   return dvs::synthesize_street(c);
 }
 
-/// A fresh, empty folder under the system's temporary directory.
+/// A fresh, empty folder `name` inside this run's own scratch folder (removed at exit).
 inline std::string fresh_folder(const std::string& name) {
-  const auto path = std::filesystem::temp_directory_path() / ("dvs_pipeline_test_" + name);
+  static const dvs::test::TempDir scratch("pipeline");
+  const std::string path = scratch.file(name);
   std::filesystem::remove_all(path);
   std::filesystem::create_directories(path);
-  return path.string();
+  return path;
 }
 
 }  // namespace dvs_test
