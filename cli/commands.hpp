@@ -1,7 +1,7 @@
 #pragma once
 // The subcommands of the `dvs` program. Each returns the exit status and throws dvs::error (or
 // std::exception) on failure; main() turns those into one line on stderr and exit status 1.
-// train and classify are in model_commands.cpp, the one file that instantiates every ready-made
+// train, classify and forward are in model_commands.cpp, the one file that instantiates every ready-made
 // model (with_model); the rest are in main.cpp.
 #include <string>
 #include <vector>
@@ -34,8 +34,16 @@ struct ClassifyCommand {
   dvs::ReadOptions read;
 };
 
+/// dvs forward: a checkpoint's logits for given occupancy grids (how a port is checked against
+/// another framework, e.g. tools/torch_reference.py).
+struct ForwardCommand {
+  std::string checkpoint, grids, output;
+  dvs::index_t batch = 16;  ///< samples per forward pass
+};
+
 int run_train(const TrainCommand& command);
 int run_classify(const ClassifyCommand& command);
+int run_forward(const ForwardCommand& command);
 
 /// The point field holding the network's probability of class `name` (dvs classify
 /// --probabilities): "prob_" and the name with every character other than a letter, digit or '_'

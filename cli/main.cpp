@@ -16,6 +16,7 @@
 
 #include "class_colours.hpp"
 #include "commands.hpp"
+#include "dvs/core/thread_pool.hpp"
 #include "dvs/data/label_smoothing.hpp"
 #include "dvs/data/prior_correction.hpp"
 #include "dvs/eval/confusion_matrix.hpp"
@@ -510,10 +511,19 @@ int main(int argc, char** argv) {
   p->add_option("-o,--out", plot_out, "output PNG")->required();
   p->add_option("--column", plot_column, "column to draw (default val_miou)");
 
+  // forward
+  ForwardCommand forward;
+  auto* f = app.add_subcommand("forward", "run a checkpoint on NPY occupancy grids (N, K, n, n, n) and write its logits as NPY");
+  f->add_option("--model", forward.checkpoint, "checkpoint (.safetensors)")->required();
+  f->add_option("--grids", forward.grids, "grids, NPY (N, K, n, n, n) or (N, n, n, n), uint8 or float32")->required();
+  f->add_option("--out", forward.output, "logits, NPY (N, classes) float32")->required();
+  f->add_option("--batch", forward.batch, "samples per forward pass (default 16)")->check(CLI::PositiveNumber);
+
   CLI11_PARSE(app, argc, argv);
 
   const std::string name = app.get_subcommands().front()->get_name();
   try {
+    dvs::ThreadPool::default_threads();  // a bad DVS_THREADS is an error before any work starts
     if (t->parsed()) {
       if (!train.resume_dir.empty()) {
         // Any other setting would be ignored silently: refuse it, naming it.
@@ -615,6 +625,7 @@ int main(int argc, char** argv) {
     if (i->parsed()) return run_info(info_path, info_read);
     if (s->parsed()) return run_synth(synth_seed, synth_small, synth_length, synth_out);
     if (p->parsed()) return run_plot(plot_runs, plot_column, plot_out);
+    if (f->parsed()) return run_forward(forward);
   } catch (const std::exception& ex) {
     std::fflush(stdout);
     if (::isatty(STDERR_FILENO) == 1) std::fputs("\n", stderr);  // end a progress bar's line

@@ -1,4 +1,4 @@
-// dvs train and dvs classify: the only translation unit that instantiates the ready-made models
+// dvs train, dvs classify and dvs forward: the only translation unit that instantiates the ready-made models
 // (with_model; each once, whatever the class count), since each costs compile time.
 #include <cmath>
 #include <cstdio>
@@ -8,6 +8,7 @@
 
 #include "class_colours.hpp"
 #include "commands.hpp"
+#include "dvs/io/npy.hpp"
 #include "dvs/io/write_cloud.hpp"
 #include "dvs/net/checkpoint.hpp"
 #include "dvs/pipeline/model_dispatch.hpp"
@@ -160,6 +161,44 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   return 0;
 }
 
+/// Grids (N, K, n, n, n), or (N, n, n, n) for one scale, uint8 or float32, axes x, y, z as
+/// PyTorch's D, H, W; logits (N, classes) as float32 NPY.
+template <class Arch>
+int forward(const ForwardCommand& command, const dvs::SafetensorsFile& file, const dvs::NpyArray& grids) {
+  using Net = dvs::Network<Arch>;
+  constexpr dvs::index_t scales = Net::num_scales, n = Arch::in_shape::depth, voxels = Net::sample_size;
+  static_assert(Arch::in_shape::channels == 1, "dvs forward reads one input channel");
+  const auto& s = grids.shape;
+  const bool five = s.size() == 5 && s[1] == scales && s[2] == n && s[3] == n && s[4] == n;
+  const bool four = scales == 1 && s.size() == 4 && s[1] == n && s[2] == n && s[3] == n;
+  const std::string side = std::to_string(n);
+  if (!five && !four)
+    dvs::fail(command.grids, "grids have shape " + dvs::shape_text(s) + ", the model needs (N, " + std::to_string(scales) +
+                                 ", " + side + ", " + side + ", " + side + ")");
+  if (grids.dtype != dvs::NpyDtype::u1 && grids.dtype != dvs::NpyDtype::f4)
+    dvs::fail(command.grids, "grids must be uint8 or float32, not " + std::string(dvs::npy_dtype_name(grids.dtype)));
+  Net net = dvs::load_network<Arch>(file);
+  const dvs::index_t classes = net.num_classes();
+  const dvs::index_t total = s[0];
+  const std::vector<float> values = grids.to_float();
+  std::vector<float> logits(static_cast<std::size_t>(total * classes));
+  std::vector<float> chunk;
+  for (dvs::index_t first = 0; first < total; first += command.batch) {
+    const dvs::index_t count = std::min(command.batch, total - first);
+    chunk.resize(static_cast<std::size_t>(scales * count * voxels));
+    // (N, K, voxels) -> the network's scale-major [K][count][voxels]
+    for (dvs::index_t b = 0; b < count; ++b)
+      for (dvs::index_t k = 0; k < scales; ++k)
+        std::copy_n(values.begin() + ((first + b) * scales + k) * voxels, voxels, chunk.begin() + (k * count + b) * voxels);
+    const float* out = net.forward(chunk.data(), count, dvs::Mode::eval);
+    std::copy_n(out, count * classes, logits.begin() + first * classes);
+  }
+  dvs::write_npy<float>(command.output, logits, {total, classes});
+  std::fprintf(stderr, "wrote %s: logits of %lld sample(s), %lld classes\n", command.output.c_str(),
+               static_cast<long long>(total), static_cast<long long>(classes));
+  return 0;
+}
+
 /// The one place with_model() is used: `job` is called with the compile-time architecture.
 template <class Job>
 int dispatch(const std::string& model_type, Job&& job) {
@@ -168,22 +207,29 @@ int dispatch(const std::string& model_type, Job&& job) {
   return status;
 }
 
-enum class Kind { train, classify };
+enum class Kind { train, classify, forward };
 
-int run(Kind kind, const TrainCommand* t, const ClassifyCommand* c) {
+int run(Kind kind, const TrainCommand* t, const ClassifyCommand* c, const ForwardCommand* f = nullptr) {
   std::string model;
   dvs::TrainConfig config;
   std::unique_ptr<dvs::SafetensorsFile> file;
+  std::unique_ptr<dvs::NpyArray> grids;
   if (kind == Kind::train) {
     config = t->resume_dir.empty() ? t->config : dvs::read_run_config(t->resume_dir);
     model = config.model;
   } else {
-    file = std::make_unique<dvs::SafetensorsFile>(dvs::SafetensorsFile::read(c->checkpoint));
+    file = std::make_unique<dvs::SafetensorsFile>(dvs::SafetensorsFile::read(kind == Kind::classify ? c->checkpoint : f->checkpoint));
     model = dvs::read_model_info(*file).model_type;
+    if (kind == Kind::forward) grids = std::make_unique<dvs::NpyArray>(dvs::read_npy(f->grids));
   }
   return dispatch(model, [&]<class Arch>() {
-    // Both branches are instantiated for every model (one with_model use keeps compile time down).
-    return kind == Kind::train ? train<Arch>(*t, config) : classify<Arch>(*c, *file);
+    // Every branch is instantiated for every model (one with_model use keeps compile time down).
+    switch (kind) {
+      case Kind::train: return train<Arch>(*t, config);
+      case Kind::classify: return classify<Arch>(*c, *file);
+      case Kind::forward: return forward<Arch>(*f, *file, *grids);
+    }
+    return 1;
   });
 }
 
@@ -201,6 +247,11 @@ int run_classify(const ClassifyCommand& command) {
   if (format != CloudFormat::ply && format != CloudFormat::las && format != CloudFormat::text && format != CloudFormat::kitti)
     dvs::fail(command.output, "cannot write this extension; expected .ply .las .csv .txt .xyz .pts or .bin");
   return run(Kind::classify, nullptr, &command);
+}
+
+int run_forward(const ForwardCommand& command) {
+  if (dvs::cloud_format_of(command.output) != dvs::CloudFormat::npy) dvs::fail(command.output, "logits are written as .npy");
+  return run(Kind::forward, nullptr, nullptr, &command);
 }
 
 }  // namespace dvs_cli

@@ -842,15 +842,15 @@ def cmd_check_forward(args):
         ckpt, gpath, lpath = (os.path.join(folder, f) for f in ("model.safetensors", "grids.npy", "logits.npy"))
         save_checkpoint(ckpt, dvs_state(model), spec, None, voxel_sizes)
         np.save(gpath, grids)
-        cmd = [args.dvs_forward, "--model", ckpt, "--grids", gpath, "--out", lpath]
+        cmd = [args.dvs, "forward", "--model", ckpt, "--grids", gpath, "--out", lpath]
         t0 = time.perf_counter()
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=args.timeout)
         except (OSError, subprocess.TimeoutExpired) as e:
-            raise DvsError(f"cannot run {args.dvs_forward}: {e}") from None
+            raise DvsError(f"cannot run {args.dvs}: {e}") from None
         t_dvs = time.perf_counter() - t0
         if proc.returncode != 0:
-            print(f"dvs-forward failed (exit {proc.returncode}):\n{proc.stdout}{proc.stderr}", file=sys.stderr)
+            print(f"dvs forward failed (exit {proc.returncode}):\n{proc.stdout}{proc.stderr}", file=sys.stderr)
             return 1
         got = np.load(lpath)
     with torch.no_grad():
@@ -860,15 +860,15 @@ def cmd_check_forward(args):
         want = model.double()(torch.from_numpy(grids).double()).numpy()
         t_ref = time.perf_counter() - t0
     if got.shape != want.shape or got.dtype != np.float32:
-        print(f"dvs-forward wrote {got.dtype} {list(got.shape)}, expected float32 {list(want.shape)}",
+        print(f"dvs forward wrote {got.dtype} {list(got.shape)}, expected float32 {list(want.shape)}",
               file=sys.stderr)
         return 1
     err = max_rel_error(got, want)
     ok = err <= args.tolerance
-    print(f"dvs-forward {t_dvs:.2f} s (whole process), PyTorch float64 reference {t_ref:.2f} s")
+    print(f"dvs forward {t_dvs:.2f} s (whole process), PyTorch float64 reference {t_ref:.2f} s")
     print(f"logits range [{want.min():.4g}, {want.max():.4g}]; PyTorch float32 max relative error "
           f"{max_rel_error(base, want):.3e}")
-    print(f"dvs-forward max relative error {err:.3e} (tolerance {args.tolerance:g}): {'PASS' if ok else 'FAIL'}")
+    print(f"dvs forward max relative error {err:.3e} (tolerance {args.tolerance:g}): {'PASS' if ok else 'FAIL'}")
     return 0 if ok else 1
 
 
@@ -1192,8 +1192,8 @@ def make_parser():
     s.add_argument("out")
     s.set_defaults(func=cmd_from_dvs)
 
-    s = sub.add_parser("check-forward", help="compare dvs-forward's logits with PyTorch on a full-size network")
-    s.add_argument("--dvs-forward", required=True)
+    s = sub.add_parser("check-forward", help="compare `dvs forward`'s logits with PyTorch on a full-size network")
+    s.add_argument("--dvs", required=True, help="the dvs program (build/cli/dvs)")
     s.add_argument("--model", choices=["ms3", "ms1", "voxnet"], default="ms3")
     s.add_argument("--classes", type=int, default=9)
     s.add_argument("--batch", type=int, default=4)

@@ -12,6 +12,8 @@
 #include <vector>
 #include <sys/wait.h>
 
+#include "support/temp_dir.hpp"
+
 namespace fs = std::filesystem;
 
 namespace {
@@ -28,14 +30,10 @@ std::string slurp(const std::string& path) {
   return s.str();
 }
 
+/// This run's scratch folder, of a unique name (two runs on one machine must not share it).
 const std::string& folder() {
-  static const std::string f = [] {
-    const auto p = fs::temp_directory_path() / "dvs_cli_test";
-    fs::remove_all(p);
-    fs::create_directories(p);
-    return p.string();
-  }();
-  return f;
+  static const dvs::test::TempDir scratch("cli");
+  return scratch.path();
 }
 
 std::string at(const std::string& name) { return folder() + "/" + name; }
@@ -86,7 +84,7 @@ const char* const train_args =
 TEST_CASE("dvs --help and every subcommand's --help list their options") {
   const Result top = run_dvs("--help");
   CHECK(top.status == 0);
-  for (const char* sub : {"train", "classify", "eval", "smooth", "reweight", "info", "synth", "plot"}) CHECK(contains(top.out, sub));
+  for (const char* sub : {"train", "classify", "eval", "smooth", "reweight", "info", "synth", "plot", "forward"}) CHECK(contains(top.out, sub));
   CHECK(contains(run_dvs("train --help").out, "--points-per-class"));
   CHECK(contains(run_dvs("classify --help").out, "--png"));
   CHECK(contains(run_dvs("eval --help").out, "--truth"));
@@ -104,6 +102,30 @@ TEST_CASE("dvs synth and dvs info describe a street") {
   const Result bad = run_dvs("synth --seed 1 --length 3 -o short.ply");
   check_one_line_failure(bad, "length");
   CHECK_FALSE(fs::exists(at("short.ply")));
+}
+
+TEST_CASE("dvs info describes a CSV with projected coordinates; a truncated PLY fails in one line naming it") {
+  std::ofstream(at("info_good.csv")) << "x,y,z,intensity,class\n512345.678,2,3,10,7\n512346.5,4,5,11,7\n512340,6,7,12,2\n";
+  const Result good = run_dvs("info info_good.csv");
+  CHECK_MESSAGE(good.status == 0, good.err);
+  CHECK_MESSAGE(contains(good.out, "points:     3\n"), good.out);
+  CHECK_MESSAGE(contains(good.out, "512340.000000 .. 512346.500000"), good.out);  // no float32 rounding of x
+  CHECK_MESSAGE(contains(good.out, " 7 "), good.out);
+  std::ofstream(at("info_bad.ply"), std::ios::binary)
+      << "ply\nformat binary_little_endian 1.0\nelement vertex 1000000000000\nproperty float x\nproperty float y\n"
+         "property float z\nend_header\nabc";
+  const Result bad = run_dvs("info info_bad.ply");
+  check_one_line_failure(bad, "info_bad.ply");
+  CHECK_MESSAGE(std::count(bad.err.begin(), bad.err.end(), '\n') == 1, bad.err);
+}
+
+TEST_CASE("a bad DVS_THREADS is a one-line error before any work") {
+  prepare();
+  ::setenv("DVS_THREADS", "two", 1);
+  const Result r = run_dvs(std::string(train_args) + " --out threads_run");
+  ::unsetenv("DVS_THREADS");
+  check_one_line_failure(r, "DVS_THREADS: must be a whole number of threads from 1 to 4096, got 'two'");
+  CHECK_FALSE(fs::exists(at("threads_run")));
 }
 
 TEST_CASE("dvs train writes a run folder; dvs info reads its checkpoint; dvs plot draws its curve") {

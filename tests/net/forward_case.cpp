@@ -1,6 +1,6 @@
-// Helper for the dvs-forward tests: `make DIR` writes a VoxNet checkpoint, grids (N,1,32,32,32)
+// Helper for the `dvs forward` tests: `make DIR` writes a VoxNet checkpoint, grids (N,1,32,32,32)
 // uint8, wrongly shaped grids and the logits the library computes; `check DIR` compares the
-// logits dvs-forward wrote with those.
+// logits `dvs forward` wrote with those.
 #include <cmath>
 #include <cstdio>
 #include <string>
