@@ -11,6 +11,7 @@
 #include "dvs/core/aligned_buffer.hpp"
 #include "dvs/core/random.hpp"
 #include "dvs/core/shape.hpp"
+#include "dvs/core/error.hpp"
 #include "dvs/core/thread_pool.hpp"
 
 using namespace dvs;
@@ -95,4 +96,14 @@ TEST_CASE("ThreadPool: resizing after a job leaves the new workers waiting for t
   });
   dvs::ThreadPool::set_num_threads(dvs::ThreadPool::default_threads());
   for (int h : hits) CHECK(h == 2);
+}
+
+TEST_CASE("ThreadPool: a thread count (DVS_THREADS) is a whole number from 1 to 4096, else an error") {
+  CHECK(dvs::ThreadPool::parse_thread_count("3", "DVS_THREADS") == 3);
+  CHECK(dvs::ThreadPool::parse_thread_count("4096", "DVS_THREADS") == 4096);
+  for (const char* bad : {"", "0", "-2", "two", "2x", " 2", "1.5", "4097", "99999999999"}) {
+    CAPTURE(bad);
+    CHECK_THROWS_WITH_AS(dvs::ThreadPool::parse_thread_count(bad, "DVS_THREADS"),
+                         doctest::Contains("DVS_THREADS: must be a whole number of threads from 1 to 4096"), dvs::error);
+  }
 }

@@ -97,3 +97,30 @@ TEST_CASE("bad arguments are errors, not crashes") {
   const std::vector<std::int32_t> bad_labels{0, 3};
   CHECK_THROWS_AS(trainer.train_step(grids.data(), bad_labels.data(), 2), dvs::error);
 }
+
+TEST_CASE("the span overloads take the batch from the sizes and refuse sizes that do not fit") {
+  constexpr index_t per_sample = 2 * TinyMS2::in_shape::size;  // two scales
+  Network<TinyMS2> net(tiny_classes, 1), twin(tiny_classes, 1);
+  Rng rng(3);
+  std::vector<float> grids;
+  std::vector<std::int32_t> labels;
+  make_toy_batch(4, rng, grids, labels);
+  const auto logits = net.forward(grids, Mode::eval);
+  REQUIRE(logits.size() == static_cast<std::size_t>(4 * tiny_classes));
+  const float* direct = twin.forward(grids.data(), 4, Mode::eval);
+  CHECK(std::equal(logits.begin(), logits.end(), direct));
+  CHECK(net.predict(grids) == twin.predict(grids.data(), 4));
+  const std::span<const float> short_by_one(grids.data(), grids.size() - 1);
+  CHECK_THROWS_WITH_AS(net.forward(short_by_one, Mode::eval), doctest::Contains("not a whole number of samples"), dvs::error);
+  CHECK_THROWS_AS(net.predict(std::span<const float>{}), dvs::error);
+  // backward checks the logit gradients against the last forward's batch.
+  net.forward(grids, Mode::train);
+  CHECK_THROWS_WITH_AS(net.backward(std::vector<float>(3 * tiny_classes, 0.1f)), doctest::Contains("logit gradients"),
+                       dvs::error);
+  CHECK_NOTHROW(net.backward(std::vector<float>(4 * tiny_classes, 0.1f)));
+  // train_step takes the batch from the labels.
+  Trainer<TinyMS2> a(net), b(twin);
+  CHECK(a.train_step(grids, labels) == b.train_step(grids.data(), labels.data(), 4));
+  CHECK_THROWS_WITH_AS(a.train_step(std::span<const float>(grids.data(), 3 * per_sample), labels),
+                       doctest::Contains("for 4 labels"), dvs::error);
+}

@@ -15,7 +15,13 @@
 #include <exception>
 #include <functional>
 #include <mutex>
+#include <charconv>
+#include <string>
+#include <string_view>
+#include <system_error>
 #include <thread>
+
+#include "dvs/core/error.hpp"
 #include <vector>
 
 #include "dvs/core/index.hpp"
@@ -77,12 +83,20 @@ class ThreadPool {
     pool.start(std::max(1, threads));
   }
 
+  /// DVS_THREADS when set (a whole number from 1 to 4096, else an error: a typo must not
+  /// silently fall back to every core), else the hardware's thread count.
   static int default_threads() {
-    if (const char* env = std::getenv("DVS_THREADS")) {
-      const int t = std::atoi(env);
-      if (t > 0) return t;
-    }
+    if (const char* env = std::getenv("DVS_THREADS")) return parse_thread_count(env, "DVS_THREADS");
     return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  }
+
+  /// `text` as a thread count 1..4096; an error naming `what` otherwise.
+  static int parse_thread_count(std::string_view text, std::string_view what) {
+    int value = 0;
+    const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
+    if (text.empty() || ec != std::errc{} || end != text.data() + text.size() || value < 1 || value > 4096)
+      fail(what, "must be a whole number of threads from 1 to 4096, got '" + std::string(text) + "'");
+    return value;
   }
 
  private:

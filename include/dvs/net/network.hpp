@@ -99,8 +99,18 @@ class Network {
     grads_.zero();
   }
 
-  /// Runs the network on `batch` samples; the logits stay valid until the next forward.
-  /// In training mode BatchNorm uses batch statistics and updates its running statistics.
+  /// Runs the network on the samples of `grids`, scale-major `[num_scales][batch][sample]`: the
+  /// batch is grids.size() / (num_scales * sample_size), which must divide it. The logits
+  /// (`[batch][num_classes]`) stay valid until the next forward. backward() reads `grids` again:
+  /// they must stay alive and unchanged until then.
+  std::span<const float> forward(std::span<const float> grids, Mode mode) {
+    const index_t batch = batch_of(grids.size(), "Network::forward");
+    return {forward(grids.data(), batch, mode), static_cast<std::size_t>(batch * classes_)};
+  }
+
+  /// As above, for `batch` samples at `grids` (num_scales * batch * sample_size floats; not
+  /// checked: prefer the span overload). In training mode BatchNorm uses batch statistics and
+  /// updates its running statistics.
   const float* forward(const float* grids, index_t batch, Mode mode) {
     if (batch < 1) fail("Network::forward", "batch size must be at least 1, got " + std::to_string(batch));
     if (mode == Mode::train && batch < 2 && has_batch_norm())
@@ -120,13 +130,30 @@ class Network {
     return ArchitecturePasses<Arch>::forward(grids, run_);
   }
 
-  /// Gradients of every parameter for the last forward pass, given d loss / d logits.
+  /// Gradients of every parameter for the last forward pass, given d loss / d logits
+  /// (`[batch][num_classes]` of that pass), into gradients(). Reads the grids that forward was
+  /// given, which must still be alive and unchanged.
+  void backward(std::span<const float> dlogits) {
+    if (last_input_ == nullptr) fail("Network::backward", "call forward before backward");
+    const auto expected = static_cast<std::size_t>(run_.batch * classes_);
+    if (dlogits.size() != expected)
+      fail("Network::backward", std::to_string(dlogits.size()) + " logit gradients for the last forward's " +
+                                    std::to_string(run_.batch) + " x " + std::to_string(classes_) + " logits");
+    backward(dlogits.data());
+  }
+
+  /// As above, `dlogits` pointing at batch * num_classes floats (not checked).
   void backward(const float* dlogits) {
     if (last_input_ == nullptr) fail("Network::backward", "call forward before backward");
     ArchitecturePasses<Arch>::backward(last_input_, dlogits, grads_.data(), run_);
   }
 
-  /// Class probabilities `[batch][num_classes]` in evaluation mode.
+  /// Class probabilities `[batch][num_classes]` in evaluation mode; the batch as forward()'s.
+  std::vector<float> predict(std::span<const float> grids) {
+    return predict(grids.data(), batch_of(grids.size(), "Network::predict"));
+  }
+
+  /// As above, for `batch` samples at `grids` (not checked: prefer the span overload).
   std::vector<float> predict(const float* grids, index_t batch) {
     const float* logits = forward(grids, batch, Mode::eval);
     const index_t num_classes = classes_;
@@ -223,6 +250,15 @@ class Network {
   index_t arena_batch_ = 0;
   Run run_;
   const float* last_input_ = nullptr;
+
+  /// The batch that `floats` input values make; an error naming `where` unless whole and >= 1.
+  index_t batch_of(std::size_t floats, const char* where) const {
+    const auto per_sample = static_cast<std::size_t>(num_scales * sample_size);
+    if (floats == 0 || floats % per_sample != 0)
+      fail(where, std::to_string(floats) + " input values are not a whole number of samples of " + std::to_string(num_scales) +
+                      " x " + std::to_string(sample_size) + " voxels");
+    return static_cast<index_t>(floats / per_sample);
+  }
   std::uint64_t seed_ = 1, step_ = 0;
   bool sparse_ = true;
   bool fuse_ = true;

@@ -17,8 +17,19 @@ class Trainer {
  public:
   explicit Trainer(Network<Arch>& net, AdamConfig config = {}) : net_(net), adam_(net.num_params(), config) {}
 
-  /// grids: scale-major `[num_scales][batch][sample]`; labels: class indices or ignore_label.
-  /// Returns the batch's mean loss (over non-ignored samples).
+  /// One step on the batch of `labels.size()` samples: grids scale-major
+  /// `[num_scales][batch][sample]` (checked against the batch), labels class indices or
+  /// ignore_label. Returns the batch's mean loss (over non-ignored samples).
+  float train_step(std::span<const float> grids, std::span<const std::int32_t> labels) {
+    const auto batch = static_cast<index_t>(labels.size());
+    const auto expected = static_cast<std::size_t>(batch * Network<Arch>::num_scales * Network<Arch>::sample_size);
+    if (batch < 1 || grids.size() != expected)
+      fail("Trainer::train_step", std::to_string(grids.size()) + " input values for " + std::to_string(batch) +
+                                      " labels; expected " + std::to_string(expected));
+    return train_step(grids.data(), labels.data(), batch);
+  }
+
+  /// As above, for `batch` samples at `grids` and `labels` (not checked: prefer the span overload).
   float train_step(const float* grids, const std::int32_t* labels, index_t batch) {
     const float* logits = net_.forward(grids, batch, Mode::train);
     const index_t classes = net_.num_classes();
