@@ -162,7 +162,23 @@ void check_model_fusion(bool dense_too) {
     logits = net.forward(grids.data(), batch, Mode::eval);
     const std::vector<float> fused(logits, logits + batch * net.num_classes());
     CHECK(worst_scaled_error(fused, unfused) <= 1e-4);
-    CHECK(unfused[0] != unfused[1]);  // the logits carry the input, not only biases
+    // The logits of two different samples differ (they carry the input, not only biases), and
+    // the fused pass gets that difference right, not only the common part, which dominates.
+    const auto classes = static_cast<std::size_t>(net.num_classes());
+    std::vector<float> fused_change(classes), unfused_change(classes);
+    for (std::size_t c = 0; c < classes; ++c) {
+      fused_change[c] = fused[classes + c] - fused[c];
+      unfused_change[c] = unfused[classes + c] - unfused[c];
+    }
+    double change = 0.0, scale = 0.0, error = 0.0;
+    for (const float v : unfused) scale = std::max(scale, std::fabs(static_cast<double>(v)));
+    for (std::size_t c = 0; c < classes; ++c) {
+      change = std::max(change, std::fabs(static_cast<double>(unfused_change[c])));
+      error = std::max(error, std::fabs(static_cast<double>(fused_change[c]) - unfused_change[c]));
+    }
+    MESSAGE("logits up to " << scale << ", change between the samples " << change << ", fused error of the change " << error);
+    CHECK(change > 1e-5 * scale);
+    CHECK(error <= 1e-2 * change);
   }
 }
 }  // namespace

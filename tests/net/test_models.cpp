@@ -1,9 +1,17 @@
 // The full-size ready-made models: exact layer shapes, parameter counts and PyTorch names
-// (DESIGN.md section 2), and one evaluation pass of each.
+// (DESIGN.md section 2), one evaluation pass of each, and one full-size training step that the
+// fast paths (sparse, Winograd) and the plain dense path must take alike.
 #include <doctest/doctest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "dvs/core/random.hpp"
 #include "dvs/net/models.hpp"
 #include "dvs/net/network.hpp"
+#include "dvs/net/trainer.hpp"
+#include "support/fixture.hpp"
 
 using namespace dvs;
 
@@ -27,7 +35,12 @@ TEST_CASE("MS3_DVS has the paper's shapes, parameter count and PyTorch names") {
   static_assert(MS1_DVS::param_count(9) == scale_params + 1024 * 9 + 9);
 
   Network<MS3_DVS> net(9, 1);
-  CHECK(net.num_params() == MS3_DVS::param_count(9));
+  // The checkpoint's tensor list (built layer by layer, not from param_count) covers exactly the
+  // independently counted parameters.
+  index_t listed = 0;
+  for (const auto& t : net.tensors())
+    if (!t.is_state) listed += t.count;
+  CHECK(listed == 3 * scale_params + 3 * 1024 * 9 + 9);
   CHECK(net.info().model_type == "MS3_DVS");
   CHECK(net.info().voxel_sizes == std::vector<double>{0.05, 0.10, 0.15});
   const auto tensors = net.tensors();
@@ -89,4 +102,65 @@ TEST_CASE("one compiled model takes any class count") {
     }
   }
   CHECK_THROWS_WITH_AS(Network<VoxNet>(0, 1), doctest::Contains("at least 1 class"), error);
+}
+
+namespace {
+/// Occupancy grids of street-like samples: a ground plane with gaps at a varying height and a
+/// pole, different per sample and scale (scale-major, as the network takes them).
+std::vector<float> street_grids(index_t scales, index_t batch, std::uint64_t seed) {
+  constexpr index_t side = 32, voxels = side * side * side;
+  Rng rng(seed);
+  std::vector<float> g(static_cast<std::size_t>(scales * batch * voxels), 0.0f);
+  for (index_t s = 0; s < scales * batch; ++s) {
+    float* grid = g.data() + s * voxels;
+    const auto z0 = static_cast<index_t>(4 + rng.below(12));
+    const auto px = static_cast<index_t>(rng.below(side)), py = static_cast<index_t>(rng.below(side));
+    for (index_t x = 0; x < side; ++x)
+      for (index_t y = 0; y < side; ++y)
+        if (rng.bernoulli(0.7)) grid[(x * side + y) * side + z0] = 1.0f;
+    for (index_t z = z0; z < side; ++z) grid[(px * side + py) * side + z] = 1.0f;
+  }
+  return g;
+}
+
+/// One training step (train-mode forward, cross-entropy, backward, Adam) of the full-size model
+/// on the default fast paths and on the dense direct path from the same start: same loss,
+/// gradients and update.
+template <class Model>
+void check_full_size_step() {
+  constexpr index_t batch = 2, classes = 5;
+  Network<Model> fast(classes, 11), plain(classes, 11);
+  plain.set_sparse(false);
+  plain.set_winograd(false);
+  const std::vector<float> grids = street_grids(Model::num_scales, batch, 3);
+  const std::vector<std::int32_t> labels{1, 4};
+  Trainer<Model> fast_trainer(fast), plain_trainer(plain);
+  const float fast_loss = fast_trainer.train_step(grids, labels);
+  const float plain_loss = plain_trainer.train_step(grids, labels);
+  CHECK(std::isfinite(fast_loss));
+  CHECK(std::fabs(fast_loss - plain_loss) <= 1e-4 * std::max(1.0f, std::fabs(plain_loss)));
+  const std::vector<float> plain_grads(plain.gradients().begin(), plain.gradients().end());
+  CHECK(norm_relative_error(fast.gradients().data(), plain_grads) <= 1e-3);  // float rounding of 25 M-term sums
+  // Adam's first step moves each parameter by about lr * sign(gradient): where a gradient is
+  // significant the two updates must agree; near-zero gradients may round to either sign.
+  double largest = 0.0;
+  for (const float g : plain_grads) largest = std::max(largest, static_cast<double>(std::fabs(g)));
+  REQUIRE(largest > 0.0);
+  index_t compared = 0, differing = 0;
+  for (std::size_t i = 0; i < plain_grads.size(); ++i) {
+    if (std::fabs(plain_grads[i]) < 1e-3 * largest) continue;
+    ++compared;
+    differing += std::fabs(fast.parameters()[static_cast<index_t>(i)] - plain.parameters()[static_cast<index_t>(i)]) > 1e-6f;
+  }
+  CHECK(compared > static_cast<index_t>(plain_grads.size()) / 20);  // most FC weights see empty voxels
+  CHECK(differing == 0);
+}
+}  // namespace
+
+TEST_CASE("MS1_DVS: a full-size training step on the fast paths equals the dense direct path") {
+  check_full_size_step<MS1_DVS>();
+}
+
+TEST_CASE("MS3_DVS: a full-size training step on the fast paths equals the dense direct path") {
+  check_full_size_step<MS3_DVS>();
 }

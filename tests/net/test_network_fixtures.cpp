@@ -67,7 +67,7 @@ void check_network_fixture(const std::string& name) {
     for (const auto& t : tensors) {
       if (!t.is_state) continue;
       const std::string key = "state_after" + suffix + "." + t.name;
-      if (!f.contains(key)) continue;
+      REQUIRE_MESSAGE(f.contains(key), "fixture lacks " << key);  // every state tensor is compared
       std::vector<float> ours = torch_tensor(t, net.state().data());
       std::vector<float> theirs = f.floats(key);
       // running_mean after step 2 carries momentum * (the Adam step of the bias before it), a

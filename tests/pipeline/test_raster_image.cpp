@@ -41,6 +41,18 @@ TEST_CASE("render_confusion darkens with the row-normalised count; render_curve 
   const std::vector<double> values{0.1, std::nan(""), 0.9};
   const dvs::RasterImage curve = dvs::render_curve(values, 100, 100);
   CHECK(curve.width() == 100);
+  // Plot area x 40..80, y 24..60 (value 1 at the top): 0.1 is a marker at (40, 56), 0.9 one at
+  // (80, 28), and the NaN between them leaves a gap, not a line through x = 60.
+  const dvs::Rgb blue = dvs::curve_colour(0);
+  const auto rows_of_curve = [&](dvs::index_t x) {
+    std::vector<dvs::index_t> rows;
+    for (dvs::index_t y = 0; y < curve.height(); ++y)
+      if (curve.at(x, y) == blue) rows.push_back(y);
+    return rows;
+  };
+  CHECK(rows_of_curve(40) == std::vector<dvs::index_t>{54, 55, 56, 57, 58});
+  CHECK(rows_of_curve(80) == std::vector<dvs::index_t>{26, 27, 28, 29, 30});
+  CHECK(rows_of_curve(60).empty());
   CHECK_THROWS_AS(dvs::render_curve(std::vector<double>{}), dvs::error);
 }
 

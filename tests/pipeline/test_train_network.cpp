@@ -71,12 +71,28 @@ TEST_CASE("train_network writes a complete run folder and its metrics") {
   REQUIRE(h.size() == 3);
   CHECK(h[0].learning_rate == doctest::Approx(1e-3));
   CHECK(h[2].learning_rate == doctest::Approx(1e-3 * 0.81));
+  double best_miou = -1.0;
+  dvs::index_t best_epoch = 0;
   for (const auto& r : h) {
+    CAPTURE(r.epoch);
     CHECK(std::isfinite(r.loss));
-    CHECK(r.val_miou >= 0.0);
-    CHECK(r.val_miou <= 1.0);
-    CHECK(r.val_iou.size() == 9);
+    REQUIRE(r.val_iou.size() == 9);
+    // mIoU is the mean IoU of the classes present in the validation street (NaN marks the absent).
+    double sum = 0.0;
+    int present = 0;
+    for (const double iou : r.val_iou)
+      if (!std::isnan(iou)) {
+        CHECK(iou >= 0.0);
+        CHECK(iou <= 1.0);
+        sum += iou, ++present;
+      }
+    REQUIRE(present >= 2);
+    CHECK(present < 9);  // a 10 m street lacks some classes: they must not count as IoU 0
+    CHECK(r.val_miou == doctest::Approx(sum / present));
+    if (r.val_miou > best_miou) best_miou = r.val_miou, best_epoch = r.epoch;
   }
+  // best.safetensors is the first epoch of the highest validation mIoU.
+  CHECK(result.best_epoch == best_epoch);
   const std::string csv = slurp(run + "/metrics.csv");
   CHECK(csv.rfind("epoch,loss,train_accuracy,val_oa,val_miou,iou_ground,", 0) == 0);
   CHECK(std::count(csv.begin(), csv.end(), '\n') == 4);

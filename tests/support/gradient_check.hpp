@@ -34,32 +34,43 @@ struct GradientCheckOptions {
   };
 };
 
-template <class Arch>
 struct GradientCheckResult {
   double worst_input = 0.0, worst_param = 0.0;
   index_t checked_inputs = 0, checked_params = 0;
 };
 
-template <class Arch>
-GradientCheckResult<Arch> check_gradients(const GradientCheckOptions& opt = {}) {
-  constexpr bool has_input_grad = Arch::num_scales == 1 && requires { Arch::num_layers; };
-  const index_t batch = opt.batch;
-  const index_t in_count = Arch::num_scales * batch * Arch::in_shape::size;
-  const index_t out_count = batch * Arch::out_shape::size;
+/// What the checker needs of an architecture, behind function objects: the checker's body is
+/// then compiled once per test file, not once per architecture (it was a large share of the
+/// layer tests' compile time).
+struct GradientCheckSubject {
+  index_t in_count = 0, out_count = 0, num_params = 0, num_state = 0;
+  std::size_t arena_bytes = 0;
+  bool has_input_grad = false;
+  std::function<void(float* params, float* state, Rng& rng)> init;
+  std::function<const float*(const float* x, Run& run)> forward;
+  std::function<void(const float* x, const float* dy, float* dx, float* grads, Run& run)> backward;
+  /// For a single layer that may overwrite dx: its own backward with overwrite_dx set, right
+  /// after a forward (empty otherwise).
+  std::function<void(const float* x, const float* dy, float* dx, float* grads, Run& run)> backward_overwriting;
+};
+
+inline GradientCheckResult check_gradients(const GradientCheckSubject& arch, const GradientCheckOptions& opt) {
+  const bool has_input_grad = arch.has_input_grad;
+  const index_t in_count = arch.in_count, out_count = arch.out_count;
   Rng rng(opt.seed);
   std::vector<float> x(static_cast<std::size_t>(in_count));
   for (auto& v : x) v = opt.input(rng);
-  AlignedBuffer<float> params(std::max<index_t>(Arch::num_params, 1)), grads(std::max<index_t>(Arch::num_params, 1));
-  AlignedBuffer<float> state(std::max<index_t>(Arch::num_state, 1));
-  Arch::init(params.data(), state.data(), rng);
-  for (index_t i = 0; i < Arch::num_params; ++i) params[i] += static_cast<float>(opt.param_noise * rng.normal());
+  AlignedBuffer<float> params(std::max<index_t>(arch.num_params, 1)), grads(std::max<index_t>(arch.num_params, 1));
+  AlignedBuffer<float> state(std::max<index_t>(arch.num_state, 1));
+  arch.init(params.data(), state.data(), rng);
+  for (index_t i = 0; i < arch.num_params; ++i) params[i] += static_cast<float>(opt.param_noise * rng.normal());
   std::vector<float> upstream(static_cast<std::size_t>(out_count));
   for (auto& v : upstream) v = static_cast<float>(rng.normal());
-  AlignedBuffer<std::byte> arena(Arch::arena_bytes(batch));
+  AlignedBuffer<std::byte> arena(arch.arena_bytes);
   AlignedBuffer<float> state_copy = state;
 
   Run run;
-  run.batch = batch;
+  run.batch = opt.batch;
   run.mode = opt.mode;
   run.params = params.data();
   run.state = state.data();
@@ -68,7 +79,7 @@ GradientCheckResult<Arch> check_gradients(const GradientCheckOptions& opt = {}) 
   run.fuse = false;  // backward needs every layer's own output, which a fused evaluation pass skips
   const auto loss = [&]() {
     std::copy(state_copy.begin(), state_copy.end(), state.begin());  // BN running stats must not drift
-    const float* y = Arch::forward(x.data(), run);
+    const float* y = arch.forward(x.data(), run);
     double sum = 0.0;
     for (index_t i = 0; i < out_count; ++i) sum += static_cast<double>(y[i]) * upstream[static_cast<std::size_t>(i)];
     return sum;
@@ -76,16 +87,16 @@ GradientCheckResult<Arch> check_gradients(const GradientCheckOptions& opt = {}) 
 
   loss();
   std::vector<float> dx(static_cast<std::size_t>(in_count), 0.0f);
-  Arch::backward(x.data(), upstream.data(), has_input_grad ? dx.data() : nullptr, grads.data(), run);
+  arch.backward(x.data(), upstream.data(), has_input_grad ? dx.data() : nullptr, grads.data(), run);
   std::vector<float> analytic_params(grads.begin(), grads.end());
 
   // The `dx +=` rule: backward adds into whatever dx holds.
-  if constexpr (has_input_grad) {
+  if (has_input_grad) {
     std::vector<float> prefilled(dx.size());
     for (std::size_t i = 0; i < prefilled.size(); ++i) prefilled[i] = static_cast<float>(0.5 + i % 7);
     std::vector<float> added = prefilled;
     loss();
-    Arch::backward(x.data(), upstream.data(), added.data(), grads.data(), run);
+    arch.backward(x.data(), upstream.data(), added.data(), grads.data(), run);
     for (std::size_t i = 0; i < dx.size(); ++i)
       REQUIRE_MESSAGE(std::fabs((added[i] - prefilled[i]) - dx[i]) <= 1e-4 * (1.0 + std::fabs(dx[i])),
                       "backward must add its input gradient into dx (element " << i << ")");
@@ -93,28 +104,17 @@ GradientCheckResult<Arch> check_gradients(const GradientCheckOptions& opt = {}) 
 
   // A layer that may overwrite dx (LayerContext::overwrite_dx, used by Sequential instead of a
   // zeroing pass) must write every element: start from NaN, expect the added gradient exactly.
-  if constexpr (has_input_grad && Arch::num_layers == 1) {
-    using L = typename Arch::template layer<0>;
-    if constexpr (requires { L::can_overwrite_dx; }) {
-      const auto plan = Arch::arena_plan(batch);
-      LayerContext ctx;
-      ctx.batch = batch;
-      ctx.mode = opt.mode;
-      ctx.workspace = arena.data() + plan.workspace[0];
-      ctx.seed = run.seed ^ 0xD6E8FEB86659FD93ULL;  // as Sequential seeds its first layer
-      ctx.overwrite_dx = true;
-      std::vector<float> written(dx.size(), std::numeric_limits<float>::quiet_NaN());
-      loss();
-      const auto* y = reinterpret_cast<const float*>(arena.data() + plan.output[0]);
-      L::backward(x.data(), y, upstream.data(), written.data(), params.data(), grads.data(), ctx);
-      for (std::size_t i = 0; i < dx.size(); ++i)
-        REQUIRE_MESSAGE(std::fabs(written[i] - dx[i]) <= 1e-4 * (1.0 + std::fabs(dx[i])),
-                        "backward with overwrite_dx must write its input gradient into every element (element "
-                            << i << ")");
-    }
+  if (has_input_grad && arch.backward_overwriting) {
+    std::vector<float> written(dx.size(), std::numeric_limits<float>::quiet_NaN());
+    loss();
+    arch.backward_overwriting(x.data(), upstream.data(), written.data(), grads.data(), run);
+    for (std::size_t i = 0; i < dx.size(); ++i)
+      REQUIRE_MESSAGE(std::fabs(written[i] - dx[i]) <= 1e-4 * (1.0 + std::fabs(dx[i])),
+                      "backward with overwrite_dx must write its input gradient into every element (element " << i
+                                                                                                              << ")");
   }
 
-  GradientCheckResult<Arch> result;
+  GradientCheckResult result;
   const auto judge = [&](double numeric, double analytic) {
     return std::fabs(numeric - analytic) / std::max({std::fabs(numeric), std::fabs(analytic), opt.floor});
   };
@@ -137,9 +137,47 @@ GradientCheckResult<Arch> check_gradients(const GradientCheckOptions& opt = {}) 
       ++checked;
     }
   };
-  if constexpr (has_input_grad) check(x.data(), in_count, dx.data(), result.worst_input, result.checked_inputs, "input");
-  check(params.data(), Arch::num_params, analytic_params.data(), result.worst_param, result.checked_params, "parameter");
+  if (has_input_grad) check(x.data(), in_count, dx.data(), result.worst_input, result.checked_inputs, "input");
+  check(params.data(), arch.num_params, analytic_params.data(), result.worst_param, result.checked_params, "parameter");
   return result;
+}
+
+/// The subject for architecture Arch (a Sequential, or a MultiScale: no input gradient there).
+template <class Arch>
+GradientCheckSubject gradient_check_subject(index_t batch) {
+  GradientCheckSubject s;
+  s.has_input_grad = Arch::num_scales == 1 && requires { Arch::num_layers; };
+  s.in_count = Arch::num_scales * batch * Arch::in_shape::size;
+  s.out_count = batch * Arch::out_shape::size;
+  s.num_params = Arch::num_params;
+  s.num_state = Arch::num_state;
+  s.arena_bytes = Arch::arena_bytes(batch);
+  s.init = [](float* params, float* state, Rng& rng) { Arch::init(params, state, rng); };
+  s.forward = [](const float* x, Run& run) { return Arch::forward(x, run); };
+  s.backward = [](const float* x, const float* dy, float* dx, float* grads, Run& run) { Arch::backward(x, dy, dx, grads, run); };
+  if constexpr (requires { Arch::num_layers; }) {
+    if constexpr (Arch::num_scales == 1 && Arch::num_layers == 1) {
+      using L = typename Arch::template layer<0>;
+      if constexpr (requires { L::can_overwrite_dx; })
+        s.backward_overwriting = [](const float* x, const float* dy, float* dx, float* grads, Run& run) {
+          const auto plan = Arch::arena_plan(run.batch);
+          LayerContext ctx;
+          ctx.batch = run.batch;
+          ctx.mode = run.mode;
+          ctx.workspace = run.arena + plan.workspace[0];
+          ctx.seed = run.seed ^ 0xD6E8FEB86659FD93ULL;  // as Sequential seeds its first layer
+          ctx.overwrite_dx = true;
+          const auto* y = reinterpret_cast<const float*>(run.arena + plan.output[0]);
+          L::backward(x, y, dy, dx, run.params, grads, ctx);
+        };
+    }
+  }
+  return s;
+}
+
+template <class Arch>
+GradientCheckResult check_gradients(const GradientCheckOptions& opt = {}) {
+  return check_gradients(gradient_check_subject<Arch>(opt.batch), opt);
 }
 
 }  // namespace dvs::test
