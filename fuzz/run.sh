@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets of the file readers with clang and runs each for SECONDS.
-# Usage: fuzz/run.sh SECONDS [reader...]   (readers: ply las csv npy; default all)
+# Usage: fuzz/run.sh SECONDS [reader...]
+#   (readers: ply las csv npy safetensors kitti semantic3d classmap config; default all)
 # Exits non-zero as soon as one target finds a crash, a leak, a timeout or an out-of-memory;
 # the input that caused it is left in $FUZZ_OUT (default build-fuzz/) as crash-* / timeout-* / oom-*.
 set -euo pipefail
 seconds=${1:?usage: fuzz/run.sh SECONDS [reader...]}
 shift
 readers=("$@")
-[ ${#readers[@]} -gt 0 ] || readers=(ply las csv npy)
+[ ${#readers[@]} -gt 0 ] || readers=(ply las csv npy safetensors kitti semantic3d classmap config)
 root=$(cd "$(dirname "$0")/.." && pwd)
 out=${FUZZ_OUT:-$root/build-fuzz}
 cxx=${CLANGXX:-clang++-14}

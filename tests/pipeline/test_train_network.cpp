@@ -222,6 +222,12 @@ TEST_CASE("TrainConfig: JSON round trip, partial files, unknown keys and bad val
   e.batch_size = 16;
   e.sampling_exponent = 1.5;
   CHECK_THROWS_WITH_AS(e.check(), doctest::Contains("sampling_exponent must lie in [0, 1]"), dvs::error);
+  // Every error of the JSON reader is a dvs::error naming the file: bad syntax, and a number too
+  // large for a double, which the JSON library reports as out_of_range (found by fuzzing).
+  CHECK_THROWS_WITH_AS(dvs::parse_json_text("{\"epochs\": ", "cfg.json"), doctest::Contains("cfg.json: not valid JSON"),
+                       dvs::error);
+  CHECK_THROWS_WITH_AS(dvs::parse_json_text("{\"epochs\": 8e562}", "cfg.json"), doctest::Contains("cfg.json: not valid JSON"),
+                       dvs::error);
 }
 
 TEST_CASE("TrainingSet lays files side by side and counts classes") {

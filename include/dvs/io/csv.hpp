@@ -152,7 +152,7 @@ inline std::vector<TextColumn> assign_roles(const std::vector<std::string>& name
     } else {
       c.role = ColumnRole::attribute;
       for (int axis = 0; axis < 3; ++axis) {
-        if (iequals(names[i], std::string_view("xyz" + axis, 1))) {
+        if (iequals(names[i], std::string_view("xyz").substr(static_cast<std::size_t>(axis), 1))) {
           if (seen[axis]) fail(where, "two columns named '" + names[i] + "'");
           seen[axis] = true;
           c.role = static_cast<ColumnRole>(axis);

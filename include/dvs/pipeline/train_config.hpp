@@ -11,6 +11,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -183,17 +184,23 @@ inline void update_from_json(TrainConfig& c, const nlohmann::json& j, const std:
   detail::read_key(j, "threads", c.threads, source);
 }
 
+/// Parses JSON text; errors name `source`. Every error of the JSON library is turned into
+/// dvs::error, a number too large for a double (out_of_range, not a parse_error) included.
+inline nlohmann::json parse_json_text(std::string_view text, const std::string& source) {
+  try {
+    return nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    fail(source, std::string("not valid JSON: ") + e.what());
+  }
+}
+
 /// Reads a JSON file into a JSON value; errors name the file.
 inline nlohmann::json read_json_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) fail(path, "cannot open");
   std::stringstream text;
   text << in.rdbuf();
-  try {
-    return nlohmann::json::parse(text.str());
-  } catch (const nlohmann::json::parse_error& e) {
-    fail(path, std::string("not valid JSON: ") + e.what());
-  }
+  return parse_json_text(text.str(), path);
 }
 
 /// The class map a config names: a built-in name (ClassMap::builtin_names()) or a CSV file
