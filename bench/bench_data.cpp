@@ -5,6 +5,8 @@
 #include <benchmark/benchmark.h>
 
 #include <cstdio>
+#include <cstdlib>
+#include <string>
 #include <memory>
 
 #include "data/helpers.hpp"
@@ -48,7 +50,8 @@ struct Data {
 const Data& data() {
   static const Data d = [] {
     Data d;
-    const std::string dir = dvs_test::data_dir();
+    const char* env = std::getenv("DVS_DATA_DIR");
+    const std::string dir = env != nullptr ? env : "";
     if (!dir.empty()) {
       d.source = "oakland3d part2 (10 segments)";
       for (const char* seg : {"ac", "ad", "ae", "ag", "ah", "ai", "aj", "ak", "al", "ao"}) {

@@ -7,12 +7,13 @@ target_link_libraries(dvs_doctest_main PRIVATE dvs_project_flags doctest::doctes
 target_include_directories(dvs_doctest_main PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 
 # One doctest executable per area; each area folder lists its sources in its own CMakeLists.txt.
-# dvs_add_test(NAME SOURCES... [SUITES SUITE...]). A run whose test cases skipped
+# dvs_add_test(NAME SOURCES... [SUITES SUITE...] [ARGS ARG...]). A run whose test cases skipped
 # (support/skip.hpp) exits with 77, which ctest reports as "Skipped". Each doctest suite listed
 # after SUITES (e.g. real_data: the cases that read $DVS_DATA_DIR) is a ctest test of its own,
 # NAME_SUITE, so that the rest of the area still counts as passed where what they need is absent.
+# ARGS: given to the area's main run (e.g. doctest filters).
 function(dvs_add_test name)
-  cmake_parse_arguments(PARSE_ARGV 1 arg "" "" "SUITES")
+  cmake_parse_arguments(PARSE_ARGV 1 arg "" "" "SUITES;ARGS")
   add_executable(${name} $<TARGET_OBJECTS:dvs_doctest_main> ${arg_UNPARSED_ARGUMENTS})
   target_link_libraries(${name} PRIVATE dvs::dvs dvs_project_flags dvs_prebuilt_models doctest::doctest)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
@@ -24,13 +25,13 @@ function(dvs_add_test name)
   set_target_properties(${name} PROPERTIES UNITY_BUILD ${DVS_UNITY_TESTS} UNITY_BUILD_BATCH_SIZE 0)
   if(arg_SUITES)
     list(JOIN arg_SUITES "," suites)
-    add_test(NAME ${name} COMMAND ${name} --test-suite-exclude=${suites})
+    add_test(NAME ${name} COMMAND ${name} --test-suite-exclude=${suites} ${arg_ARGS})
     foreach(suite ${arg_SUITES})
       add_test(NAME ${name}_${suite} COMMAND ${name} --test-suite=${suite})
       set_tests_properties(${name}_${suite} PROPERTIES SKIP_RETURN_CODE 77)
     endforeach()
   else()
-    add_test(NAME ${name} COMMAND ${name})
+    add_test(NAME ${name} COMMAND ${name} ${arg_ARGS})
   endif()
   set_tests_properties(${name} PROPERTIES SKIP_RETURN_CODE 77)
 endfunction()

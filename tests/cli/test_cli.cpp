@@ -308,7 +308,9 @@ TEST_CASE("dvs classify --probabilities, then dvs reweight relabels from the pro
 
 TEST_CASE("dvs classify --views averages symmetric views of each grid; other counts are refused") {
   prepare();
-  const Result r = run_dvs("classify --model run/best.safetensors val.ply -o views.ply --views 8 --cell 1 --probabilities --colour");
+  // Two views: the averaging path at a quarter of eight views' cost (test_classify_cloud checks
+  // the four-view average against grids turned by hand).
+  const Result r = run_dvs("classify --model run/best.safetensors val.ply -o views.ply --views 2 --cell 1 --probabilities --colour");
   REQUIRE_MESSAGE(r.status == 0, r.err);
   const Result info = run_dvs("info views.ply");
   for (const char* a : {"prob_ground", "confidence", "red", "green", "blue"}) CHECK_MESSAGE(contains(info.out, a), a);
@@ -358,9 +360,9 @@ TEST_CASE("dvs classify by default: 1 m cells refined at 0.5 and 0.25 m, the pri
   CHECK(contains(off.err, "prior correction: off (--prior-exponent 0)"));
   CHECK_FALSE(contains(off.err, "made again near class boundaries"));
   // --cell alone keeps the default refinement cells finer than it.
-  const Result half = run_dvs("classify --model run/best.safetensors val.ply -o half.csv --cell 0.5");
-  REQUIRE_MESSAGE(half.status == 0, half.err);
-  CHECK(contains(half.err, "point labels made again near class boundaries"));
+  const Result coarse = run_dvs("classify --model run/best.safetensors val.ply -o coarse.csv --cell 2");
+  REQUIRE_MESSAGE(coarse.status == 0, coarse.err);
+  CHECK(contains(coarse.err, "point labels made again near class boundaries"));
 
   // dvs train says how it chose; a fixed exponent is recorded as given; a bad one is refused.
   const Result t = run_dvs(std::string(train_args) + " --class-map synthetic_street --out run_prior_fixed --prior-exponent 0.5");

@@ -9,13 +9,15 @@
 
 #include "dvs/core/error.hpp"
 #include "support/error_message.hpp"
-#include "support/skip.hpp"
 #include "dvs/data/point_cloud.hpp"
 
 namespace dvs_test {
 
+/// An Oakland 3-D part2 segment under $DVS_DATA_DIR (the tests check that it is set first:
+/// support/skip.hpp's DVS_REQUIRE_DATA; the benchmarks fall back to synthetic data).
 inline std::string oakland_file(const std::string& segment = "ac") {
-  return dvs::test::data_dir() + "/oakland3d/oakland_part2_" + segment + ".xyz_label_conf";
+  const char* dir = std::getenv("DVS_DATA_DIR");
+  return std::string(dir != nullptr ? dir : "") + "/oakland3d/oakland_part2_" + segment + ".xyz_label_conf";
 }
 
 inline dvs::PointCloud read_oakland_ascii(const std::string& path) {

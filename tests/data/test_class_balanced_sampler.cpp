@@ -8,6 +8,7 @@
 #include "data/helpers.hpp"
 #include "dvs/data/class_balanced_sampler.hpp"
 #include "dvs/data/class_map.hpp"
+#include "support/skip.hpp"
 
 TEST_CASE("ClassBalancedSampler: N per class, without replacement where a class is large enough") {
   // Class 0: 5000 points, class 1: 300 (< N), class 2: none, class 3: exactly N; some ignored.

@@ -13,6 +13,7 @@
 #if __has_include("dvs/synth/street_class.hpp")
 #include "dvs/synth/street_class.hpp"
 #include "support/temp_dir.hpp"
+#include "support/skip.hpp"
 #define DVS_TEST_HAVE_STREET_CLASS 1
 #endif
 

@@ -7,6 +7,7 @@
 #include "dvs/core/random.hpp"
 #include "dvs/core/thread_pool.hpp"
 #include "dvs/data/label_smoothing.hpp"
+#include "support/skip.hpp"
 
 namespace {
 

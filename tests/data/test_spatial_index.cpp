@@ -6,6 +6,7 @@
 #include "data/helpers.hpp"
 #include "dvs/data/spatial_index.hpp"
 #include "dvs/data/subsample.hpp"
+#include "support/skip.hpp"
 
 namespace {
 

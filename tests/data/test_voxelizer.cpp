@@ -8,6 +8,7 @@
 #include "dvs/data/class_map.hpp"
 #include "dvs/data/subsample.hpp"
 #include "dvs/data/voxelizer.hpp"
+#include "support/skip.hpp"
 
 namespace {
 
