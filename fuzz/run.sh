@@ -2,8 +2,9 @@
 # Builds the libFuzzer targets of the file readers with clang and runs each for SECONDS.
 # Usage: fuzz/run.sh SECONDS [reader...]
 #   (readers: ply las csv npy safetensors kitti semantic3d classmap config; default all)
-# Exits non-zero as soon as one target finds a crash, a leak, a timeout or an out-of-memory;
-# the input that caused it is left in $FUZZ_OUT (default build-fuzz/) as crash-* / timeout-* / oom-*.
+# Exits non-zero when a target finds a crash, a leak, a timeout or an out-of-memory; the input
+# that caused it is left in $FUZZ_OUT (default build-fuzz/) as crash-* / timeout-* / oom-*.
+# The targets build in parallel ($FUZZ_JOBS, default the core count), then run one after another.
 set -euo pipefail
 seconds=${1:?usage: fuzz/run.sh SECONDS [reader...]}
 shift
@@ -15,13 +16,16 @@ cxx=${CLANGXX:-clang++-14}
 command -v "$cxx" > /dev/null || cxx=clang++
 mkdir -p "$out"
 out=$(cd "$out" && pwd)  # absolute: the fuzzers run from inside it
+export root out cxx
+echo "== building ${readers[*]} into $out" >&2
+printf '%s\n' "${readers[@]}" | xargs -P "${FUZZ_JOBS:-$(nproc)}" -I{} sh -c '
+  upper=$(echo {} | tr "[:lower:]" "[:upper:]")
+  "$cxx" -std=c++20 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
+    -DDVS_FUZZ_"$upper" -I"$root/include" "$root/fuzz/fuzz_readers.cpp" -o "$out/fuzz_{}" ||
+    { echo "fuzz/run.sh: building the {} target failed" >&2; exit 255; }'
 status=0
 for reader in "${readers[@]}"; do
-  upper=$(echo "$reader" | tr '[:lower:]' '[:upper:]')
   exe="$out/fuzz_$reader"
-  echo "== building $exe" >&2
-  "$cxx" -std=c++20 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
-    -DDVS_FUZZ_"$upper" -I"$root/include" "$root/fuzz/fuzz_readers.cpp" -o "$exe"
   # New inputs go to a scratch corpus; the committed seeds stay as they are.
   work="$out/corpus_$reader"
   mkdir -p "$work"
