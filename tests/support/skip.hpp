@@ -31,7 +31,7 @@ inline void skip(SkipKind kind, const std::string& reason, const char* file, int
   const char* required = std::getenv("DVS_REQUIRE_DATA");
   if (kind == SkipKind::data && required != nullptr && std::string(required) == "1") {
     ++skip_record().data_skips_refused;
-    FAIL_CHECK("DVS_REQUIRE_DATA=1 but this test would skip: " << reason);
+    FAIL_CHECK(std::string(file) << ":" << line << ": DVS_REQUIRE_DATA=1 but this test would skip: " << reason);
     return;
   }
   ++skip_record().skipped;
