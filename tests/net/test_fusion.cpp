@@ -13,6 +13,7 @@
 #include "dvs/core/random.hpp"
 #include "dvs/net/models.hpp"
 #include "dvs/net/network.hpp"
+#include "occupancy_grids.hpp"
 
 using namespace dvs;
 
@@ -57,25 +58,6 @@ void randomize_norms_and_slopes(const TensorList& tensors, float* params, float*
   }
 }
 
-/// Occupancy grids of `side`^3 per sample and scale: a ground plane with holes and a pole, at a
-/// height that varies; every `empty_every`-th sample is empty (all background).
-std::vector<float> occupancy_grids(index_t scales, index_t batch, index_t side, std::uint64_t seed,
-                                   index_t empty_every = 0) {
-  Rng rng(seed);
-  std::vector<float> g(static_cast<std::size_t>(scales * batch * side * side * side), 0.0f);
-  for (index_t s = 0; s < scales * batch; ++s) {
-    if (empty_every > 0 && (s % batch) % empty_every == empty_every - 1) continue;
-    float* grid = g.data() + s * side * side * side;
-    const auto z0 = static_cast<index_t>(rng.below(static_cast<std::uint64_t>(side / 2)));
-    const auto px = static_cast<index_t>(rng.below(static_cast<std::uint64_t>(side)));
-    const auto py = static_cast<index_t>(rng.below(static_cast<std::uint64_t>(side)));
-    for (index_t x = 0; x < side; ++x)
-      for (index_t y = 0; y < side; ++y)
-        if (rng.bernoulli(0.6)) grid[(x * side + y) * side + z0] = 1.0f;
-    for (index_t z = z0; z < side; ++z) grid[(px * side + py) * side + z] = 1.0f;
-  }
-  return g;
-}
 
 }  // namespace
 
@@ -105,7 +87,7 @@ TEST_CASE("fused Conv, BatchNorm, PReLU equals the layer-by-layer evaluation: de
       run.sparse = sparse;
       std::vector<float> input;
       if (sparse) {
-        input = occupancy_grids(1, batch, 12, 11, 2);  // sample 1 empty
+        input = test::occupancy_grids(1, batch, 12, 11, 2);  // sample 1 empty
       } else {
         input.resize(static_cast<std::size_t>(batch * Small::in_shape::size));
         for (auto& v : input) v = static_cast<float>(rng.normal());
@@ -131,7 +113,7 @@ TEST_CASE("fused Conv, BatchNorm, PReLU equals the layer-by-layer evaluation: de
 
 TEST_CASE("backward after a fused evaluation pass is refused; unfused it runs") {
   Network<Small> net(3);
-  const auto input = occupancy_grids(1, 2, 12, 4);
+  const auto input = test::occupancy_grids(1, 2, 12, 4);
   std::vector<float> dy(static_cast<std::size_t>(2 * Small::out_shape::size), 0.1f);
   net.forward(input.data(), 2, Mode::eval);
   CHECK_THROWS_AS(net.backward(dy.data()), dvs::error);
@@ -150,7 +132,7 @@ void check_model_fusion(bool dense_too) {
   Network<Model> net(9, 9);
   Rng rng(21);
   randomize_norms_and_slopes(net.tensors(), net.parameters().data(), net.state().data(), rng);
-  const auto grids = occupancy_grids(Model::num_scales, batch, 32, 13);
+  const auto grids = test::occupancy_grids(Model::num_scales, batch, 32, 13);
   for (const bool sparse : {true, false}) {
     if (!sparse && !dense_too) continue;
     CAPTURE(sparse);

@@ -11,6 +11,7 @@
 #include "dvs/net/models.hpp"
 #include "dvs/net/network.hpp"
 #include "dvs/net/trainer.hpp"
+#include "occupancy_grids.hpp"
 #include "support/fixture.hpp"
 
 using namespace dvs;
@@ -105,23 +106,6 @@ TEST_CASE("one compiled model takes any class count") {
 }
 
 namespace {
-/// Occupancy grids of street-like samples: a ground plane with gaps at a varying height and a
-/// pole, different per sample and scale (scale-major, as the network takes them).
-std::vector<float> street_grids(index_t scales, index_t batch, std::uint64_t seed) {
-  constexpr index_t side = 32, voxels = side * side * side;
-  Rng rng(seed);
-  std::vector<float> g(static_cast<std::size_t>(scales * batch * voxels), 0.0f);
-  for (index_t s = 0; s < scales * batch; ++s) {
-    float* grid = g.data() + s * voxels;
-    const auto z0 = static_cast<index_t>(4 + rng.below(12));
-    const auto px = static_cast<index_t>(rng.below(side)), py = static_cast<index_t>(rng.below(side));
-    for (index_t x = 0; x < side; ++x)
-      for (index_t y = 0; y < side; ++y)
-        if (rng.bernoulli(0.7)) grid[(x * side + y) * side + z0] = 1.0f;
-    for (index_t z = z0; z < side; ++z) grid[(px * side + py) * side + z] = 1.0f;
-  }
-  return g;
-}
 
 /// One training step (train-mode forward, cross-entropy, backward, Adam) of the full-size model
 /// on the default fast paths and on the dense direct path from the same start: same loss,
@@ -132,7 +116,7 @@ void check_full_size_step() {
   Network<Model> fast(classes, 11), plain(classes, 11);
   plain.set_sparse(false);
   plain.set_winograd(false);
-  const std::vector<float> grids = street_grids(Model::num_scales, batch, 3);
+  const std::vector<float> grids = test::occupancy_grids(Model::num_scales, batch, 32, 3);
   const std::vector<std::int32_t> labels{1, 4};
   Trainer<Model> fast_trainer(fast), plain_trainer(plain);
   const float fast_loss = fast_trainer.train_step(grids, labels);
