@@ -49,20 +49,35 @@ if(DVS_NATIVE)
   target_compile_options(dvs_project_flags INTERFACE -march=native)
 endif()
 
-# The ready-made models' passes compiled once for all the project's programs and tests instead of
-# once per file that uses them (include/dvs/net/prebuilt_models.hpp; docs/performance.md "Build
-# time"). Every file of a program must see the same inline functions, so the tests are built with
-# the programs' flags; DVS_ASSERT is checked in the sanitizer build (`make asan`), which runs the
-# same tests without NDEBUG.
+# What is compiled once for all the project's programs and tests instead of once per file that
+# uses it (docs/performance.md "Build time"): the ready-made models' passes
+# (include/dvs/net/prebuilt_models.hpp) and the library's non-template functions, its readers,
+# writers, metrics and images (include/dvs/core/linkage.hpp). Every file of a program must see the
+# same inline functions, so the tests are built with the programs' flags; DVS_ASSERT is checked in
+# the sanitizer build (`make asan`), which runs the same tests without NDEBUG and, with
+# -DDVS_PREBUILT_FUNCTIONS=OFF, the functions header-only, as the library's users compile them.
 option(DVS_PREBUILT_MODELS "Compile the ready-made models once for the project's programs" ON)
+option(DVS_PREBUILT_FUNCTIONS "Compile the library's non-template functions once for the project's programs" ON)
+set(dvs_prebuilt_sources)
 if(DVS_PREBUILT_MODELS)
-  add_library(dvs_prebuilt_models STATIC src/prebuilt_ms_dvs.cpp src/prebuilt_voxnet.cpp)
-  target_link_libraries(dvs_prebuilt_models PUBLIC dvs PRIVATE dvs_project_flags)
-  target_compile_definitions(dvs_prebuilt_models PUBLIC DVS_PREBUILT_MODELS)
-  set_target_properties(dvs_prebuilt_models PROPERTIES EXCLUDE_FROM_ALL ON)
+  list(APPEND dvs_prebuilt_sources src/prebuilt_ms_dvs.cpp src/prebuilt_voxnet.cpp)
+endif()
+if(DVS_PREBUILT_FUNCTIONS)
+  list(APPEND dvs_prebuilt_sources src/prebuilt_functions.cpp)
+  # The one file that sees the functions' bodies: its macros differ from the shared precompiled
+  # header's, so it parses the headers itself.
+  set_source_files_properties(src/prebuilt_functions.cpp PROPERTIES
+    COMPILE_DEFINITIONS DVS_DEFINE_PREBUILT_FUNCTIONS SKIP_PRECOMPILE_HEADERS ON)
+endif()
+if(dvs_prebuilt_sources)
+  add_library(dvs_prebuilt STATIC ${dvs_prebuilt_sources})
+  target_link_libraries(dvs_prebuilt PUBLIC dvs PRIVATE dvs_project_flags)
+  target_compile_definitions(dvs_prebuilt PUBLIC
+    $<$<BOOL:${DVS_PREBUILT_MODELS}>:DVS_PREBUILT_MODELS> $<$<BOOL:${DVS_PREBUILT_FUNCTIONS}>:DVS_PREBUILT_FUNCTIONS>)
+  set_target_properties(dvs_prebuilt PROPERTIES EXCLUDE_FROM_ALL ON)
 else()
-  add_library(dvs_prebuilt_models INTERFACE)
-  target_link_libraries(dvs_prebuilt_models INTERFACE dvs)
+  add_library(dvs_prebuilt INTERFACE)
+  target_link_libraries(dvs_prebuilt INTERFACE dvs)
 endif()
 
 # One precompiled header for every program and test of the project: each file parses the
@@ -87,12 +102,12 @@ function(dvs_use_precompiled)
     endforeach()
   endif()
 endfunction()
-# The header is built for dvs_prebuilt_models, whose flags every program shares (or, without
+# The header is built for dvs_prebuilt, whose flags every program shares (or, without
 # it, for an empty stand-in).
 if(DVS_PRECOMPILED_HEADERS)
   target_compile_options(dvs_project_flags INTERFACE -Winvalid-pch)
-  if(DVS_PREBUILT_MODELS)
-    set(dvs_pch_owner dvs_prebuilt_models)
+  if(dvs_prebuilt_sources)
+    set(dvs_pch_owner dvs_prebuilt)
   else()
     add_library(dvs_pch OBJECT cmake/precompiled.cpp)
     target_link_libraries(dvs_pch PRIVATE dvs dvs_project_flags)

@@ -26,9 +26,11 @@ demo: configure
 
 # -O1 -g1: the sanitizers need little optimisation and only line tables for their reports, and
 # the build stays quick enough for CI. No NDEBUG: DVS_ASSERT's internal checks are on here (the
-# Release tests build without them, so that every file shares one precompiled header).
+# Release tests build without them, so that every file shares one precompiled header). The
+# library's functions header-only here, as its users compile them (the Release build compiles
+# them once, in dvs_prebuilt): each run tests one of the two ways.
 asan: deps
-	@cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=None -DDVS_BUILD_BENCH=OFF \
+	@cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=None -DDVS_BUILD_BENCH=OFF -DDVS_PREBUILT_FUNCTIONS=OFF \
 	  -DCMAKE_CXX_FLAGS="-O1 -g1 -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all" > /dev/null
 	@cmake --build build-asan -j $(JOBS)
 	@# Compile-fail and install tests run no code of ours, and the MS3 training example is the

@@ -1,5 +1,5 @@
 add_executable(dvs-readme-example ${CMAKE_CURRENT_LIST_DIR}/readme_example.cpp)
-target_link_libraries(dvs-readme-example PRIVATE dvs::dvs dvs_project_flags dvs_prebuilt_models)
+target_link_libraries(dvs-readme-example PRIVATE dvs::dvs dvs_project_flags dvs_prebuilt)
 dvs_use_precompiled(dvs-readme-example)
 if(DVS_BUILD_TESTS)
   add_test(NAME readme_example COMMAND dvs-readme-example)

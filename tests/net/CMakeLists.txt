@@ -5,7 +5,7 @@ set_source_files_properties(tiny_models.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSIO
 
 if(TARGET dvs_cli)
   add_executable(forward_case forward_case.cpp)
-  target_link_libraries(forward_case PRIVATE dvs::dvs dvs_project_flags dvs_prebuilt_models)
+  target_link_libraries(forward_case PRIVATE dvs::dvs dvs_project_flags dvs_prebuilt)
   dvs_use_precompiled(forward_case)
   add_test(NAME dvs_forward_end_to_end
            COMMAND ${CMAKE_COMMAND} -Ddvs=$<TARGET_FILE:dvs_cli> -Dhelper=$<TARGET_FILE:forward_case>

@@ -8,7 +8,7 @@ dvs_add_test(test_pipeline
 # examples/train_ms3.cpp on two small streets (one epoch of MS3_DVS, a minute on two cores).
 if(TARGET dvs-train-ms3-example)
   add_executable(train_ms3_case train_ms3_case.cpp)
-  target_link_libraries(train_ms3_case PRIVATE dvs::dvs dvs_project_flags dvs_prebuilt_models)
+  target_link_libraries(train_ms3_case PRIVATE dvs::dvs dvs_project_flags dvs_prebuilt)
   target_include_directories(train_ms3_case PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   dvs_use_precompiled(train_ms3_case)
   add_test(NAME train_ms3_example

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "dvs/core/error.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/core/random.hpp"
 
 namespace dvs {
@@ -56,7 +57,9 @@ struct AugmentConfig {
 
 /// Augments interleaved positions x0 y0 z0 x1 ... (relative to the centre) in place.
 /// `half_size` is the half-size of the cube that inserted points fill.
-inline void augment(std::vector<float>& xyz, float half_size, const AugmentConfig& config, Rng& rng) {
+DVS_INLINE void augment(std::vector<float>& xyz, float half_size, const AugmentConfig& config, Rng& rng);
+#if DVS_BODIES
+DVS_INLINE void augment(std::vector<float>& xyz, float half_size, const AugmentConfig& config, Rng& rng) {
   config.check();
   if (xyz.size() % 3 != 0) fail("augment", "positions must hold 3 floats per point");
   const std::size_t input_count = xyz.size() / 3;
@@ -106,10 +109,14 @@ inline void augment(std::vector<float>& xyz, float half_size, const AugmentConfi
     for (std::size_t k = 0; k < 3 * add; ++k) xyz.push_back(static_cast<float>(rng.uniform(-half_size, half_size)));
   }
 }
+#endif  // DVS_BODIES
 
 /// The same on separate x, y, z arrays (same draws, so the same result as the interleaved form).
-inline void augment(std::vector<float>& x, std::vector<float>& y, std::vector<float>& z, float half_size,
-                    const AugmentConfig& config, Rng& rng) {
+DVS_INLINE void augment(std::vector<float>& x, std::vector<float>& y, std::vector<float>& z, float half_size,
+                        const AugmentConfig& config, Rng& rng);
+#if DVS_BODIES
+DVS_INLINE void augment(std::vector<float>& x, std::vector<float>& y, std::vector<float>& z, float half_size,
+                        const AugmentConfig& config, Rng& rng) {
   if (y.size() != x.size() || z.size() != x.size()) fail("augment", "x, y and z differ in length");
   std::vector<float> xyz(3 * x.size());
   for (std::size_t i = 0; i < x.size(); ++i) xyz[3 * i] = x[i], xyz[3 * i + 1] = y[i], xyz[3 * i + 2] = z[i];
@@ -118,5 +125,6 @@ inline void augment(std::vector<float>& x, std::vector<float>& y, std::vector<fl
   x.resize(n), y.resize(n), z.resize(n);
   for (std::size_t i = 0; i < n; ++i) x[i] = xyz[3 * i], y[i] = xyz[3 * i + 1], z[i] = xyz[3 * i + 2];
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

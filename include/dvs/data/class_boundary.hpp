@@ -19,6 +19,7 @@
 
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/cell_hash_map.hpp"
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/data/subsample.hpp"
@@ -26,8 +27,11 @@
 namespace dvs {
 
 /// One flag per point of `cloud` (1: near a boundary); `classes` holds one class per point.
-inline std::vector<std::uint8_t> class_boundary_points(const PointCloud& cloud, std::span<const std::int32_t> classes,
-                                                       double cell) {
+DVS_INLINE std::vector<std::uint8_t> class_boundary_points(const PointCloud& cloud, std::span<const std::int32_t> classes,
+                                                           double cell);
+#if DVS_BODIES
+DVS_INLINE std::vector<std::uint8_t> class_boundary_points(const PointCloud& cloud, std::span<const std::int32_t> classes,
+                                                           double cell) {
   detail::check_cell_size(cell, "class_boundary_points");
   if (static_cast<index_t>(classes.size()) != cloud.size())
     fail("class_boundary_points", std::to_string(classes.size()) + " classes for " + std::to_string(cloud.size()) + " points");
@@ -66,10 +70,14 @@ inline std::vector<std::uint8_t> class_boundary_points(const PointCloud& cloud, 
   for (std::size_t k = 0; k < out.size(); ++k) out[k] = cell_near[static_cast<std::size_t>(cell_of[k])];
   return out;
 }
+#endif  // DVS_BODIES
 
 /// Reference for class_boundary_points(): for every pair of points, compares their cells' coordinates.
-inline std::vector<std::uint8_t> class_boundary_points_ref(const PointCloud& cloud, std::span<const std::int32_t> classes,
-                                                           double cell) {
+DVS_INLINE std::vector<std::uint8_t> class_boundary_points_ref(const PointCloud& cloud, std::span<const std::int32_t> classes,
+                                                               double cell);
+#if DVS_BODIES
+DVS_INLINE std::vector<std::uint8_t> class_boundary_points_ref(const PointCloud& cloud, std::span<const std::int32_t> classes,
+                                                               double cell) {
   const auto cell_of = [&](std::size_t k) {
     return std::array<std::int64_t, 3>{static_cast<std::int64_t>(std::floor((cloud.x[k] - cloud.offset[0]) / cell)),
                                        static_cast<std::int64_t>(std::floor((cloud.y[k] - cloud.offset[1]) / cell)),
@@ -86,5 +94,6 @@ inline std::vector<std::uint8_t> class_boundary_points_ref(const PointCloud& clo
   }
   return out;
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

@@ -43,6 +43,7 @@
 
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
+#include "dvs/core/linkage.hpp"
 
 namespace dvs {
 
@@ -69,37 +70,7 @@ struct LabelMapReport {
   ///     3 points with label 77, not in the class map 'oakland3d-5', ignored
   /// One line for the ignored ids (intended: the map lists them), one per unknown id, the most
   /// frequent first; after `max_ids` unknown ids one line sums the rest. No line when all mapped.
-  std::vector<std::string> lines(std::string_view file, std::string_view map_name, std::size_t max_ids = 20) const {
-    const std::string prefix = file.empty() ? std::string() : std::string(file) + ": ";
-    const std::string map = map_name.empty() ? std::string("the class map") : "the class map '" + std::string(map_name) + "'";
-    std::vector<std::string> out;
-    if (!ignored.empty()) {
-      std::string ids;
-      std::size_t shown = 0;
-      for (const auto& [id, n] : ignored) {
-        if (shown++ == max_ids) {
-          ids += ", ...";
-          break;
-        }
-        ids += (ids.empty() ? "id " : ", id ") + std::to_string(id) + ": " + std::to_string(n);
-      }
-      out.push_back(prefix + count(ignored_points()) + " with ignored labels (" + ids + ")");
-    }
-    std::vector<std::pair<std::int32_t, index_t>> by_count(unknown.begin(), unknown.end());
-    std::stable_sort(by_count.begin(), by_count.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
-    index_t rest_points = 0;
-    for (std::size_t k = 0; k < by_count.size(); ++k) {
-      if (k < max_ids)
-        out.push_back(prefix + count(by_count[k].second) + " with label " +
-                      std::to_string(by_count[k].first) + ", not in " + map + ", ignored");
-      else
-        rest_points += by_count[k].second;
-    }
-    if (by_count.size() > max_ids)
-      out.push_back(prefix + count(rest_points) + " with " + std::to_string(by_count.size() - max_ids) +
-                    (by_count.size() - max_ids == 1 ? " more label" : " more labels") + " not in " + map + ", ignored");
-    return out;
-  }
+  std::vector<std::string> lines(std::string_view file, std::string_view map_name, std::size_t max_ids = 20) const;
 
  private:
   static std::string count(index_t n) { return std::to_string(n) + (n == 1 ? " point" : " points"); }
@@ -109,6 +80,40 @@ struct LabelMapReport {
     return total;
   }
 };
+
+#if DVS_BODIES
+DVS_INLINE std::vector<std::string> LabelMapReport::lines(std::string_view file, std::string_view map_name, std::size_t max_ids) const {
+  const std::string prefix = file.empty() ? std::string() : std::string(file) + ": ";
+  const std::string map = map_name.empty() ? std::string("the class map") : "the class map '" + std::string(map_name) + "'";
+  std::vector<std::string> out;
+  if (!ignored.empty()) {
+    std::string ids;
+    std::size_t shown = 0;
+    for (const auto& [id, n] : ignored) {
+      if (shown++ == max_ids) {
+        ids += ", ...";
+        break;
+      }
+      ids += (ids.empty() ? "id " : ", id ") + std::to_string(id) + ": " + std::to_string(n);
+    }
+    out.push_back(prefix + count(ignored_points()) + " with ignored labels (" + ids + ")");
+  }
+  std::vector<std::pair<std::int32_t, index_t>> by_count(unknown.begin(), unknown.end());
+  std::stable_sort(by_count.begin(), by_count.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
+  index_t rest_points = 0;
+  for (std::size_t k = 0; k < by_count.size(); ++k) {
+    if (k < max_ids)
+      out.push_back(prefix + count(by_count[k].second) + " with label " +
+                    std::to_string(by_count[k].first) + ", not in " + map + ", ignored");
+    else
+      rest_points += by_count[k].second;
+  }
+  if (by_count.size() > max_ids)
+    out.push_back(prefix + count(rest_points) + " with " + std::to_string(by_count.size() - max_ids) +
+                  (by_count.size() - max_ids == 1 ? " more label" : " more labels") + " not in " + map + ", ignored");
+  return out;
+}
+#endif  // DVS_BODIES
 
 /// Class indices of raw labels (-1 ignored) and what was left without a class.
 struct MappedLabels {
@@ -120,7 +125,9 @@ struct MappedLabels {
 /// range), in class order, 1 ("unclassified") once those run out. Also the codes of a
 /// checkpoint that stores none (given empty: class c -> 64 + c). Throws on a code outside
 /// -1..255 or a count that is neither 0 nor `classes`.
-inline std::vector<std::uint8_t> complete_asprs_codes(const std::vector<int>& given, index_t classes) {
+DVS_INLINE std::vector<std::uint8_t> complete_asprs_codes(const std::vector<int>& given, index_t classes);
+#if DVS_BODIES
+DVS_INLINE std::vector<std::uint8_t> complete_asprs_codes(const std::vector<int>& given, index_t classes) {
   if (!given.empty() && static_cast<index_t>(given.size()) != classes)
     fail("complete_asprs_codes", std::to_string(given.size()) + " ASPRS codes for " + std::to_string(classes) + " classes");
   std::array<bool, 256> used{};
@@ -141,6 +148,7 @@ inline std::vector<std::uint8_t> complete_asprs_codes(const std::vector<int>& gi
   }
   return out;
 }
+#endif  // DVS_BODIES
 
 class ClassMap {
  public:
@@ -183,54 +191,22 @@ class ClassMap {
   }
 
   /// Reads a CSV class map; errors name the file and line.
-  static ClassMap load(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) fail("ClassMap::load", "cannot open '" + path + "'");
-    std::ostringstream text;
-    text << in.rdbuf();
-    return parse(text.str(), path);
-  }
+  static ClassMap load(const std::string& path);
 
   /// What a `--class-map` option names: a built-in map (builtin_names()) or a CSV file. Neither is
   /// an error that lists the built-in names; one that looks like a path (holds '/' or '.') is
   /// reported as a missing file.
-  static ClassMap resolve(const std::string& name_or_path) {
-    for (const auto& n : builtin_names())
-      if (n == name_or_path) return builtin(n);
-    std::error_code ec;
-    if (std::filesystem::exists(name_or_path, ec)) return load(name_or_path);
-    if (name_or_path.find_first_of("/\\.") != std::string::npos)
-      fail("ClassMap", "class map file '" + name_or_path + "' does not exist (built-in maps: " + builtin_list() + ")");
-    fail("ClassMap", "'" + name_or_path + "' is neither a built-in class map (" + builtin_list() + ") nor a file");
-  }
+  static ClassMap resolve(const std::string& name_or_path);
 
   /// Parses CSV text; `source` names it in error messages ("source:line: ...").
   static ClassMap parse(std::string_view text, std::string_view source);
 
   /// The map as CSV text (header `raw_id,class_index,name,r,g,b,asprs`), entries by raw id;
   /// parse() reads it back.
-  std::string to_csv() const {
-    std::string out = "raw_id,class_index,name,r,g,b,asprs\n";
-    for (const auto& e : entries_) {
-      out += std::to_string(e.raw_id) + "," + std::to_string(e.class_index) + ",";
-      if (e.class_index < 0) {
-        out += "ignore\n";
-        continue;
-      }
-      const auto c = static_cast<std::size_t>(e.class_index);
-      out += names_[c] + "," + std::to_string(colours_[c][0]) + "," + std::to_string(colours_[c][1]) + "," +
-             std::to_string(colours_[c][2]) + "," + std::to_string(asprs_[c]) + "\n";
-    }
-    return out;
-  }
+  std::string to_csv() const;
 
   /// Writes to_csv() to `path`.
-  void save(const std::string& path) const {
-    std::ofstream out(path, std::ios::binary);
-    if (!out) fail("ClassMap::save", "cannot write '" + path + "'");
-    out << to_csv();
-    if (!out) fail("ClassMap::save", "writing '" + path + "' failed");
-  }
+  void save(const std::string& path) const;
 
   index_t num_classes() const { return static_cast<index_t>(names_.size()); }
   /// Training class of a raw id, -1 when ignored (listed with class -1 or not listed).
@@ -265,30 +241,7 @@ class ClassMap {
 
   /// apply() and a count, per raw id, of the labels left without a class (listed as ignored or
   /// not listed at all).
-  MappedLabels map_labels(std::span<const std::int32_t> labels) const {
-    MappedLabels out;
-    out.classes.resize(labels.size());
-    out.report.points = static_cast<index_t>(labels.size());
-    // Runs of one id are common (files are often written class by class): count a run at once.
-    std::int32_t run_id = 0, run_value = 0;
-    index_t run_length = 0;
-    const auto end_run = [&] {
-      if (run_length == 0 || run_value >= 0) return;
-      (run_value == unlisted ? out.report.unknown : out.report.ignored)[run_id] += run_length;
-    };
-    for (std::size_t i = 0; i < labels.size(); ++i) {
-      if (run_length == 0 || labels[i] != run_id) {
-        end_run();
-        run_id = labels[i];
-        run_value = lookup(run_id);
-        run_length = 0;
-      }
-      ++run_length;
-      out.classes[i] = std::max(run_value, std::int32_t{-1});
-    }
-    end_run();
-    return out;
-  }
+  MappedLabels map_labels(std::span<const std::int32_t> labels) const;
 
   /// A distinct, readable colour for class c of a map without colours.
   static Colour palette(index_t c) {
@@ -314,34 +267,7 @@ class ClassMap {
     return (it != entries_.end() && it->raw_id == raw_id) ? it->class_index : unlisted;
   }
 
-  void finish(std::string_view where) {
-    const auto nc = static_cast<std::int32_t>(names_.size());
-    if (colours_.size() != names_.size())
-      fail(where, std::to_string(names_.size()) + " class names but " + std::to_string(colours_.size()) + " colours");
-    std::sort(entries_.begin(), entries_.end(), [](const Entry& a, const Entry& b) { return a.raw_id < b.raw_id; });
-    std::vector<bool> used(names_.size(), false);
-    for (std::size_t i = 0; i < entries_.size(); ++i) {
-      if (i > 0 && entries_[i].raw_id == entries_[i - 1].raw_id)
-        fail(where, "raw id " + std::to_string(entries_[i].raw_id) + " is listed twice");
-      if (entries_[i].class_index < -1 || entries_[i].class_index >= nc)
-        fail(where, "raw id " + std::to_string(entries_[i].raw_id) + " maps to class " +
-                        std::to_string(entries_[i].class_index) + ", outside -1.." + std::to_string(nc - 1));
-      if (entries_[i].class_index >= 0) used[static_cast<std::size_t>(entries_[i].class_index)] = true;
-    }
-    for (std::size_t c = 0; c < used.size(); ++c)
-      if (!used[c]) fail(where, "class " + std::to_string(c) + " ('" + names_[c] + "') has no raw id");
-    // A dense table makes apply() one load per point; ids spread wider fall back to binary search.
-    lut_.clear();
-    lut_base_ = 0;
-    if (!entries_.empty()) {
-      const std::int64_t span = static_cast<std::int64_t>(entries_.back().raw_id) - entries_.front().raw_id + 1;
-      if (span <= (std::int64_t{1} << 20)) {
-        lut_base_ = entries_.front().raw_id;
-        lut_.assign(static_cast<std::size_t>(span), unlisted);
-        for (const auto& e : entries_) lut_[static_cast<std::size_t>(e.raw_id - lut_base_)] = e.class_index;
-      }
-    }
-  }
+  void finish(std::string_view where);
 
   std::vector<std::string> names_;
   std::vector<Colour> colours_;
@@ -351,6 +277,102 @@ class ClassMap {
   std::int64_t lut_base_ = 0;
   std::string source_;
 };
+
+#if DVS_BODIES
+DVS_INLINE ClassMap ClassMap::load(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) fail("ClassMap::load", "cannot open '" + path + "'");
+  std::ostringstream text;
+  text << in.rdbuf();
+  return parse(text.str(), path);
+}
+
+DVS_INLINE ClassMap ClassMap::resolve(const std::string& name_or_path) {
+  for (const auto& n : builtin_names())
+    if (n == name_or_path) return builtin(n);
+  std::error_code ec;
+  if (std::filesystem::exists(name_or_path, ec)) return load(name_or_path);
+  if (name_or_path.find_first_of("/\\.") != std::string::npos)
+    fail("ClassMap", "class map file '" + name_or_path + "' does not exist (built-in maps: " + builtin_list() + ")");
+  fail("ClassMap", "'" + name_or_path + "' is neither a built-in class map (" + builtin_list() + ") nor a file");
+}
+
+DVS_INLINE std::string ClassMap::to_csv() const {
+  std::string out = "raw_id,class_index,name,r,g,b,asprs\n";
+  for (const auto& e : entries_) {
+    out += std::to_string(e.raw_id) + "," + std::to_string(e.class_index) + ",";
+    if (e.class_index < 0) {
+      out += "ignore\n";
+      continue;
+    }
+    const auto c = static_cast<std::size_t>(e.class_index);
+    out += names_[c] + "," + std::to_string(colours_[c][0]) + "," + std::to_string(colours_[c][1]) + "," +
+           std::to_string(colours_[c][2]) + "," + std::to_string(asprs_[c]) + "\n";
+  }
+  return out;
+}
+
+DVS_INLINE void ClassMap::save(const std::string& path) const {
+  std::ofstream out(path, std::ios::binary);
+  if (!out) fail("ClassMap::save", "cannot write '" + path + "'");
+  out << to_csv();
+  if (!out) fail("ClassMap::save", "writing '" + path + "' failed");
+}
+
+DVS_INLINE MappedLabels ClassMap::map_labels(std::span<const std::int32_t> labels) const {
+  MappedLabels out;
+  out.classes.resize(labels.size());
+  out.report.points = static_cast<index_t>(labels.size());
+  // Runs of one id are common (files are often written class by class): count a run at once.
+  std::int32_t run_id = 0, run_value = 0;
+  index_t run_length = 0;
+  const auto end_run = [&] {
+    if (run_length == 0 || run_value >= 0) return;
+    (run_value == unlisted ? out.report.unknown : out.report.ignored)[run_id] += run_length;
+  };
+  for (std::size_t i = 0; i < labels.size(); ++i) {
+    if (run_length == 0 || labels[i] != run_id) {
+      end_run();
+      run_id = labels[i];
+      run_value = lookup(run_id);
+      run_length = 0;
+    }
+    ++run_length;
+    out.classes[i] = std::max(run_value, std::int32_t{-1});
+  }
+  end_run();
+  return out;
+}
+
+DVS_INLINE void ClassMap::finish(std::string_view where) {
+  const auto nc = static_cast<std::int32_t>(names_.size());
+  if (colours_.size() != names_.size())
+    fail(where, std::to_string(names_.size()) + " class names but " + std::to_string(colours_.size()) + " colours");
+  std::sort(entries_.begin(), entries_.end(), [](const Entry& a, const Entry& b) { return a.raw_id < b.raw_id; });
+  std::vector<bool> used(names_.size(), false);
+  for (std::size_t i = 0; i < entries_.size(); ++i) {
+    if (i > 0 && entries_[i].raw_id == entries_[i - 1].raw_id)
+      fail(where, "raw id " + std::to_string(entries_[i].raw_id) + " is listed twice");
+    if (entries_[i].class_index < -1 || entries_[i].class_index >= nc)
+      fail(where, "raw id " + std::to_string(entries_[i].raw_id) + " maps to class " +
+                      std::to_string(entries_[i].class_index) + ", outside -1.." + std::to_string(nc - 1));
+    if (entries_[i].class_index >= 0) used[static_cast<std::size_t>(entries_[i].class_index)] = true;
+  }
+  for (std::size_t c = 0; c < used.size(); ++c)
+    if (!used[c]) fail(where, "class " + std::to_string(c) + " ('" + names_[c] + "') has no raw id");
+  // A dense table makes apply() one load per point; ids spread wider fall back to binary search.
+  lut_.clear();
+  lut_base_ = 0;
+  if (!entries_.empty()) {
+    const std::int64_t span = static_cast<std::int64_t>(entries_.back().raw_id) - entries_.front().raw_id + 1;
+    if (span <= (std::int64_t{1} << 20)) {
+      lut_base_ = entries_.front().raw_id;
+      lut_.assign(static_cast<std::size_t>(span), unlisted);
+      for (const auto& e : entries_) lut_[static_cast<std::size_t>(e.raw_id - lut_base_)] = e.class_index;
+    }
+  }
+}
+#endif  // DVS_BODIES
 
 /// map.map_labels(labels), handing each line of its report (prefixed "`file`: ") to `on_line`:
 /// the one call for a tool that maps a file's labels and logs what stayed without a class.
@@ -370,7 +392,9 @@ inline std::string_view trim(std::string_view s) {
   return s;
 }
 
-inline std::vector<std::string_view> split_csv(std::string_view line) {
+DVS_INLINE std::vector<std::string_view> split_csv(std::string_view line);
+#if DVS_BODIES
+DVS_INLINE std::vector<std::string_view> split_csv(std::string_view line) {
   std::vector<std::string_view> fields;
   while (true) {
     const auto comma = line.find(',');
@@ -379,6 +403,7 @@ inline std::vector<std::string_view> split_csv(std::string_view line) {
     line.remove_prefix(comma + 1);
   }
 }
+#endif  // DVS_BODIES
 
 inline bool parse_int(std::string_view s, std::int64_t& value) {
   if (!s.empty() && s.front() == '+') s.remove_prefix(1);
@@ -394,7 +419,8 @@ inline std::string lower(std::string_view s) {
 
 }  // namespace detail
 
-inline ClassMap ClassMap::parse(std::string_view text, std::string_view source) {
+#if DVS_BODIES
+DVS_INLINE ClassMap ClassMap::parse(std::string_view text, std::string_view source) {
   // Column positions; the defaults are the header-less order raw,class,name,r,g,b.
   int col_raw = 0, col_class = 1, col_name = 2, col_r = 3, col_g = 4, col_b = 5, col_asprs = 6;
   bool header_seen = false, data_seen = false;
@@ -510,6 +536,7 @@ inline ClassMap ClassMap::parse(std::string_view text, std::string_view source) 
   map.source_ = std::string(source);
   return map;
 }
+#endif  // DVS_BODIES
 
 namespace detail {
 
@@ -519,8 +546,11 @@ struct BuiltinClass {
   int asprs = -1;  ///< ASPRS code; -1: a user code from 64 up
 };
 
-inline ClassMap make_class_map(std::initializer_list<BuiltinClass> classes,
-                               std::initializer_list<ClassMap::Entry> entries) {
+DVS_INLINE ClassMap make_class_map(std::initializer_list<BuiltinClass> classes,
+                                   std::initializer_list<ClassMap::Entry> entries);
+#if DVS_BODIES
+DVS_INLINE ClassMap make_class_map(std::initializer_list<BuiltinClass> classes,
+                                   std::initializer_list<ClassMap::Entry> entries) {
   std::vector<std::string> names;
   std::vector<Colour> colours;
   std::vector<int> asprs;
@@ -531,6 +561,7 @@ inline ClassMap make_class_map(std::initializer_list<BuiltinClass> classes,
   }
   return ClassMap(std::move(names), std::move(colours), std::vector<ClassMap::Entry>(entries), asprs);
 }
+#endif  // DVS_BODIES
 
 // Paris-Lille-3D's coarse classes and the synthetic street share these names, order and colours
 // (the colours of synth/street_class.hpp);
@@ -544,7 +575,8 @@ inline ClassMap street_map() {
 
 }  // namespace detail
 
-inline ClassMap ClassMap::make_builtin(std::string_view name) {
+#if DVS_BODIES
+DVS_INLINE ClassMap ClassMap::make_builtin(std::string_view name) {
   if (name == "oakland3d-5") {
     // The 5-class protocol of Munoz et al. 2009, id for id as in oakland3d/classmap-5.csv.
     return detail::make_class_map(
@@ -621,12 +653,16 @@ inline ClassMap ClassMap::make_builtin(std::string_view name) {
   }
   fail("ClassMap::builtin", "no built-in class map '" + std::string(name) + "' (built-in maps: " + builtin_list() + ")");
 }
+#endif  // DVS_BODIES
 
 /// ASPRS codes of a model's classes, first found of: the codes its checkpoint stores (`stored`),
 /// those of the class map the user names (`map`, may be null), those of the built-in map whose
 /// class names are the model's (older checkpoints store names only), and 64 + class index.
-inline std::vector<std::uint8_t> model_asprs_codes(const std::vector<int>& stored, const std::vector<std::string>& names,
-                                                   index_t classes, const ClassMap* map) {
+DVS_INLINE std::vector<std::uint8_t> model_asprs_codes(const std::vector<int>& stored, const std::vector<std::string>& names,
+                                                       index_t classes, const ClassMap* map);
+#if DVS_BODIES
+DVS_INLINE std::vector<std::uint8_t> model_asprs_codes(const std::vector<int>& stored, const std::vector<std::string>& names,
+                                                       index_t classes, const ClassMap* map) {
   if (!stored.empty()) return complete_asprs_codes(stored, classes);
   if (map != nullptr && map->num_classes() == classes) return map->asprs_codes();
   for (const auto& builtin : ClassMap::builtin_names()) {
@@ -635,5 +671,6 @@ inline std::vector<std::uint8_t> model_asprs_codes(const std::vector<int>& store
   }
   return complete_asprs_codes({}, classes);
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

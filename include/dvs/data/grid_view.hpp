@@ -22,6 +22,7 @@
 
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
+#include "dvs/core/linkage.hpp"
 
 namespace dvs {
 
@@ -50,7 +51,9 @@ struct GridView {
 
 /// The views averaged by test-time augmentation: 1 (none), 2 (and the half turn), 4 (the four
 /// quarter turns) or 8 (and their mirror images). The first is always the identity.
-inline std::vector<GridView> test_time_views(index_t count) {
+DVS_INLINE std::vector<GridView> test_time_views(index_t count);
+#if DVS_BODIES
+DVS_INLINE std::vector<GridView> test_time_views(index_t count) {
   if (count != 1 && count != 2 && count != 4 && count != 8)
     fail("test_time_views", "expected 1, 2, 4 or 8 views, got " + std::to_string(count));
   if (count == 2) return {GridView{false, 0}, GridView{false, 2}};
@@ -59,10 +62,13 @@ inline std::vector<GridView> test_time_views(index_t count) {
     for (int q = 0; q < (count == 1 ? 1 : 4); ++q) views.push_back(GridView{m == 1, q});
   return views;
 }
+#endif  // DVS_BODIES
 
 /// Writes `view` of every n^3 grid of `grids` (x-major, voxel (ix, iy, iz) at (ix*n + iy)*n + iz,
 /// as the Voxelizer writes them; any number of grids back to back) into `out`, of the same size.
-inline void apply_grid_view(std::span<const float> grids, std::span<float> out, index_t n, GridView view) {
+DVS_INLINE void apply_grid_view(std::span<const float> grids, std::span<float> out, index_t n, GridView view);
+#if DVS_BODIES
+DVS_INLINE void apply_grid_view(std::span<const float> grids, std::span<float> out, index_t n, GridView view) {
   const auto n3 = static_cast<std::size_t>(n * n * n);
   if (n <= 0 || grids.size() % n3 != 0 || out.size() != grids.size())
     fail("apply_grid_view", "expected whole " + std::to_string(n) + "^3 grids and an output of the same size, got " +
@@ -78,5 +84,6 @@ inline void apply_grid_view(std::span<const float> grids, std::span<float> out, 
         std::copy(from, from + column_length, to);
       }
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

@@ -25,6 +25,7 @@
 
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/core/thread_pool.hpp"
 #include "dvs/data/spatial_index.hpp"
 
@@ -62,8 +63,11 @@ inline void check_smoothing(index_t points, std::size_t classes, const Smoothing
 
 /// The vote over `members` (point i first, then its neighbours in order), written into out[i].
 /// `scratch` holds (class, position) pairs; reused across points to avoid allocations.
-inline void vote(index_t i, std::span<const index_t> members, std::span<const std::int32_t> classes,
-                 std::vector<std::pair<std::int32_t, index_t>>& scratch, SmoothedLabels& out) {
+DVS_INLINE void vote(index_t i, std::span<const index_t> members, std::span<const std::int32_t> classes,
+                     std::vector<std::pair<std::int32_t, index_t>>& scratch, SmoothedLabels& out);
+#if DVS_BODIES
+DVS_INLINE void vote(index_t i, std::span<const index_t> members, std::span<const std::int32_t> classes,
+                     std::vector<std::pair<std::int32_t, index_t>>& scratch, SmoothedLabels& out) {
   scratch.clear();
   for (std::size_t p = 0; p < members.size(); ++p)
     scratch.emplace_back(classes[static_cast<std::size_t>(members[p])], static_cast<index_t>(p));
@@ -83,13 +87,17 @@ inline void vote(index_t i, std::span<const index_t> members, std::span<const st
   out.classes[static_cast<std::size_t>(i)] = best;
   out.source[static_cast<std::size_t>(i)] = members[static_cast<std::size_t>(best_first)];
 }
+#endif  // DVS_BODIES
 
 }  // namespace detail
 
 /// Smooths `classes` (one per point of `index`, in its order) by the kNN vote described above.
 /// Runs on the global thread pool (DVS_THREADS); the result is the same for any thread count.
-inline SmoothedLabels smooth_labels(const SpatialIndex& index, std::span<const std::int32_t> classes,
-                                    const SmoothingOptions& options = {}) {
+DVS_INLINE SmoothedLabels smooth_labels(const SpatialIndex& index, std::span<const std::int32_t> classes,
+                                        const SmoothingOptions& options = {});
+#if DVS_BODIES
+DVS_INLINE SmoothedLabels smooth_labels(const SpatialIndex& index, std::span<const std::int32_t> classes,
+                                        const SmoothingOptions& options) {
   const index_t n = index.size();
   detail::check_smoothing(n, classes.size(), options);
   SmoothedLabels out;
@@ -130,10 +138,14 @@ inline SmoothedLabels smooth_labels(const SpatialIndex& index, std::span<const s
     out.changed += out.classes[static_cast<std::size_t>(i)] != classes[static_cast<std::size_t>(i)] ? 1 : 0;
   return out;
 }
+#endif  // DVS_BODIES
 
 /// Reference for smooth_labels(): every point's neighbours by a full sort of all distances.
-inline SmoothedLabels smooth_labels_ref(std::span<const float> xyz, std::span<const std::int32_t> classes,
-                                        const SmoothingOptions& options = {}) {
+DVS_INLINE SmoothedLabels smooth_labels_ref(std::span<const float> xyz, std::span<const std::int32_t> classes,
+                                            const SmoothingOptions& options = {});
+#if DVS_BODIES
+DVS_INLINE SmoothedLabels smooth_labels_ref(std::span<const float> xyz, std::span<const std::int32_t> classes,
+                                            const SmoothingOptions& options) {
   const auto n = static_cast<index_t>(xyz.size() / 3);
   detail::check_smoothing(n, classes.size(), options);
   SmoothedLabels out;
@@ -158,5 +170,6 @@ inline SmoothedLabels smooth_labels_ref(std::span<const float> xyz, std::span<co
   }
   return out;
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

@@ -18,6 +18,7 @@
 
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/spatial_index.hpp"
 #include "dvs/data/subsample.hpp"
 
@@ -50,7 +51,9 @@ inline std::vector<float> transfer_probabilities(const Subsample& sub, std::span
 }
 
 /// For each target position (interleaved xyz), the index of its nearest point in `source`.
-inline std::vector<index_t> nearest_points(const SpatialIndex& source, std::span<const float> target_xyz) {
+DVS_INLINE std::vector<index_t> nearest_points(const SpatialIndex& source, std::span<const float> target_xyz);
+#if DVS_BODIES
+DVS_INLINE std::vector<index_t> nearest_points(const SpatialIndex& source, std::span<const float> target_xyz) {
   if (target_xyz.size() % 3 != 0) fail("nearest_points", "positions must hold 3 floats per point");
   if (source.size() == 0 && !target_xyz.empty()) fail("nearest_points", "no classified point to transfer from");
   std::vector<index_t> out(target_xyz.size() / 3);
@@ -58,11 +61,15 @@ inline std::vector<index_t> nearest_points(const SpatialIndex& source, std::span
     out[i] = source.nearest({target_xyz[3 * i], target_xyz[3 * i + 1], target_xyz[3 * i + 2]});
   return out;
 }
+#endif  // DVS_BODIES
 
 /// Classes of the target points from the nearest classified source point (`classes[j]` is the
 /// class of source point j).
-inline std::vector<std::int32_t> transfer_labels(const SpatialIndex& source, std::span<const std::int32_t> classes,
-                                                 std::span<const float> target_xyz) {
+DVS_INLINE std::vector<std::int32_t> transfer_labels(const SpatialIndex& source, std::span<const std::int32_t> classes,
+                                                     std::span<const float> target_xyz);
+#if DVS_BODIES
+DVS_INLINE std::vector<std::int32_t> transfer_labels(const SpatialIndex& source, std::span<const std::int32_t> classes,
+                                                     std::span<const float> target_xyz) {
   if (static_cast<index_t>(classes.size()) != source.size())
     fail("transfer_labels", std::to_string(classes.size()) + " classes for " + std::to_string(source.size()) + " points");
   const auto nearest = nearest_points(source, target_xyz);
@@ -70,10 +77,13 @@ inline std::vector<std::int32_t> transfer_labels(const SpatialIndex& source, std
   for (std::size_t i = 0; i < out.size(); ++i) out[i] = classes[static_cast<std::size_t>(nearest[i])];
   return out;
 }
+#endif  // DVS_BODIES
 
 /// Reference for nearest_points(): a scan over all source points; returns the squared distance
 /// to the nearest (the index may differ from the tree's among equally near points).
-inline std::vector<float> nearest_distance2_ref(std::span<const float> source_xyz, std::span<const float> target_xyz) {
+DVS_INLINE std::vector<float> nearest_distance2_ref(std::span<const float> source_xyz, std::span<const float> target_xyz);
+#if DVS_BODIES
+DVS_INLINE std::vector<float> nearest_distance2_ref(std::span<const float> source_xyz, std::span<const float> target_xyz) {
   std::vector<float> out(target_xyz.size() / 3, std::numeric_limits<float>::infinity());
   for (std::size_t i = 0; i < out.size(); ++i)
     for (std::size_t j = 0; 3 * j + 2 < source_xyz.size(); ++j) {
@@ -83,5 +93,6 @@ inline std::vector<float> nearest_distance2_ref(std::span<const float> source_xy
     }
   return out;
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

@@ -19,12 +19,15 @@
 
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
+#include "dvs/core/linkage.hpp"
 
 namespace dvs {
 
 /// Fraction of each class 0..num_classes-1 among `classes`; entries outside that range (-1:
 /// ignored points) are not counted. Throws if no entry is counted.
-inline std::vector<double> class_frequencies(std::span<const std::int32_t> classes, index_t num_classes) {
+DVS_INLINE std::vector<double> class_frequencies(std::span<const std::int32_t> classes, index_t num_classes);
+#if DVS_BODIES
+DVS_INLINE std::vector<double> class_frequencies(std::span<const std::int32_t> classes, index_t num_classes) {
   if (num_classes < 1) fail("class_frequencies", "num_classes must be at least 1");
   std::vector<double> counts(static_cast<std::size_t>(num_classes), 0.0);
   double total = 0.0;
@@ -37,11 +40,14 @@ inline std::vector<double> class_frequencies(std::span<const std::int32_t> class
   for (auto& v : counts) v /= total;
   return counts;
 }
+#endif  // DVS_BODIES
 
 /// Weights w_c = f_c^exponent, scaled so that the largest is 1 (the argmax only depends on their
 /// ratios; the scaling keeps them readable). exponent 0 gives all ones, also for a class of
 /// frequency 0; with exponent > 0 such a class gets weight 0 (it cannot be predicted).
-inline std::vector<double> prior_weights(std::span<const double> frequencies, double exponent) {
+DVS_INLINE std::vector<double> prior_weights(std::span<const double> frequencies, double exponent);
+#if DVS_BODIES
+DVS_INLINE std::vector<double> prior_weights(std::span<const double> frequencies, double exponent) {
   if (frequencies.empty()) fail("prior_weights", "no class frequency");
   if (!(exponent >= 0.0) || !std::isfinite(exponent)) fail("prior_weights", "the exponent must be a number >= 0");
   std::vector<double> w(frequencies.size());
@@ -55,9 +61,12 @@ inline std::vector<double> prior_weights(std::span<const double> frequencies, do
   for (auto& v : w) v /= top;
   return w;
 }
+#endif  // DVS_BODIES
 
 /// Checks a weight vector for apply_class_weights(): one finite weight >= 0 per class, not all 0.
-inline void check_class_weights(std::span<const double> weights, index_t num_classes) {
+DVS_INLINE void check_class_weights(std::span<const double> weights, index_t num_classes);
+#if DVS_BODIES
+DVS_INLINE void check_class_weights(std::span<const double> weights, index_t num_classes) {
   if (static_cast<index_t>(weights.size()) != num_classes)
     fail("class weights", std::to_string(weights.size()) + " weight(s) for " + std::to_string(num_classes) + " classes");
   bool any = false;
@@ -67,6 +76,7 @@ inline void check_class_weights(std::span<const double> weights, index_t num_cla
   }
   if (!any) fail("class weights", "at least one weight must be positive");
 }
+#endif  // DVS_BODIES
 
 /// The class of one probability row after weighting, and its weighted, renormalised probability.
 struct WeightedChoice {
@@ -77,7 +87,9 @@ struct WeightedChoice {
 /// argmax_c p_c * w_c over one row of `weights.size()` probabilities; the first class wins ties,
 /// as the plain argmax. Confidence: p_best w_best / sum_c p_c w_c (the corrected posterior).
 /// Weights must satisfy check_class_weights().
-inline WeightedChoice apply_class_weights(const float* probabilities, std::span<const double> weights) {
+DVS_INLINE WeightedChoice apply_class_weights(const float* probabilities, std::span<const double> weights);
+#if DVS_BODIES
+DVS_INLINE WeightedChoice apply_class_weights(const float* probabilities, std::span<const double> weights) {
   WeightedChoice out;
   double best = -1.0, sum = 0.0;
   for (std::size_t c = 0; c < weights.size(); ++c) {
@@ -91,5 +103,6 @@ inline WeightedChoice apply_class_weights(const float* probabilities, std::span<
   out.confidence = sum > 0.0 ? static_cast<float>(best / sum) : 0.0f;
   return out;
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

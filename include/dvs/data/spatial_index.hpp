@@ -25,6 +25,7 @@
 
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/cell_hash_map.hpp"
 
 namespace dvs {
@@ -261,8 +262,11 @@ inline std::vector<index_t> cube_query_ref(std::span<const float> xyz, const std
 }
 
 /// Reference for knn(): the k smallest squared distances by a full sort, as (distance2, index).
-inline std::vector<std::pair<float, index_t>> knn_ref(std::span<const float> xyz, const std::array<float, 3>& c,
-                                                      index_t k) {
+DVS_INLINE std::vector<std::pair<float, index_t>> knn_ref(std::span<const float> xyz, const std::array<float, 3>& c,
+                                                          index_t k);
+#if DVS_BODIES
+DVS_INLINE std::vector<std::pair<float, index_t>> knn_ref(std::span<const float> xyz, const std::array<float, 3>& c,
+                                                          index_t k) {
   std::vector<std::pair<float, index_t>> all;
   for (std::size_t i = 0; 3 * i + 2 < xyz.size(); ++i) {
     const float dx = xyz[3 * i] - c[0], dy = xyz[3 * i + 1] - c[1], dz = xyz[3 * i + 2] - c[2];
@@ -272,5 +276,6 @@ inline std::vector<std::pair<float, index_t>> knn_ref(std::span<const float> xyz
   all.resize(static_cast<std::size_t>(std::min<index_t>(k, static_cast<index_t>(all.size()))));
   return all;
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

@@ -16,6 +16,7 @@
 
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/cell_hash_map.hpp"
 #include "dvs/data/point_cloud.hpp"
 
@@ -36,7 +37,9 @@ struct Subsample {
 namespace detail {
 
 /// Cell coordinate of one value; throws when it is not finite or beyond the hashable range.
-inline std::int64_t subsample_cell(double value, double cell_size, index_t point) {
+DVS_INLINE std::int64_t subsample_cell(double value, double cell_size, index_t point);
+#if DVS_BODIES
+DVS_INLINE std::int64_t subsample_cell(double value, double cell_size, index_t point) {
   const double c = std::floor(value / cell_size);
   if (!(c > -static_cast<double>(cell_coordinate_limit) && c < static_cast<double>(cell_coordinate_limit)))
     fail("subsample", "point " + std::to_string(point) +
@@ -44,6 +47,7 @@ inline std::int64_t subsample_cell(double value, double cell_size, index_t point
                           "call PointCloud::choose_offset() or use a larger cell");
   return static_cast<std::int64_t>(c);
 }
+#endif  // DVS_BODIES
 
 /// Squared distance of a point (relative to the offset) to the centre of cell (ix, iy, iz).
 /// Written with explicit fma so that every build (with or without -march=native and its implicit
@@ -66,7 +70,9 @@ inline void check_cell_size(double cell_size, const char* where) {
 
 /// Subsamples `cloud` on a grid of cubic cells of size `cell_size` (metres), aligned on the cloud's
 /// offset. Throws dvs::error for a non-positive cell size or a point outside the hashable range.
-inline Subsample subsample(const PointCloud& cloud, double cell_size) {
+DVS_INLINE Subsample subsample(const PointCloud& cloud, double cell_size);
+#if DVS_BODIES
+DVS_INLINE Subsample subsample(const PointCloud& cloud, double cell_size) {
   detail::check_cell_size(cell_size, "subsample");
   cloud.check_consistent("subsample");
   const index_t n = cloud.size();
@@ -110,9 +116,12 @@ inline Subsample subsample(const PointCloud& cloud, double cell_size) {
         position[static_cast<std::size_t>(best[static_cast<std::size_t>(cell_of[static_cast<std::size_t>(i)])])];
   return out;
 }
+#endif  // DVS_BODIES
 
 /// The sub-cloud of the given points: coordinates, offset, labels and every attribute.
-inline PointCloud select_points(const PointCloud& cloud, std::span<const index_t> indices) {
+DVS_INLINE PointCloud select_points(const PointCloud& cloud, std::span<const index_t> indices);
+#if DVS_BODIES
+DVS_INLINE PointCloud select_points(const PointCloud& cloud, std::span<const index_t> indices) {
   cloud.check_consistent("select_points");
   PointCloud out;
   out.offset = cloud.offset;
@@ -132,6 +141,7 @@ inline PointCloud select_points(const PointCloud& cloud, std::span<const index_t
   }
   return out;
 }
+#endif  // DVS_BODIES
 
 /// subsample() followed by select_points() of the kept points.
 inline PointCloud subsample_cloud(const PointCloud& cloud, double cell_size) {

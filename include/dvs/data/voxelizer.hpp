@@ -30,6 +30,7 @@
 
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/core/random.hpp"
 #include "dvs/data/augment.hpp"
 #include "dvs/data/spatial_index.hpp"
@@ -209,8 +210,11 @@ class Voxelizer {
 
 /// Reference for Voxelizer::voxelize without augmentation: every point of `xyz` tested against
 /// every centre and scale; same layout.
-inline void voxelize_ref(std::span<const float> xyz, std::span<const std::array<float, 3>> centres,
-                         std::span<const float> voxel_sizes, index_t n, std::span<float> out) {
+DVS_INLINE void voxelize_ref(std::span<const float> xyz, std::span<const std::array<float, 3>> centres,
+                             std::span<const float> voxel_sizes, index_t n, std::span<float> out);
+#if DVS_BODIES
+DVS_INLINE void voxelize_ref(std::span<const float> xyz, std::span<const std::array<float, 3>> centres,
+                             std::span<const float> voxel_sizes, index_t n, std::span<float> out) {
   const auto batch = static_cast<index_t>(centres.size());
   const index_t n3 = n * n * n;
   std::fill(out.begin(), out.end(), 0.0f);
@@ -226,5 +230,6 @@ inline void voxelize_ref(std::span<const float> xyz, std::span<const std::array<
       }
     }
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

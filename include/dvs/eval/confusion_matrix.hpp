@@ -22,6 +22,7 @@
 
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
+#include "dvs/core/linkage.hpp"
 
 namespace dvs {
 
@@ -104,90 +105,19 @@ class ConfusionMatrix {
 
   /// Per-class metrics as an aligned text table followed by OA, mIoU and mean F1.
   /// `names` may be empty (classes are then numbered).
-  std::string table(const std::vector<std::string>& names = {}) const {
-    std::size_t width = 5;
-    for (index_t c = 0; c < num_classes_; ++c) width = std::max(width, class_name(names, c).size());
-    std::string out;
-    char buf[256];
-    std::snprintf(buf, sizeof buf, "%-*s %12s %12s %9s %9s %9s %9s\n", static_cast<int>(width), "class", "support",
-                  "predicted", "precision", "recall", "F1", "IoU");
-    out += buf;
-    for (index_t c = 0; c < num_classes_; ++c) {
-      const std::string name = class_name(names, c);
-      if (!present(c)) {
-        std::snprintf(buf, sizeof buf, "%-*s %12d %12d %9s %9s %9s %9s\n", static_cast<int>(width), name.c_str(), 0, 0,
-                      "-", "-", "-", "-");
-      } else {
-        std::snprintf(buf, sizeof buf, "%-*s %12lld %12lld %9.4f %9.4f %9.4f %9.4f\n", static_cast<int>(width),
-                      name.c_str(), static_cast<long long>(support(c)), static_cast<long long>(predicted(c)),
-                      precision(c), recall(c), f1(c), iou(c));
-      }
-      out += buf;
-    }
-    std::snprintf(buf, sizeof buf, "points %lld, classes present %td of %td: OA %.4f  mIoU %.4f  mean F1 %.4f\n",
-                  static_cast<long long>(total()), num_present(), num_classes_, overall_accuracy(), mean_iou(),
-                  mean_f1());
-    out += buf;
-    return out;
-  }
+  std::string table(const std::vector<std::string>& names = {}) const;
 
   /// CSV: one row per class `class,name,support,predicted,precision,recall,f1,iou` (metrics empty
   /// for absent classes), then rows `overall_accuracy`, `mean_iou`, `mean_f1` in the name column.
-  std::string to_csv(const std::vector<std::string>& names = {}) const {
-    std::string out = "class,name,support,predicted,precision,recall,f1,iou\n";
-    const auto num = [](double v) {
-      if (std::isnan(v)) return std::string();
-      char buf[32];
-      std::snprintf(buf, sizeof buf, "%.6f", v);
-      return std::string(buf);
-    };
-    for (index_t c = 0; c < num_classes_; ++c)
-      out += std::to_string(c) + "," + class_name(names, c) + "," + std::to_string(support(c)) + "," +
-             std::to_string(predicted(c)) + "," + num(precision(c)) + "," + num(recall(c)) + "," + num(f1(c)) + "," +
-             num(iou(c)) + "\n";
-    out += ",overall_accuracy,,,," + num(overall_accuracy()) + ",,\n";
-    out += ",mean_iou,,,,,," + num(mean_iou()) + "\n";
-    out += ",mean_f1,,,,,," + num(mean_f1()) + "\n";
-    return out;
-  }
+  std::string to_csv(const std::vector<std::string>& names = {}) const;
 
   /// JSON: {"num_classes", "total", "overall_accuracy", "mean_iou", "mean_f1", "classes": [{"index",
   /// "name", "present", "support", "predicted", "precision", "recall", "f1", "iou"}], "matrix": rows
   /// of true classes}. Absent classes have null metrics.
-  nlohmann::json to_json(const std::vector<std::string>& names = {}) const {
-    const auto num = [](double v) { return std::isnan(v) ? nlohmann::json(nullptr) : nlohmann::json(v); };
-    nlohmann::json j;
-    j["num_classes"] = num_classes_;
-    j["total"] = total();
-    j["overall_accuracy"] = num(overall_accuracy());
-    j["mean_iou"] = num(mean_iou());
-    j["mean_f1"] = num(mean_f1());
-    j["classes"] = nlohmann::json::array();
-    for (index_t c = 0; c < num_classes_; ++c)
-      j["classes"].push_back({{"index", c},
-                              {"name", class_name(names, c)},
-                              {"present", present(c)},
-                              {"support", support(c)},
-                              {"predicted", predicted(c)},
-                              {"precision", num(precision(c))},
-                              {"recall", num(recall(c))},
-                              {"f1", num(f1(c))},
-                              {"iou", num(iou(c))}});
-    j["matrix"] = nlohmann::json::array();
-    for (index_t t = 0; t < num_classes_; ++t) {
-      auto row = nlohmann::json::array();
-      for (index_t p = 0; p < num_classes_; ++p) row.push_back(count(t, p));
-      j["matrix"].push_back(row);
-    }
-    return j;
-  }
+  nlohmann::json to_json(const std::vector<std::string>& names = {}) const;
 
-  void write_csv(const std::string& path, const std::vector<std::string>& names = {}) const {
-    write_text(path, to_csv(names), "ConfusionMatrix::write_csv");
-  }
-  void write_json(const std::string& path, const std::vector<std::string>& names = {}) const {
-    write_text(path, to_json(names).dump(2) + "\n", "ConfusionMatrix::write_json");
-  }
+  void write_csv(const std::string& path, const std::vector<std::string>& names = {}) const;
+  void write_json(const std::string& path, const std::vector<std::string>& names = {}) const;
 
  private:
   double ratio(index_t c, std::int64_t num, std::int64_t den) const {
@@ -205,15 +135,100 @@ class ConfusionMatrix {
   std::string class_name(const std::vector<std::string>& names, index_t c) const {
     return static_cast<index_t>(names.size()) > c ? names[static_cast<std::size_t>(c)] : std::to_string(c);
   }
-  static void write_text(const std::string& path, const std::string& text, const char* where) {
-    std::ofstream out(path, std::ios::binary);
-    if (!out) fail(where, "cannot write '" + path + "'");
-    out << text;
-    if (!out) fail(where, "writing '" + path + "' failed");
-  }
+  static void write_text(const std::string& path, const std::string& text, const char* where);
 
   index_t num_classes_;
   std::vector<std::int64_t> counts_;
 };
+
+#if DVS_BODIES
+DVS_INLINE std::string ConfusionMatrix::table(const std::vector<std::string>& names) const {
+  std::size_t width = 5;
+  for (index_t c = 0; c < num_classes_; ++c) width = std::max(width, class_name(names, c).size());
+  std::string out;
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "%-*s %12s %12s %9s %9s %9s %9s\n", static_cast<int>(width), "class", "support",
+                "predicted", "precision", "recall", "F1", "IoU");
+  out += buf;
+  for (index_t c = 0; c < num_classes_; ++c) {
+    const std::string name = class_name(names, c);
+    if (!present(c)) {
+      std::snprintf(buf, sizeof buf, "%-*s %12d %12d %9s %9s %9s %9s\n", static_cast<int>(width), name.c_str(), 0, 0,
+                    "-", "-", "-", "-");
+    } else {
+      std::snprintf(buf, sizeof buf, "%-*s %12lld %12lld %9.4f %9.4f %9.4f %9.4f\n", static_cast<int>(width),
+                    name.c_str(), static_cast<long long>(support(c)), static_cast<long long>(predicted(c)),
+                    precision(c), recall(c), f1(c), iou(c));
+    }
+    out += buf;
+  }
+  std::snprintf(buf, sizeof buf, "points %lld, classes present %td of %td: OA %.4f  mIoU %.4f  mean F1 %.4f\n",
+                static_cast<long long>(total()), num_present(), num_classes_, overall_accuracy(), mean_iou(),
+                mean_f1());
+  out += buf;
+  return out;
+}
+
+DVS_INLINE std::string ConfusionMatrix::to_csv(const std::vector<std::string>& names) const {
+  std::string out = "class,name,support,predicted,precision,recall,f1,iou\n";
+  const auto num = [](double v) {
+    if (std::isnan(v)) return std::string();
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.6f", v);
+    return std::string(buf);
+  };
+  for (index_t c = 0; c < num_classes_; ++c)
+    out += std::to_string(c) + "," + class_name(names, c) + "," + std::to_string(support(c)) + "," +
+           std::to_string(predicted(c)) + "," + num(precision(c)) + "," + num(recall(c)) + "," + num(f1(c)) + "," +
+           num(iou(c)) + "\n";
+  out += ",overall_accuracy,,,," + num(overall_accuracy()) + ",,\n";
+  out += ",mean_iou,,,,,," + num(mean_iou()) + "\n";
+  out += ",mean_f1,,,,,," + num(mean_f1()) + "\n";
+  return out;
+}
+
+DVS_INLINE nlohmann::json ConfusionMatrix::to_json(const std::vector<std::string>& names) const {
+  const auto num = [](double v) { return std::isnan(v) ? nlohmann::json(nullptr) : nlohmann::json(v); };
+  nlohmann::json j;
+  j["num_classes"] = num_classes_;
+  j["total"] = total();
+  j["overall_accuracy"] = num(overall_accuracy());
+  j["mean_iou"] = num(mean_iou());
+  j["mean_f1"] = num(mean_f1());
+  j["classes"] = nlohmann::json::array();
+  for (index_t c = 0; c < num_classes_; ++c)
+    j["classes"].push_back({{"index", c},
+                            {"name", class_name(names, c)},
+                            {"present", present(c)},
+                            {"support", support(c)},
+                            {"predicted", predicted(c)},
+                            {"precision", num(precision(c))},
+                            {"recall", num(recall(c))},
+                            {"f1", num(f1(c))},
+                            {"iou", num(iou(c))}});
+  j["matrix"] = nlohmann::json::array();
+  for (index_t t = 0; t < num_classes_; ++t) {
+    auto row = nlohmann::json::array();
+    for (index_t p = 0; p < num_classes_; ++p) row.push_back(count(t, p));
+    j["matrix"].push_back(row);
+  }
+  return j;
+}
+
+DVS_INLINE void ConfusionMatrix::write_csv(const std::string& path, const std::vector<std::string>& names) const {
+  write_text(path, to_csv(names), "ConfusionMatrix::write_csv");
+}
+
+DVS_INLINE void ConfusionMatrix::write_json(const std::string& path, const std::vector<std::string>& names) const {
+  write_text(path, to_json(names).dump(2) + "\n", "ConfusionMatrix::write_json");
+}
+
+DVS_INLINE void ConfusionMatrix::write_text(const std::string& path, const std::string& text, const char* where) {
+  std::ofstream out(path, std::ios::binary);
+  if (!out) fail(where, "cannot write '" + path + "'");
+  out << text;
+  if (!out) fail(where, "writing '" + path + "' failed");
+}
+#endif  // DVS_BODIES
 
 }  // namespace dvs

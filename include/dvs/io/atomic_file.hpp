@@ -18,26 +18,14 @@
 #include <vector>
 
 #include "dvs/core/error.hpp"
+#include "dvs/core/linkage.hpp"
 
 namespace dvs {
 
 class AtomicFile {
  public:
   /// Creates the temporary file next to `path`; throws dvs::error when the folder is not writable.
-  explicit AtomicFile(std::string path) : path_(std::move(path)) {
-    const auto slash = path_.find_last_of('/');
-    const std::string folder = slash == std::string::npos ? std::string() : path_.substr(0, slash + 1);
-    const std::string base = slash == std::string::npos ? path_ : path_.substr(slash + 1);
-    static std::atomic<unsigned> counter{0};
-    for (int attempt = 0; attempt < 100; ++attempt) {
-      temp_path_ = folder + "." + base + ".tmp" + std::to_string(::getpid()) + "." + std::to_string(counter++);
-      // 0666 so that the finished file gets the usual permissions under the caller's umask.
-      fd_ = ::open(temp_path_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-      if (fd_ >= 0 || errno != EEXIST) break;
-    }
-    if (fd_ < 0) fail(path_, std::string("cannot create a temporary file beside it: ") + std::strerror(errno));
-    buffer_.reserve(buffer_capacity);
-  }
+  explicit AtomicFile(std::string path);
   AtomicFile(const AtomicFile&) = delete;
   AtomicFile& operator=(const AtomicFile&) = delete;
   ~AtomicFile() {
@@ -60,19 +48,7 @@ class AtomicFile {
   void write(std::string_view text) { write(text.data(), text.size()); }
 
   /// Flushes, closes and renames the temporary file to the final path.
-  void commit() {
-    flush();
-    const int fd = std::exchange(fd_, -1);
-    if (::close(fd) != 0) {
-      ::unlink(temp_path_.c_str());
-      fail(path_, std::string("cannot finish writing: ") + std::strerror(errno));
-    }
-    if (::rename(temp_path_.c_str(), path_.c_str()) != 0) {
-      const int e = errno;
-      ::unlink(temp_path_.c_str());
-      fail(path_, std::string("cannot rename the finished temporary file into place: ") + std::strerror(e));
-    }
-  }
+  void commit();
 
   const std::string& path() const { return path_; }
 
@@ -83,22 +59,55 @@ class AtomicFile {
     if (!buffer_.empty()) write_all(buffer_.data(), buffer_.size());
     buffer_.clear();
   }
-  void write_all(const char* p, std::size_t n) {
-    while (n > 0) {
-      const auto written = ::write(fd_, p, n);
-      if (written < 0) {
-        if (errno == EINTR) continue;
-        fail(path_, std::string("write failed: ") + std::strerror(errno));
-      }
-      p += written;
-      n -= static_cast<std::size_t>(written);
-    }
-  }
+  void write_all(const char* p, std::size_t n);
 
   std::string path_;
   std::string temp_path_;
   int fd_ = -1;
   std::vector<char> buffer_;
 };
+
+#if DVS_BODIES
+DVS_INLINE AtomicFile::AtomicFile(std::string path) : path_(std::move(path)) {
+  const auto slash = path_.find_last_of('/');
+  const std::string folder = slash == std::string::npos ? std::string() : path_.substr(0, slash + 1);
+  const std::string base = slash == std::string::npos ? path_ : path_.substr(slash + 1);
+  static std::atomic<unsigned> counter{0};
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    temp_path_ = folder + "." + base + ".tmp" + std::to_string(::getpid()) + "." + std::to_string(counter++);
+    // 0666 so that the finished file gets the usual permissions under the caller's umask.
+    fd_ = ::open(temp_path_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+    if (fd_ >= 0 || errno != EEXIST) break;
+  }
+  if (fd_ < 0) fail(path_, std::string("cannot create a temporary file beside it: ") + std::strerror(errno));
+  buffer_.reserve(buffer_capacity);
+}
+
+DVS_INLINE void AtomicFile::commit() {
+  flush();
+  const int fd = std::exchange(fd_, -1);
+  if (::close(fd) != 0) {
+    ::unlink(temp_path_.c_str());
+    fail(path_, std::string("cannot finish writing: ") + std::strerror(errno));
+  }
+  if (::rename(temp_path_.c_str(), path_.c_str()) != 0) {
+    const int e = errno;
+    ::unlink(temp_path_.c_str());
+    fail(path_, std::string("cannot rename the finished temporary file into place: ") + std::strerror(e));
+  }
+}
+
+DVS_INLINE void AtomicFile::write_all(const char* p, std::size_t n) {
+  while (n > 0) {
+    const auto written = ::write(fd_, p, n);
+    if (written < 0) {
+      if (errno == EINTR) continue;
+      fail(path_, std::string("write failed: ") + std::strerror(errno));
+    }
+    p += written;
+    n -= static_cast<std::size_t>(written);
+  }
+}
+#endif  // DVS_BODIES
 
 }  // namespace dvs

@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "dvs/core/error.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/io/atomic_file.hpp"
 #include "dvs/io/label_field.hpp"
@@ -69,7 +70,9 @@ inline std::string_view trim_blanks(std::string_view s) {
 
 /// Splits a trimmed line into fields; delimiter ' ' splits on runs of blanks. Returns the count
 /// (fields beyond `fields.size()` are counted but not stored).
-inline std::size_t split_fields(std::string_view line, char delimiter, std::vector<std::string_view>& fields) {
+DVS_INLINE std::size_t split_fields(std::string_view line, char delimiter, std::vector<std::string_view>& fields);
+#if DVS_BODIES
+DVS_INLINE std::size_t split_fields(std::string_view line, char delimiter, std::vector<std::string_view>& fields) {
   std::size_t n = 0;
   auto store = [&](std::string_view f) {
     if (n < fields.size()) fields[n] = f;
@@ -95,6 +98,7 @@ inline std::size_t split_fields(std::string_view line, char delimiter, std::vect
   }
   return n;
 }
+#endif  // DVS_BODIES
 
 /// Walks the lines of a text, counting them from 1.
 class LineReader {
@@ -121,7 +125,9 @@ class LineReader {
 
 inline bool is_comment_or_blank(std::string_view trimmed) { return trimmed.empty() || trimmed.front() == '#'; }
 
-inline std::vector<std::string> default_column_names(std::size_t count) {
+DVS_INLINE std::vector<std::string> default_column_names(std::size_t count);
+#if DVS_BODIES
+DVS_INLINE std::vector<std::string> default_column_names(std::size_t count) {
   std::vector<std::string> names{"x", "y", "z"};
   if (count == 4) names.push_back("intensity");
   else if (count == 6) names.insert(names.end(), {"red", "green", "blue"});
@@ -130,10 +136,14 @@ inline std::vector<std::string> default_column_names(std::size_t count) {
   names.resize(count < 3 ? 3 : count);
   return names;
 }
+#endif  // DVS_BODIES
 
 /// Assigns roles to named columns: x/y/z, the label field, skip, attributes.
-inline std::vector<TextColumn> assign_roles(const std::vector<std::string>& names, std::string_view label_field,
-                                            std::string_view where) {
+DVS_INLINE std::vector<TextColumn> assign_roles(const std::vector<std::string>& names, std::string_view label_field,
+                                                std::string_view where);
+#if DVS_BODIES
+DVS_INLINE std::vector<TextColumn> assign_roles(const std::vector<std::string>& names, std::string_view label_field,
+                                                std::string_view where) {
   std::vector<TextColumn> columns(names.size());
   int label = find_label_field(names, label_field);
   if (label < 0 && label_field.empty()) {
@@ -163,9 +173,12 @@ inline std::vector<TextColumn> assign_roles(const std::vector<std::string>& name
   if (!seen[0] || !seen[1] || !seen[2]) fail(where, "the columns must include x, y and z");
   return columns;
 }
+#endif  // DVS_BODIES
 
 /// Parses a column spec: positional names, or name=index pairs.
-inline std::vector<std::string> parse_column_spec(std::string_view spec, std::string_view where) {
+DVS_INLINE std::vector<std::string> parse_column_spec(std::string_view spec, std::string_view where);
+#if DVS_BODIES
+DVS_INLINE std::vector<std::string> parse_column_spec(std::string_view spec, std::string_view where) {
   std::vector<std::string_view> tokens(256);
   const std::size_t n = split_fields(trim_blanks(spec), spec.find(',') != std::string_view::npos ? ',' : ' ', tokens);
   if (n > tokens.size()) fail(where, "column spec has more than 256 entries");
@@ -189,11 +202,14 @@ inline std::vector<std::string> parse_column_spec(std::string_view spec, std::st
   }
   return names;
 }
+#endif  // DVS_BODIES
 
 }  // namespace detail
 
 /// Parses delimited text held in memory; `name` labels the errors (a file name).
-inline PointCloud parse_csv(std::string_view text, std::string_view name, const CsvOptions& options = {}) {
+DVS_INLINE PointCloud parse_csv(std::string_view text, std::string_view name, const CsvOptions& options = {});
+#if DVS_BODIES
+DVS_INLINE PointCloud parse_csv(std::string_view text, std::string_view name, const CsvOptions& options) {
   using detail::ColumnRole;
   const std::string where(name);
   detail::LineReader lines(text);
@@ -343,6 +359,7 @@ inline PointCloud parse_csv(std::string_view text, std::string_view name, const 
   cloud.check_consistent(where);
   return cloud;
 }
+#endif  // DVS_BODIES
 
 /// Reads a delimited text point file.
 inline PointCloud read_csv(const std::string& path, const CsvOptions& options = {}) {
@@ -352,7 +369,9 @@ inline PointCloud read_csv(const std::string& path, const CsvOptions& options = 
 }
 
 /// Writes a header line and one line per point: x, y, z, the attributes, then the labels.
-inline void write_csv(const std::string& path, const PointCloud& cloud, const CsvWriteOptions& options = {}) {
+DVS_INLINE void write_csv(const std::string& path, const PointCloud& cloud, const CsvWriteOptions& options = {});
+#if DVS_BODIES
+DVS_INLINE void write_csv(const std::string& path, const PointCloud& cloud, const CsvWriteOptions& options) {
   cloud.check_consistent(path);
   const char d = options.delimiter;
   std::string text = "x";
@@ -396,5 +415,6 @@ inline void write_csv(const std::string& path, const PointCloud& cloud, const Cs
   out.write(text);
   out.commit();
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

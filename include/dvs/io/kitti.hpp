@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "dvs/core/error.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/io/atomic_file.hpp"
 #include "dvs/io/byte_order.hpp"
@@ -24,8 +25,11 @@
 namespace dvs {
 
 /// Decodes a KITTI scan (and optionally its labels) held in memory; the names label errors.
-inline PointCloud parse_kitti(std::span<const std::byte> points, std::string_view points_name,
-                              std::span<const std::byte> labels = {}, std::string_view labels_name = {}) {
+DVS_INLINE PointCloud parse_kitti(std::span<const std::byte> points, std::string_view points_name,
+                                  std::span<const std::byte> labels = {}, std::string_view labels_name = {});
+#if DVS_BODIES
+DVS_INLINE PointCloud parse_kitti(std::span<const std::byte> points, std::string_view points_name,
+                                  std::span<const std::byte> labels, std::string_view labels_name) {
   if (points.size() % 16 != 0)
     fail_at_byte(points_name, static_cast<std::int64_t>(points.size() / 16 * 16),
                  "file size " + std::to_string(points.size()) + " is not a multiple of 16 bytes (x y z remission float32)");
@@ -63,6 +67,7 @@ inline PointCloud parse_kitti(std::span<const std::byte> points, std::string_vie
   }
   return cloud;
 }
+#endif  // DVS_BODIES
 
 /// Reads a KITTI `.bin` scan, with labels from `label_path` when it is not empty.
 inline PointCloud read_kitti(const std::string& bin_path, const std::string& label_path = {}) {
@@ -73,7 +78,9 @@ inline PointCloud read_kitti(const std::string& bin_path, const std::string& lab
 }
 
 /// Writes a KITTI `.bin` scan and, when `label_path` is given and the cloud has labels, its `.label`.
-inline void write_kitti(const std::string& bin_path, const PointCloud& cloud, const std::string& label_path = {}) {
+DVS_INLINE void write_kitti(const std::string& bin_path, const PointCloud& cloud, const std::string& label_path = {});
+#if DVS_BODIES
+DVS_INLINE void write_kitti(const std::string& bin_path, const PointCloud& cloud, const std::string& label_path) {
   cloud.check_consistent(bin_path);
   const auto n = static_cast<std::size_t>(cloud.size());
   const Attribute* remission = cloud.find_attribute("remission");
@@ -109,5 +116,6 @@ inline void write_kitti(const std::string& bin_path, const PointCloud& cloud, co
     out.commit();
   }
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

@@ -11,6 +11,8 @@
 #include <string_view>
 #include <vector>
 
+#include "dvs/core/linkage.hpp"
+
 namespace dvs {
 
 /// The names tried, in this order, when the caller names no label field.
@@ -27,7 +29,9 @@ inline bool iequals(std::string_view a, std::string_view b) {
 
 /// Index into `names` of the label field: `requested` when given (exact match, then ignoring
 /// case), else the first match of default_label_fields (ignoring case); -1 when none matches.
-inline int find_label_field(const std::vector<std::string>& names, std::string_view requested) {
+DVS_INLINE int find_label_field(const std::vector<std::string>& names, std::string_view requested);
+#if DVS_BODIES
+DVS_INLINE int find_label_field(const std::vector<std::string>& names, std::string_view requested) {
   auto find = [&](std::string_view wanted) -> int {
     for (std::size_t i = 0; i < names.size(); ++i)
       if (names[i] == wanted) return static_cast<int>(i);
@@ -40,5 +44,6 @@ inline int find_label_field(const std::vector<std::string>& names, std::string_v
     if (const int i = find(candidate); i >= 0) return i;
   return -1;
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

@@ -34,6 +34,7 @@
 #include <vector>
 
 #include "dvs/core/error.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/io/atomic_file.hpp"
 #include "dvs/io/byte_order.hpp"
@@ -88,7 +89,9 @@ constexpr int las_rgb_offset(int format) {
 }  // namespace detail
 
 /// Decodes and checks a LAS public header; `name` labels the errors.
-inline LasHeader parse_las_header(std::span<const std::byte> data, std::string_view name) {
+DVS_INLINE LasHeader parse_las_header(std::span<const std::byte> data, std::string_view name);
+#if DVS_BODIES
+DVS_INLINE LasHeader parse_las_header(std::span<const std::byte> data, std::string_view name) {
   if (data.size() < 4 || std::memcmp(data.data(), "LASF", 4) != 0)
     fail_at_byte(name, 0, "not a LAS file (expected the signature 'LASF')");
   if (data.size() < 227) fail_at_byte(name, static_cast<std::int64_t>(data.size()), "file ends inside the 227-byte LAS header");
@@ -138,12 +141,16 @@ inline LasHeader parse_las_header(std::span<const std::byte> data, std::string_v
                                            " bytes of point data follow");
   return h;
 }
+#endif  // DVS_BODIES
 
 /// The dimensions of the Extra Bytes record (VLR or EVLR) of a LAS image, none when it has
 /// none. Strict: a damaged record list or descriptor, a second Extra Bytes record, or
 /// descriptors that need more bytes than the records carry are errors; lenient: no dimension.
-inline std::vector<LasExtraDim> las_extra_dims(std::span<const std::byte> data, const LasHeader& h, std::string_view name,
-                                               bool strict) {
+DVS_INLINE std::vector<LasExtraDim> las_extra_dims(std::span<const std::byte> data, const LasHeader& h, std::string_view name,
+                                                   bool strict);
+#if DVS_BODIES
+DVS_INLINE std::vector<LasExtraDim> las_extra_dims(std::span<const std::byte> data, const LasHeader& h, std::string_view name,
+                                                   bool strict) {
   const auto standard = las_record_sizes[static_cast<std::size_t>(h.point_format)];
   const LasVlr* found = nullptr;
   const auto vlrs = las_vlrs(data, h.layout(), name, strict);
@@ -168,11 +175,14 @@ inline std::vector<LasExtraDim> las_extra_dims(std::span<const std::byte> data, 
   }
   return dims;
 }
+#endif  // DVS_BODIES
 
 /// Decodes a LAS image held in memory; `name` labels the errors (a file name). `label_field`
 /// names an extra-bytes dimension to take the labels from instead of the classification
 /// ("class" also finds dvs's `dvs_class`); empty, or a name the file lacks: the classification.
-inline PointCloud parse_las(std::span<const std::byte> data, std::string_view name, std::string_view label_field = {}) {
+DVS_INLINE PointCloud parse_las(std::span<const std::byte> data, std::string_view name, std::string_view label_field = {});
+#if DVS_BODIES
+DVS_INLINE PointCloud parse_las(std::span<const std::byte> data, std::string_view name, std::string_view label_field) {
   const LasHeader h = parse_las_header(data, name);
   const auto n = static_cast<std::size_t>(h.point_count);
   const bool extended = h.point_format >= 6;
@@ -239,6 +249,7 @@ inline PointCloud parse_las(std::span<const std::byte> data, std::string_view na
   }
   return cloud;
 }
+#endif  // DVS_BODIES
 
 /// Reads a LAS file (a `.laz` file gets the decompress-first error); see parse_las.
 inline PointCloud read_las(const std::string& path, std::string_view label_field = {}) {
@@ -248,7 +259,9 @@ inline PointCloud read_las(const std::string& path, std::string_view label_field
 
 /// Writes `cloud` as LAS 1.4 point format 6 or 7 with its other attributes as extra bytes (see
 /// the file comment), atomically.
-inline void write_las(const std::string& path, const PointCloud& cloud, const LasWriteOptions& options = {}) {
+DVS_INLINE void write_las(const std::string& path, const PointCloud& cloud, const LasWriteOptions& options = {});
+#if DVS_BODIES
+DVS_INLINE void write_las(const std::string& path, const PointCloud& cloud, const LasWriteOptions& options) {
   cloud.check_consistent(path);
   const auto n = static_cast<std::size_t>(cloud.size());
   const Attribute* r = cloud.find_attribute("red");
@@ -387,5 +400,6 @@ inline void write_las(const std::string& path, const PointCloud& cloud, const La
   }
   out.commit();
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

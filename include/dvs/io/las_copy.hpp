@@ -34,6 +34,7 @@
 #include <vector>
 
 #include "dvs/core/error.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/io/atomic_file.hpp"
 #include "dvs/io/byte_order.hpp"
 #include "dvs/io/las.hpp"
@@ -49,8 +50,11 @@ constexpr std::uint8_t las_class_code_for_format(int format, std::uint8_t code) 
 
 /// Copies the LAS file `input` to `output` with the classification codes `codes` (one per point)
 /// and the extra-bytes `columns` (see the file comment). Throws dvs::error naming the file.
-inline void write_classified_las(const std::string& input, const std::string& output, std::span<const std::uint8_t> codes,
-                                 std::span<const LasExtraColumn> columns) {
+DVS_INLINE void write_classified_las(const std::string& input, const std::string& output, std::span<const std::uint8_t> codes,
+                                     std::span<const LasExtraColumn> columns);
+#if DVS_BODIES
+DVS_INLINE void write_classified_las(const std::string& input, const std::string& output, std::span<const std::uint8_t> codes,
+                                     std::span<const LasExtraColumn> columns) {
   constexpr const char* where = "write_classified_las";
   const MappedFile in(input);
   const auto data = in.bytes();
@@ -193,5 +197,6 @@ inline void write_classified_las(const std::string& input, const std::string& ou
   }
   out.commit();
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "dvs/core/error.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/io/byte_order.hpp"
 
 namespace dvs {
@@ -77,7 +78,9 @@ inline void put_las_text(std::byte* p, std::size_t n, std::string_view text) {
 }
 
 /// The VLR (or, `extended`, EVLR) whose header starts at byte `at` (60 bytes there are readable).
-inline LasVlr las_vlr_at(const std::byte* data, std::size_t at, bool extended) {
+DVS_INLINE LasVlr las_vlr_at(const std::byte* data, std::size_t at, bool extended);
+#if DVS_BODIES
+DVS_INLINE LasVlr las_vlr_at(const std::byte* data, std::size_t at, bool extended) {
   const std::byte* p = data + at;
   LasVlr v;
   v.user_id = las_text(p + 2, 16);
@@ -89,6 +92,7 @@ inline LasVlr las_vlr_at(const std::byte* data, std::size_t at, bool extended) {
   v.payload_at = at + v.header_size();
   return v;
 }
+#endif  // DVS_BODIES
 
 }  // namespace detail
 
@@ -104,8 +108,11 @@ inline std::size_t las_type_size(int type, int options) {
 /// Lists the VLRs (and, in LAS 1.4, the EVLRs) of a LAS image. Strict: a record that runs past
 /// the point data (a VLR) or the file (an EVLR) is an error naming the byte; lenient: the list
 /// stops before it (readers that only want the Extra Bytes record tolerate damaged VLRs).
-inline std::vector<LasVlr> las_vlrs(std::span<const std::byte> data, const LasRecordLayout& layout,
-                                    std::string_view name, bool strict) {
+DVS_INLINE std::vector<LasVlr> las_vlrs(std::span<const std::byte> data, const LasRecordLayout& layout,
+                                        std::string_view name, bool strict);
+#if DVS_BODIES
+DVS_INLINE std::vector<LasVlr> las_vlrs(std::span<const std::byte> data, const LasRecordLayout& layout,
+                                        std::string_view name, bool strict) {
   std::vector<LasVlr> out;
   std::size_t at = layout.header_size;
   for (std::uint32_t k = 0; k < layout.vlr_count; ++k) {
@@ -148,12 +155,16 @@ inline std::vector<LasVlr> las_vlrs(std::span<const std::byte> data, const LasRe
   }
   return out;
 }
+#endif  // DVS_BODIES
 
 /// Decodes the descriptors of an Extra Bytes payload; the first dimension starts at byte
 /// `first_offset` of a record (the standard size of the point format).
 /// Strict: a malformed payload is an error naming the byte; lenient: it gives no dimension.
-inline std::vector<LasExtraDim> parse_extra_bytes(std::span<const std::byte> payload, std::size_t first_offset,
-                                                  std::string_view name, std::size_t payload_at, bool strict = true) {
+DVS_INLINE std::vector<LasExtraDim> parse_extra_bytes(std::span<const std::byte> payload, std::size_t first_offset,
+                                                      std::string_view name, std::size_t payload_at, bool strict = true);
+#if DVS_BODIES
+DVS_INLINE std::vector<LasExtraDim> parse_extra_bytes(std::span<const std::byte> payload, std::size_t first_offset,
+                                                      std::string_view name, std::size_t payload_at, bool strict) {
   if (payload.size() % 192 != 0) {
     if (!strict) return {};
     fail_at_byte(name, static_cast<std::int64_t>(payload_at), "Extra Bytes record of " + std::to_string(payload.size()) +
@@ -183,10 +194,14 @@ inline std::vector<LasExtraDim> parse_extra_bytes(std::span<const std::byte> pay
   }
   return dims;
 }
+#endif  // DVS_BODIES
 
 /// A 192-byte descriptor of a dimension `name` (at most 32 characters) of type `type`.
-inline std::array<std::byte, 192> extra_bytes_descriptor(std::string_view name, int type, int options,
-                                                         std::string_view description) {
+DVS_INLINE std::array<std::byte, 192> extra_bytes_descriptor(std::string_view name, int type, int options,
+                                                             std::string_view description);
+#if DVS_BODIES
+DVS_INLINE std::array<std::byte, 192> extra_bytes_descriptor(std::string_view name, int type, int options,
+                                                             std::string_view description) {
   std::array<std::byte, 192> d{};
   d[2] = static_cast<std::byte>(type);
   d[3] = static_cast<std::byte>(options);
@@ -194,9 +209,12 @@ inline std::array<std::byte, 192> extra_bytes_descriptor(std::string_view name, 
   detail::put_las_text(d.data() + 160, 32, description);
   return d;
 }
+#endif  // DVS_BODIES
 
 /// The 54-byte header of an Extra Bytes VLR whose payload holds `payload_size` bytes (at most 65535).
-inline std::array<std::byte, 54> extra_bytes_vlr_header(std::size_t payload_size) {
+DVS_INLINE std::array<std::byte, 54> extra_bytes_vlr_header(std::size_t payload_size);
+#if DVS_BODIES
+DVS_INLINE std::array<std::byte, 54> extra_bytes_vlr_header(std::size_t payload_size) {
   std::array<std::byte, 54> h{};
   detail::put_las_text(h.data() + 2, 16, "LASF_Spec");
   store_le<std::uint16_t>(h.data() + 18, 4);
@@ -204,9 +222,12 @@ inline std::array<std::byte, 54> extra_bytes_vlr_header(std::size_t payload_size
   detail::put_las_text(h.data() + 22, 32, "Extra Bytes");
   return h;
 }
+#endif  // DVS_BODIES
 
 /// The value of a scalar extra-bytes dimension in the record at `record`, scale and offset applied.
-inline double read_extra_value(const std::byte* record, const LasExtraDim& d) {
+DVS_INLINE double read_extra_value(const std::byte* record, const LasExtraDim& d);
+#if DVS_BODIES
+DVS_INLINE double read_extra_value(const std::byte* record, const LasExtraDim& d) {
   const std::byte* p = record + d.offset;
   double v = 0.0;
   switch (d.data_type) {
@@ -224,9 +245,12 @@ inline double read_extra_value(const std::byte* record, const LasExtraDim& d) {
   }
   return v * d.scale + d.add_offset;
 }
+#endif  // DVS_BODIES
 
 /// Stores `v` at `p` as a value of one of the writers' types (integers rounded and clamped, NaN 0).
-inline void store_extra_value(std::byte* p, LasType type, float v) {
+DVS_INLINE void store_extra_value(std::byte* p, LasType type, float v);
+#if DVS_BODIES
+DVS_INLINE void store_extra_value(std::byte* p, LasType type, float v) {
   auto integer = [v](double hi, double lo = 0.0) { return std::isnan(v) ? 0.0 : std::clamp(std::nearbyint(static_cast<double>(v)), lo, hi); };
   switch (type) {
     case LasType::uint8: store_le(p, static_cast<std::uint8_t>(integer(255))); break;
@@ -236,6 +260,7 @@ inline void store_extra_value(std::byte* p, LasType type, float v) {
     case LasType::float64: store_le(p, static_cast<double>(v)); break;
   }
 }
+#endif  // DVS_BODIES
 
 /// One column a writer adds to every record as an extra-bytes dimension.
 struct LasExtraColumn {
@@ -247,7 +272,9 @@ struct LasExtraColumn {
 
 /// `name` cut to the 32 characters of a descriptor, made distinct from `taken` by a numbered
 /// suffix where cutting made two names equal.
-inline std::string las_dimension_name(std::string_view name, const std::vector<std::string>& taken) {
+DVS_INLINE std::string las_dimension_name(std::string_view name, const std::vector<std::string>& taken);
+#if DVS_BODIES
+DVS_INLINE std::string las_dimension_name(std::string_view name, const std::vector<std::string>& taken) {
   auto is_taken = [&](const std::string& n) {
     for (const auto& t : taken)
       if (t == n) return true;
@@ -257,5 +284,6 @@ inline std::string las_dimension_name(std::string_view name, const std::vector<s
   for (int k = 2; is_taken(out) && name.size() > 32 && k < 1000; ++k) out = std::string(name.substr(0, 28)) + "~" + std::to_string(k);
   return out;
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

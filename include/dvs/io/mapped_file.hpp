@@ -17,34 +17,14 @@
 #include <utility>
 
 #include "dvs/core/error.hpp"
+#include "dvs/core/linkage.hpp"
 
 namespace dvs {
 
 class MappedFile {
  public:
   /// Maps `path`; throws dvs::error naming the file when it cannot be opened or is a folder.
-  explicit MappedFile(std::string path) : path_(std::move(path)) {
-    const int fd = ::open(path_.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd < 0) fail(path_, std::string("cannot open for reading: ") + std::strerror(errno));
-    struct stat info {};
-    if (::fstat(fd, &info) != 0 || !S_ISREG(info.st_mode)) {
-      ::close(fd);
-      fail(path_, "not a regular file");
-    }
-    size_ = static_cast<std::size_t>(info.st_size);
-    if (size_ > 0) {
-      void* p = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE, fd, 0);
-      if (p == MAP_FAILED) {
-        const int e = errno;
-        ::close(fd);
-        fail(path_, std::string("cannot map file: ") + std::strerror(e));
-      }
-      // Decoders read front to back.
-      ::madvise(p, size_, MADV_SEQUENTIAL);
-      data_ = static_cast<const std::byte*>(p);
-    }
-    ::close(fd);
-  }
+  explicit MappedFile(std::string path);
   MappedFile(const MappedFile&) = delete;
   MappedFile& operator=(const MappedFile&) = delete;
   ~MappedFile() {
@@ -60,6 +40,31 @@ class MappedFile {
   const std::byte* data_ = nullptr;
   std::size_t size_ = 0;
 };
+
+#if DVS_BODIES
+DVS_INLINE MappedFile::MappedFile(std::string path) : path_(std::move(path)) {
+  const int fd = ::open(path_.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) fail(path_, std::string("cannot open for reading: ") + std::strerror(errno));
+  struct stat info {};
+  if (::fstat(fd, &info) != 0 || !S_ISREG(info.st_mode)) {
+    ::close(fd);
+    fail(path_, "not a regular file");
+  }
+  size_ = static_cast<std::size_t>(info.st_size);
+  if (size_ > 0) {
+    void* p = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE, fd, 0);
+    if (p == MAP_FAILED) {
+      const int e = errno;
+      ::close(fd);
+      fail(path_, std::string("cannot map file: ") + std::strerror(e));
+    }
+    // Decoders read front to back.
+    ::madvise(p, size_, MADV_SEQUENTIAL);
+    data_ = static_cast<const std::byte*>(p);
+  }
+  ::close(fd);
+}
+#endif  // DVS_BODIES
 
 /// True when `path` names an existing regular file.
 inline bool file_exists(const std::string& path) {

@@ -27,6 +27,7 @@
 
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/io/atomic_file.hpp"
 #include "dvs/io/byte_order.hpp"
 #include "dvs/io/mapped_file.hpp"
@@ -308,7 +309,9 @@ class NpyHeaderParser {
   bool little_ = true;
 };
 
-inline std::string npy_header(NpyDtype dtype, const std::vector<index_t>& shape) {
+DVS_INLINE std::string npy_header(NpyDtype dtype, const std::vector<index_t>& shape);
+#if DVS_BODIES
+DVS_INLINE std::string npy_header(NpyDtype dtype, const std::vector<index_t>& shape) {
   std::string dict = "{'descr': '";
   dict += npy_dtype_size(dtype) == 1 ? '|' : '<';
   dict += npy_dtype_name(dtype);
@@ -333,11 +336,14 @@ inline std::string npy_header(NpyDtype dtype, const std::vector<index_t>& shape)
   for (std::size_t b = 0; b < (v2 ? 4u : 2u); ++b) out += static_cast<char>((header_len >> (8 * b)) & 0xFF);
   return out + dict;
 }
+#endif  // DVS_BODIES
 
 }  // namespace detail
 
 /// Decodes an .npy image held in memory; `name` labels the errors (a file name).
-inline NpyArray parse_npy(std::span<const std::byte> data, std::string_view name = "<memory>") {
+DVS_INLINE NpyArray parse_npy(std::span<const std::byte> data, std::string_view name = "<memory>");
+#if DVS_BODIES
+DVS_INLINE NpyArray parse_npy(std::span<const std::byte> data, std::string_view name) {
   const auto* p = reinterpret_cast<const char*>(data.data());
   if (data.size() < 10 || std::memcmp(p, "\x93NUMPY", 6) != 0)
     fail_at_byte(name, 0, "not an .npy file (expected the magic bytes \\x93NUMPY)");
@@ -391,6 +397,7 @@ inline NpyArray parse_npy(std::span<const std::byte> data, std::string_view name
   }
   return array;
 }
+#endif  // DVS_BODIES
 
 /// Reads an .npy file.
 inline NpyArray read_npy(const std::string& path) {
@@ -414,7 +421,9 @@ void write_npy(const std::string& path, std::span<const T> values, const std::ve
 }
 
 /// Writes a whole NpyArray (any dtype) atomically.
-inline void write_npy(const std::string& path, const NpyArray& array) {
+DVS_INLINE void write_npy(const std::string& path, const NpyArray& array);
+#if DVS_BODIES
+DVS_INLINE void write_npy(const std::string& path, const NpyArray& array) {
   static_assert(std::endian::native == std::endian::little, "write_npy writes host-order bytes as little endian");
   if (array.bytes.size() != static_cast<std::size_t>(array.size()) * npy_dtype_size(array.dtype))
     fail("write_npy", path + ": byte count does not match the shape and dtype");
@@ -423,5 +432,6 @@ inline void write_npy(const std::string& path, const NpyArray& array) {
   if (!array.bytes.empty()) out.write(array.bytes.data(), array.bytes.size());
   out.commit();
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

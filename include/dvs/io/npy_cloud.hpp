@@ -8,14 +8,18 @@
 #include <string>
 
 #include "dvs/core/error.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/io/npy.hpp"
 
 namespace dvs {
 
 /// Builds a PointCloud from a points array and an optional labels array; names label errors.
-inline PointCloud npy_to_cloud(const NpyArray& points, std::string_view points_name, const NpyArray* labels = nullptr,
-                               std::string_view labels_name = {}) {
+DVS_INLINE PointCloud npy_to_cloud(const NpyArray& points, std::string_view points_name, const NpyArray* labels = nullptr,
+                                   std::string_view labels_name = {});
+#if DVS_BODIES
+DVS_INLINE PointCloud npy_to_cloud(const NpyArray& points, std::string_view points_name, const NpyArray* labels,
+                                   std::string_view labels_name) {
   if (points.ndim() != 2 || points.shape[1] < 3)
     fail(points_name, "expected a points array of shape (N, K) with K >= 3");
   const auto n = static_cast<std::size_t>(points.shape[0]);
@@ -52,6 +56,7 @@ inline PointCloud npy_to_cloud(const NpyArray& points, std::string_view points_n
   }
   return cloud;
 }
+#endif  // DVS_BODIES
 
 /// Reads a points .npy file, with labels from `labels_path` when it is not empty.
 inline PointCloud read_npy_cloud(const std::string& points_path, const std::string& labels_path = {}) {

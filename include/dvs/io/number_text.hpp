@@ -10,6 +10,8 @@
 #include <string_view>
 #include <system_error>
 
+#include "dvs/core/linkage.hpp"
+
 namespace dvs::detail {
 
 /// Parses all of `token` as a double (a leading '+' is accepted); false when it is not a number.
@@ -29,7 +31,9 @@ inline bool parse_number(std::string_view token, float& value) {
 }
 
 /// Parses `token` as an integral label in int32 range ("3" or "3.0"); false otherwise.
-inline bool parse_label(std::string_view token, std::int32_t& value) {
+DVS_INLINE bool parse_label(std::string_view token, std::int32_t& value);
+#if DVS_BODIES
+DVS_INLINE bool parse_label(std::string_view token, std::int32_t& value) {
   if (!token.empty() && token.front() == '+') token.remove_prefix(1);
   const auto [end, ec] = std::from_chars(token.data(), token.data() + token.size(), value);
   if (ec == std::errc() && end == token.data() + token.size()) return true;
@@ -39,6 +43,7 @@ inline bool parse_label(std::string_view token, std::int32_t& value) {
   value = static_cast<std::int32_t>(d);
   return true;
 }
+#endif  // DVS_BODIES
 
 /// Converts a label held as a floating-point value (PLY float fields); false when not integral.
 inline bool label_from_double(double d, std::int32_t& value) {

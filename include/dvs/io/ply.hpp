@@ -36,6 +36,7 @@
 #include <vector>
 
 #include "dvs/core/error.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/io/atomic_file.hpp"
 #include "dvs/io/byte_order.hpp"
@@ -78,7 +79,9 @@ constexpr std::size_t ply_type_size(PlyType t) {
 
 namespace detail {
 
-inline bool ply_type_from_name(std::string_view name, PlyType& t) {
+DVS_INLINE bool ply_type_from_name(std::string_view name, PlyType& t);
+#if DVS_BODIES
+DVS_INLINE bool ply_type_from_name(std::string_view name, PlyType& t) {
   struct Entry {
     std::string_view a, b;
     PlyType type;
@@ -94,6 +97,7 @@ inline bool ply_type_from_name(std::string_view name, PlyType& t) {
     }
   return false;
 }
+#endif  // DVS_BODIES
 
 /// Calls f(T{}) with the C++ type of a PLY scalar type.
 template <class F>
@@ -141,7 +145,9 @@ struct PlyHeader {
 };
 
 /// Splits a header line into at most words.size() words (counting all).
-inline std::size_t split_ply_words(std::string_view line, std::vector<std::string_view>& words) {
+DVS_INLINE std::size_t split_ply_words(std::string_view line, std::vector<std::string_view>& words);
+#if DVS_BODIES
+DVS_INLINE std::size_t split_ply_words(std::string_view line, std::vector<std::string_view>& words) {
   std::size_t n = 0, i = 0;
   while (i < line.size()) {
     while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
@@ -153,8 +159,11 @@ inline std::size_t split_ply_words(std::string_view line, std::vector<std::strin
   }
   return n;
 }
+#endif  // DVS_BODIES
 
-inline PlyHeader parse_ply_header(std::string_view text, std::string_view name) {
+DVS_INLINE PlyHeader parse_ply_header(std::string_view text, std::string_view name);
+#if DVS_BODIES
+DVS_INLINE PlyHeader parse_ply_header(std::string_view text, std::string_view name) {
   PlyHeader header;
   std::size_t pos = 0;
   std::int64_t line_number = 0;
@@ -231,6 +240,7 @@ inline PlyHeader parse_ply_header(std::string_view text, std::string_view name) 
   header.lines = line_number;
   return header;
 }
+#endif  // DVS_BODIES
 
 /// Where each vertex property goes.
 struct PlyTarget {
@@ -331,7 +341,9 @@ inline int find_ply_property(const PlyElement& e, std::string_view wanted) {
 }  // namespace detail
 
 /// Decodes a PLY image held in memory; `name` labels the errors (a file name).
-inline PointCloud parse_ply(std::span<const std::byte> data, std::string_view name, const PlyReadOptions& options = {}) {
+DVS_INLINE PointCloud parse_ply(std::span<const std::byte> data, std::string_view name, const PlyReadOptions& options = {});
+#if DVS_BODIES
+DVS_INLINE PointCloud parse_ply(std::span<const std::byte> data, std::string_view name, const PlyReadOptions& options) {
   using detail::PlyTarget;
   const std::string_view text(reinterpret_cast<const char*>(data.data()), data.size());
   const detail::PlyHeader header = detail::parse_ply_header(text, name);
@@ -510,6 +522,7 @@ inline PointCloud parse_ply(std::span<const std::byte> data, std::string_view na
   }
   return cloud;
 }
+#endif  // DVS_BODIES
 
 /// Reads a PLY file.
 inline PointCloud read_ply(const std::string& path, const PlyReadOptions& options = {}) {
@@ -542,7 +555,9 @@ bool whole_within(std::span<const T> values, double low, double high) {
 /// The PLY type write_ply gives an attribute: colour channels uchar (0-255) or ushort (16-bit
 /// values kept), an integer type the reader remembered while the values still fit it, else float
 /// (double where the file had double).
-inline PlyType ply_attribute_type(const Attribute& a) {
+DVS_INLINE PlyType ply_attribute_type(const Attribute& a);
+#if DVS_BODIES
+DVS_INLINE PlyType ply_attribute_type(const Attribute& a) {
   const std::span<const float> v = a.values;
   if (is_colour_channel(a.name)) {
     if (whole_within(v, 0.0, 255.0)) return PlyType::uint8;
@@ -556,6 +571,7 @@ inline PlyType ply_attribute_type(const Attribute& a) {
   });
   return fits ? a.stored : PlyType::float32;
 }
+#endif  // DVS_BODIES
 
 /// The narrowest of uchar, ushort and int that holds every label.
 inline PlyType ply_label_type(std::span<const std::int32_t> labels) {
@@ -582,7 +598,9 @@ struct PlyColumn {
 }  // namespace detail
 
 /// Writes `cloud` as a PLY file (see the file comment for the layout), atomically.
-inline void write_ply(const std::string& path, const PointCloud& cloud, const PlyWriteOptions& options = {}) {
+DVS_INLINE void write_ply(const std::string& path, const PointCloud& cloud, const PlyWriteOptions& options = {});
+#if DVS_BODIES
+DVS_INLINE void write_ply(const std::string& path, const PointCloud& cloud, const PlyWriteOptions& options) {
   cloud.check_consistent(path);
   const auto scalar_name = [&](const std::string& n) { return detail::is_colour_channel(n) ? n : options.scalar_prefix + n; };
   for (const auto& a : cloud.attributes) detail::check_ply_name(path, scalar_name(a.name));
@@ -663,5 +681,6 @@ inline void write_ply(const std::string& path, const PointCloud& cloud, const Pl
   }
   out.commit();
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

@@ -18,6 +18,7 @@
 #include <string_view>
 
 #include "dvs/core/error.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/io/csv.hpp"
 #include "dvs/io/kitti.hpp"
@@ -48,7 +49,9 @@ constexpr std::string_view cloud_format_name(CloudFormat f) {
 }
 
 namespace detail {
-inline std::string lower_extension(std::string_view path) {
+DVS_INLINE std::string lower_extension(std::string_view path);
+#if DVS_BODIES
+DVS_INLINE std::string lower_extension(std::string_view path) {
   const auto slash = path.find_last_of('/');
   const auto name = slash == std::string_view::npos ? path : path.substr(slash + 1);
   const auto dot = name.find_last_of('.');
@@ -57,10 +60,13 @@ inline std::string lower_extension(std::string_view path) {
   for (auto& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return ext;
 }
+#endif  // DVS_BODIES
 }  // namespace detail
 
 /// The format of `path`, from its extension.
-inline CloudFormat cloud_format_of(std::string_view path) {
+DVS_INLINE CloudFormat cloud_format_of(std::string_view path);
+#if DVS_BODIES
+DVS_INLINE CloudFormat cloud_format_of(std::string_view path) {
   const std::string ext = detail::lower_extension(path);
   if (ext == ".ply") return CloudFormat::ply;
   if (ext == ".las") return CloudFormat::las;
@@ -71,6 +77,7 @@ inline CloudFormat cloud_format_of(std::string_view path) {
   if (ext == ".npy") return CloudFormat::npy;
   return CloudFormat::unknown;
 }
+#endif  // DVS_BODIES
 
 /// Choices for read_cloud; every field has a sensible default.
 struct ReadOptions {
@@ -88,7 +95,9 @@ struct ReadOptions {
 };
 
 /// Reads the point file `path` (see the table above); throws dvs::error naming the file.
-inline PointCloud read_cloud(const std::string& path, const ReadOptions& options = {}) {
+DVS_INLINE PointCloud read_cloud(const std::string& path, const ReadOptions& options = {});
+#if DVS_BODIES
+DVS_INLINE PointCloud read_cloud(const std::string& path, const ReadOptions& options) {
   auto sibling_if = [&](const std::string& candidate) {
     return options.find_labels && file_exists(candidate) ? candidate : std::string();
   };
@@ -150,5 +159,6 @@ inline PointCloud read_cloud(const std::string& path, const ReadOptions& options
   }
   fail(path, "unknown point file extension; expected .ply .las .csv .txt .xyz .pts .bin .npy or .xyz_label_conf");
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

@@ -21,6 +21,7 @@
 
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/io/atomic_file.hpp"
 #include "dvs/io/mapped_file.hpp"
 
@@ -106,76 +107,80 @@ class SafetensorsFile {
   std::vector<std::int32_t> int32s(const std::string& name) const { return values<std::int32_t>(name, "I32"); }
 
  private:
-  void parse(std::span<const std::byte> bytes) {
-    if (bytes.size() < 8) fail(path_, "file of " + std::to_string(bytes.size()) + " bytes is too short for a safetensors header");
-    std::uint64_t header_size = 0;
-    std::memcpy(&header_size, bytes.data(), 8);
-    if (header_size > bytes.size() - 8)
-      fail_at_byte(path_, 0, "header length " + std::to_string(header_size) + " exceeds the file (" +
-                                 std::to_string(bytes.size()) + " bytes): truncated or not a safetensors file");
-    const auto* text = reinterpret_cast<const char*>(bytes.data() + 8);
-    nlohmann::json header;
-    try {
-      header = nlohmann::json::parse(text, text + header_size);
-    } catch (const nlohmann::json::exception& e) {
-      fail_at_byte(path_, 8, std::string("header is not valid JSON: ") + e.what());
-    }
-    if (!header.is_object()) fail_at_byte(path_, 8, "header is not a JSON object");
-    const std::size_t data_size = bytes.size() - 8 - header_size;
-    std::vector<std::pair<std::size_t, std::size_t>> ranges;
-    for (const auto& [name, value] : header.items()) {
-      if (name == "__metadata__") {
-        if (!value.is_object()) fail(path_, "__metadata__ is not an object");
-        for (const auto& [key, v] : value.items()) {
-          if (!v.is_string()) fail(path_, "__metadata__ value '" + key + "' is not a string");
-          metadata_[key] = v.get<std::string>();
-        }
-        continue;
-      }
-      const std::string where = "tensor '" + name + "'";
-      if (!value.is_object() || !value.contains("dtype") || !value.contains("shape") || !value.contains("data_offsets"))
-        fail(path_, where + " lacks dtype, shape or data_offsets");
-      SafetensorsEntry e;
-      if (!value["dtype"].is_string()) fail(path_, where + ": dtype is not a string");
-      e.dtype = value["dtype"].get<std::string>();
-      const std::size_t item = safetensors_dtype_size(e.dtype);
-      if (item == 0) fail(path_, where + ": unknown dtype '" + e.dtype + "'");
-      const auto& shape = value["shape"];
-      if (!shape.is_array()) fail(path_, where + ": shape is not an array");
-      std::size_t count = 1;
-      for (const auto& d : shape) {
-        if (!d.is_number_integer() || d.get<std::int64_t>() < 0) fail(path_, where + ": shape holds a non-integer or negative extent");
-        const auto extent = d.get<std::uint64_t>();
-        if (extent != 0 && count > (std::uint64_t{1} << 40) / extent) fail(path_, where + ": shape is absurdly large");
-        count *= extent;
-        e.shape.push_back(static_cast<index_t>(extent));
-      }
-      const auto& offsets = value["data_offsets"];
-      if (!offsets.is_array() || offsets.size() != 2 || !offsets[0].is_number_unsigned() || !offsets[1].is_number_unsigned())
-        fail(path_, where + ": data_offsets must be two unsigned integers");
-      e.begin = offsets[0].get<std::size_t>();
-      e.end = offsets[1].get<std::size_t>();
-      if (e.begin > e.end || e.end > data_size)
-        fail(path_, where + ": data_offsets [" + std::to_string(e.begin) + ", " + std::to_string(e.end) +
-                        "] fall outside the data block of " + std::to_string(data_size) + " bytes (truncated file?)");
-      if (e.end - e.begin != count * item)
-        fail(path_, where + ": " + std::to_string(e.end - e.begin) + " bytes for shape " + shape_text(e.shape) + " of " +
-                        e.dtype + " (expected " + std::to_string(count * item) + ")");
-      ranges.emplace_back(e.begin, e.end);
-      entries_.emplace(name, std::move(e));
-    }
-    std::sort(ranges.begin(), ranges.end());
-    for (std::size_t i = 1; i < ranges.size(); ++i)
-      if (ranges[i].first < ranges[i - 1].second) fail(path_, "two tensors overlap in the data block");
-    const auto* data = bytes.data() + 8 + header_size;
-    data_.assign(data, data + data_size);
-  }
+  void parse(std::span<const std::byte> bytes);
 
   std::string path_;
   std::map<std::string, std::string> metadata_;
   std::map<std::string, SafetensorsEntry> entries_;
   std::vector<std::byte> data_;
 };
+
+#if DVS_BODIES
+DVS_INLINE void SafetensorsFile::parse(std::span<const std::byte> bytes) {
+  if (bytes.size() < 8) fail(path_, "file of " + std::to_string(bytes.size()) + " bytes is too short for a safetensors header");
+  std::uint64_t header_size = 0;
+  std::memcpy(&header_size, bytes.data(), 8);
+  if (header_size > bytes.size() - 8)
+    fail_at_byte(path_, 0, "header length " + std::to_string(header_size) + " exceeds the file (" +
+                               std::to_string(bytes.size()) + " bytes): truncated or not a safetensors file");
+  const auto* text = reinterpret_cast<const char*>(bytes.data() + 8);
+  nlohmann::json header;
+  try {
+    header = nlohmann::json::parse(text, text + header_size);
+  } catch (const nlohmann::json::exception& e) {
+    fail_at_byte(path_, 8, std::string("header is not valid JSON: ") + e.what());
+  }
+  if (!header.is_object()) fail_at_byte(path_, 8, "header is not a JSON object");
+  const std::size_t data_size = bytes.size() - 8 - header_size;
+  std::vector<std::pair<std::size_t, std::size_t>> ranges;
+  for (const auto& [name, value] : header.items()) {
+    if (name == "__metadata__") {
+      if (!value.is_object()) fail(path_, "__metadata__ is not an object");
+      for (const auto& [key, v] : value.items()) {
+        if (!v.is_string()) fail(path_, "__metadata__ value '" + key + "' is not a string");
+        metadata_[key] = v.get<std::string>();
+      }
+      continue;
+    }
+    const std::string where = "tensor '" + name + "'";
+    if (!value.is_object() || !value.contains("dtype") || !value.contains("shape") || !value.contains("data_offsets"))
+      fail(path_, where + " lacks dtype, shape or data_offsets");
+    SafetensorsEntry e;
+    if (!value["dtype"].is_string()) fail(path_, where + ": dtype is not a string");
+    e.dtype = value["dtype"].get<std::string>();
+    const std::size_t item = safetensors_dtype_size(e.dtype);
+    if (item == 0) fail(path_, where + ": unknown dtype '" + e.dtype + "'");
+    const auto& shape = value["shape"];
+    if (!shape.is_array()) fail(path_, where + ": shape is not an array");
+    std::size_t count = 1;
+    for (const auto& d : shape) {
+      if (!d.is_number_integer() || d.get<std::int64_t>() < 0) fail(path_, where + ": shape holds a non-integer or negative extent");
+      const auto extent = d.get<std::uint64_t>();
+      if (extent != 0 && count > (std::uint64_t{1} << 40) / extent) fail(path_, where + ": shape is absurdly large");
+      count *= extent;
+      e.shape.push_back(static_cast<index_t>(extent));
+    }
+    const auto& offsets = value["data_offsets"];
+    if (!offsets.is_array() || offsets.size() != 2 || !offsets[0].is_number_unsigned() || !offsets[1].is_number_unsigned())
+      fail(path_, where + ": data_offsets must be two unsigned integers");
+    e.begin = offsets[0].get<std::size_t>();
+    e.end = offsets[1].get<std::size_t>();
+    if (e.begin > e.end || e.end > data_size)
+      fail(path_, where + ": data_offsets [" + std::to_string(e.begin) + ", " + std::to_string(e.end) +
+                      "] fall outside the data block of " + std::to_string(data_size) + " bytes (truncated file?)");
+    if (e.end - e.begin != count * item)
+      fail(path_, where + ": " + std::to_string(e.end - e.begin) + " bytes for shape " + shape_text(e.shape) + " of " +
+                      e.dtype + " (expected " + std::to_string(count * item) + ")");
+    ranges.emplace_back(e.begin, e.end);
+    entries_.emplace(name, std::move(e));
+  }
+  std::sort(ranges.begin(), ranges.end());
+  for (std::size_t i = 1; i < ranges.size(); ++i)
+    if (ranges[i].first < ranges[i - 1].second) fail(path_, "two tensors overlap in the data block");
+  const auto* data = bytes.data() + 8 + header_size;
+  data_.assign(data, data + data_size);
+}
+#endif  // DVS_BODIES
 
 /// Collects tensors, then writes them in one go, atomically (temporary file, then rename).
 class SafetensorsWriter {
@@ -196,23 +201,7 @@ class SafetensorsWriter {
     add(name, "F32", std::move(shape), values.data(), values.size_bytes());
   }
 
-  void write(const std::string& path) const {
-    nlohmann::json header = nlohmann::json::object();
-    std::size_t offset = 0;
-    for (const auto& [name, t] : tensors_) {  // std::map: sorted names, as the reference writer does
-      header[name] = {{"dtype", t.dtype}, {"shape", t.shape}, {"data_offsets", {offset, offset + t.data.size()}}};
-      offset += t.data.size();
-    }
-    if (!metadata_.empty()) header["__metadata__"] = metadata_;
-    std::string text = header.dump();
-    text.append((8 - text.size() % 8) % 8, ' ');
-    const std::uint64_t size = text.size();
-    AtomicFile file(path);
-    file.write(&size, 8);
-    file.write(text);
-    for (const auto& [name, t] : tensors_) file.write(t.data.data(), t.data.size());
-    file.commit();
-  }
+  void write(const std::string& path) const;
 
  private:
   struct Pending {
@@ -223,5 +212,25 @@ class SafetensorsWriter {
   std::map<std::string, std::string> metadata_;
   std::map<std::string, Pending> tensors_;
 };
+
+#if DVS_BODIES
+DVS_INLINE void SafetensorsWriter::write(const std::string& path) const {
+  nlohmann::json header = nlohmann::json::object();
+  std::size_t offset = 0;
+  for (const auto& [name, t] : tensors_) {  // std::map: sorted names, as the reference writer does
+    header[name] = {{"dtype", t.dtype}, {"shape", t.shape}, {"data_offsets", {offset, offset + t.data.size()}}};
+    offset += t.data.size();
+  }
+  if (!metadata_.empty()) header["__metadata__"] = metadata_;
+  std::string text = header.dump();
+  text.append((8 - text.size() % 8) % 8, ' ');
+  const std::uint64_t size = text.size();
+  AtomicFile file(path);
+  file.write(&size, 8);
+  file.write(text);
+  for (const auto& [name, t] : tensors_) file.write(t.data.data(), t.data.size());
+  file.commit();
+}
+#endif  // DVS_BODIES
 
 }  // namespace dvs

@@ -10,6 +10,7 @@
 #include <string_view>
 
 #include "dvs/core/error.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/io/atomic_file.hpp"
 #include "dvs/io/csv.hpp"
@@ -19,7 +20,9 @@
 namespace dvs {
 
 /// Parses a `.labels` text held in memory (one integer per line, blank lines ignored).
-inline std::vector<std::int32_t> parse_label_lines(std::string_view text, std::string_view name, std::size_t expected) {
+DVS_INLINE std::vector<std::int32_t> parse_label_lines(std::string_view text, std::string_view name, std::size_t expected);
+#if DVS_BODIES
+DVS_INLINE std::vector<std::int32_t> parse_label_lines(std::string_view text, std::string_view name, std::size_t expected) {
   std::vector<std::int32_t> labels;
   labels.reserve(expected);
   detail::LineReader lines(text);
@@ -39,10 +42,14 @@ inline std::vector<std::int32_t> parse_label_lines(std::string_view text, std::s
                                                 std::to_string(expected) + " points");
   return labels;
 }
+#endif  // DVS_BODIES
 
 /// Reads a Semantic3D `.txt` scan, with labels from `labels_path` when it is not empty.
-inline PointCloud read_semantic3d(const std::string& txt_path, const std::string& labels_path = {},
-                                  CsvOptions options = {}) {
+DVS_INLINE PointCloud read_semantic3d(const std::string& txt_path, const std::string& labels_path = {},
+                                      CsvOptions options = {});
+#if DVS_BODIES
+DVS_INLINE PointCloud read_semantic3d(const std::string& txt_path, const std::string& labels_path,
+                                      CsvOptions options) {
   if (options.columns.empty()) options.columns = "x,y,z,intensity,red,green,blue";
   PointCloud cloud = read_csv(txt_path, options);
   if (!labels_path.empty()) {
@@ -53,10 +60,13 @@ inline PointCloud read_semantic3d(const std::string& txt_path, const std::string
   }
   return cloud;
 }
+#endif  // DVS_BODIES
 
 /// Writes `x y z intensity r g b` lines (missing attributes as 0) and, when `labels_path` is given
 /// and the cloud has labels, the `.labels` file.
-inline void write_semantic3d(const std::string& txt_path, const PointCloud& cloud, const std::string& labels_path = {}) {
+DVS_INLINE void write_semantic3d(const std::string& txt_path, const PointCloud& cloud, const std::string& labels_path = {});
+#if DVS_BODIES
+DVS_INLINE void write_semantic3d(const std::string& txt_path, const PointCloud& cloud, const std::string& labels_path) {
   cloud.check_consistent(txt_path);
   const Attribute* columns[4] = {cloud.find_attribute("intensity"), cloud.find_attribute("red"),
                                  cloud.find_attribute("green"), cloud.find_attribute("blue")};
@@ -93,5 +103,6 @@ inline void write_semantic3d(const std::string& txt_path, const PointCloud& clou
     out.commit();
   }
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "dvs/core/error.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/io/csv.hpp"
 #include "dvs/io/kitti.hpp"
@@ -44,7 +45,9 @@ struct WriteOptions {
 };
 
 /// Writes `cloud` to `path` in the format of its extension (see the table above).
-inline void write_cloud(const std::string& path, const PointCloud& cloud, const WriteOptions& options = {}) {
+DVS_INLINE void write_cloud(const std::string& path, const PointCloud& cloud, const WriteOptions& options = {});
+#if DVS_BODIES
+DVS_INLINE void write_cloud(const std::string& path, const PointCloud& cloud, const WriteOptions& options) {
   const std::string ext = detail::lower_extension(path);
   switch (cloud_format_of(path)) {
     case CloudFormat::ply: {
@@ -71,6 +74,7 @@ inline void write_cloud(const std::string& path, const PointCloud& cloud, const 
   }
   fail(path, "cannot write this extension; expected .ply .las .csv .txt .xyz .pts or .bin");
 }
+#endif  // DVS_BODIES
 
 /// Writes the classification of the cloud read from `input`: `cloud` holds its points with the
 /// class indices as labels and the new per-point fields `new_fields` (confidence, prob_*, ...)
@@ -79,9 +83,13 @@ inline void write_cloud(const std::string& path, const PointCloud& cloud, const 
 /// codes and the dimensions `dvs_class` (the index) and `new_fields` (float32) appended
 /// (write_classified_las); every other output goes through write_cloud, a .las one with the same
 /// classification and dimensions (write_las). The cloud must hold the input's points in order.
-inline void write_classified_cloud(const std::string& input, const std::string& output, const PointCloud& cloud,
-                                   const std::vector<std::uint8_t>& class_codes, const std::vector<std::string>& new_fields,
-                                   WriteOptions options = {}) {
+DVS_INLINE void write_classified_cloud(const std::string& input, const std::string& output, const PointCloud& cloud,
+                                       const std::vector<std::uint8_t>& class_codes, const std::vector<std::string>& new_fields,
+                                       WriteOptions options = {});
+#if DVS_BODIES
+DVS_INLINE void write_classified_cloud(const std::string& input, const std::string& output, const PointCloud& cloud,
+                                       const std::vector<std::uint8_t>& class_codes, const std::vector<std::string>& new_fields,
+                                       WriteOptions options) {
   options.las_class_codes = class_codes;
   if (cloud_format_of(output) != CloudFormat::las || cloud_format_of(input) != CloudFormat::las)
     return write_cloud(output, cloud, options);
@@ -106,5 +114,6 @@ inline void write_classified_cloud(const std::string& input, const std::string& 
   }
   write_classified_las(input, output, codes, columns);
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

@@ -18,6 +18,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "dvs/core/linkage.hpp"
 #include "dvs/io/safetensors.hpp"
 #include "dvs/net/model_info.hpp"
 #include "dvs/net/network.hpp"
@@ -48,7 +49,9 @@ inline void from_torch_layout(const TensorInfo& t, const std::vector<float>& tor
 
 /// Checks that `file` holds exactly the tensors of `list` (with `prefix`), as F32 of the right
 /// shapes; throws naming the first difference.
-inline void check_tensor_set(const SafetensorsFile& file, const TensorList& list, const std::string& prefix) {
+DVS_INLINE void check_tensor_set(const SafetensorsFile& file, const TensorList& list, const std::string& prefix);
+#if DVS_BODIES
+DVS_INLINE void check_tensor_set(const SafetensorsFile& file, const TensorList& list, const std::string& prefix) {
   std::set<std::string> expected;
   for (const auto& t : list) {
     const std::string name = prefix + t.name;
@@ -63,11 +66,14 @@ inline void check_tensor_set(const SafetensorsFile& file, const TensorList& list
     if (name.rfind(prefix, 0) == 0 && expected.count(name) == 0)
       fail(file.path(), "unexpected tensor '" + name + "' (not part of this network)");
 }
+#endif  // DVS_BODIES
 
 }  // namespace detail
 
 /// Reads only the metadata of a checkpoint (for `dvs info` and for choosing the model type).
-inline ModelInfo read_model_info(const SafetensorsFile& file) {
+DVS_INLINE ModelInfo read_model_info(const SafetensorsFile& file);
+#if DVS_BODIES
+DVS_INLINE ModelInfo read_model_info(const SafetensorsFile& file) {
   ModelInfo info;
   if (file.meta("format") != "dvs-checkpoint")
     fail(file.path(), "not a dvs checkpoint (its __metadata__ lacks format = dvs-checkpoint)");
@@ -88,6 +94,7 @@ inline ModelInfo read_model_info(const SafetensorsFile& file) {
   }
   return info;
 }
+#endif  // DVS_BODIES
 
 inline index_t read_num_classes(const SafetensorsFile& file) {
   try {

@@ -46,7 +46,7 @@ concept Architecture = RuntimeClassArchitecture<A> || StaticArchitecture<A>;
 /// An architecture's forward and backward passes behind one non-inline door. Where nothing says
 /// otherwise they are instantiated in each translation unit that uses them, as any template; a
 /// program whose many files share a few models can compile them once instead
-/// (dvs/net/prebuilt_models.hpp declares the ready-made ones so, for the dvs_prebuilt_models
+/// (dvs/net/prebuilt_models.hpp declares the ready-made ones so, for the dvs_prebuilt
 /// library), which is most of those files' build time.
 template <Architecture Arch>
 struct ArchitecturePasses {

@@ -38,6 +38,7 @@
 
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/class_boundary.hpp"
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/data/spatial_index.hpp"
@@ -100,7 +101,9 @@ inline double classify_margin(const std::vector<double>& voxel_sizes, index_t gr
 namespace detail {
 
 /// A PointCloud of only the given points' coordinates (same offset, so the same subsample cells).
-inline PointCloud coordinates_of(const PointCloud& cloud, std::span<const index_t> points) {
+DVS_INLINE PointCloud coordinates_of(const PointCloud& cloud, std::span<const index_t> points);
+#if DVS_BODIES
+DVS_INLINE PointCloud coordinates_of(const PointCloud& cloud, std::span<const index_t> points) {
   PointCloud out;
   out.offset = cloud.offset;
   out.reserve(static_cast<index_t>(points.size()));
@@ -110,8 +113,11 @@ inline PointCloud coordinates_of(const PointCloud& cloud, std::span<const index_
   }
   return out;
 }
+#endif  // DVS_BODIES
 
-inline std::vector<float> local_positions_of(const PointCloud& cloud, std::span<const index_t> points) {
+DVS_INLINE std::vector<float> local_positions_of(const PointCloud& cloud, std::span<const index_t> points);
+#if DVS_BODIES
+DVS_INLINE std::vector<float> local_positions_of(const PointCloud& cloud, std::span<const index_t> points) {
   std::vector<float> out;
   out.reserve(3 * points.size());
   for (const index_t i : points) {
@@ -120,6 +126,7 @@ inline std::vector<float> local_positions_of(const PointCloud& cloud, std::span<
   }
   return out;
 }
+#endif  // DVS_BODIES
 
 }  // namespace detail
 

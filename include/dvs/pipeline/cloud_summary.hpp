@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/io/read_cloud.hpp"
 
@@ -33,7 +34,9 @@ std::string format_text(const char* format, A... args) {
 }  // namespace detail
 
 /// The description of `cloud`, read from `path` (whose extension names the format).
-inline std::string describe_cloud(const PointCloud& cloud, const std::string& path) {
+DVS_INLINE std::string describe_cloud(const PointCloud& cloud, const std::string& path);
+#if DVS_BODIES
+DVS_INLINE std::string describe_cloud(const PointCloud& cloud, const std::string& path) {
   using detail::format_text;
   std::string out;
   out += format_text("file:       %s\n", path.c_str());
@@ -62,5 +65,6 @@ inline std::string describe_cloud(const PointCloud& cloud, const std::string& pa
   }
   return out;
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/class_map.hpp"
 #include "dvs/data/prior_correction.hpp"
 #include "dvs/eval/confusion_matrix.hpp"
@@ -59,27 +60,31 @@ class PriorTuner {
         if (truth[i] >= 0) matrices_[k].add(truth[i], apply_class_weights(probabilities.data() + i * classes, weights_[k]).best);
   }
 
-  PriorTuning result() const {
-    PriorTuning out;
-    out.exponents = exponents_;
-    out.chosen_miou = -1.0;
-    for (std::size_t k = 0; k < exponents_.size(); ++k) {
-      const double m = matrices_[k].mean_iou();
-      out.mean_iou.push_back(m);
-      if (m > out.chosen_miou) {  // strict: a tie keeps the earlier (smaller) exponent
-        out.chosen_miou = m;
-        out.chosen = exponents_[k];
-      }
-    }
-    if (out.chosen_miou < 0.0) fail("PriorTuner", "no labelled point was added");
-    return out;
-  }
+  PriorTuning result() const;
 
  private:
   std::vector<double> exponents_;
   std::vector<std::vector<double>> weights_;
   std::vector<ConfusionMatrix> matrices_;
 };
+
+#if DVS_BODIES
+DVS_INLINE PriorTuning PriorTuner::result() const {
+  PriorTuning out;
+  out.exponents = exponents_;
+  out.chosen_miou = -1.0;
+  for (std::size_t k = 0; k < exponents_.size(); ++k) {
+    const double m = matrices_[k].mean_iou();
+    out.mean_iou.push_back(m);
+    if (m > out.chosen_miou) {  // strict: a tie keeps the earlier (smaller) exponent
+      out.chosen_miou = m;
+      out.chosen = exponents_[k];
+    }
+  }
+  if (out.chosen_miou < 0.0) fail("PriorTuner", "no labelled point was added");
+  return out;
+}
+#endif  // DVS_BODIES
 
 /// Classifies each labelled file with `net` (config.keep_probabilities is forced on, class
 /// weights off) and chooses the exponent as the file comment says. `frequencies`: the class
@@ -114,7 +119,9 @@ inline std::string format_metres(double metres) {
 }
 
 /// One line: every candidate's mean IoU and the chosen exponent.
-inline std::string format_prior_tuning(const PriorTuning& t) {
+DVS_INLINE std::string format_prior_tuning(const PriorTuning& t);
+#if DVS_BODIES
+DVS_INLINE std::string format_prior_tuning(const PriorTuning& t) {
   std::string out = "prior exponent (mean IoU on the files):";
   char buf[64];
   for (std::size_t k = 0; k < t.exponents.size(); ++k) {
@@ -124,6 +131,7 @@ inline std::string format_prior_tuning(const PriorTuning& t) {
   std::snprintf(buf, sizeof buf, "; chosen %g (mIoU %.4f)", t.chosen, t.chosen_miou);
   return out + buf;
 }
+#endif  // DVS_BODIES
 
 /// The class weights a checkpoint's recorded prior correction gives: f^a with the recorded class
 /// frequencies f and exponent a (`exponent` >= 0 replaces a). Empty (no correction) when a is 0,

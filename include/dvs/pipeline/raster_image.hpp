@@ -18,6 +18,7 @@
 
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/eval/confusion_matrix.hpp"
 
@@ -31,7 +32,9 @@ namespace detail {
 /// drawn as capitals (in 3 x 5 pixels capitals read better than lower case); characters without
 /// a glyph as blanks. Enough for axis numbers, class names, shares and units without a font
 /// dependency.
-inline std::array<std::uint8_t, 5> glyph(char ch) {
+DVS_INLINE std::array<std::uint8_t, 5> glyph(char ch);
+#if DVS_BODIES
+DVS_INLINE std::array<std::uint8_t, 5> glyph(char ch) {
   static constexpr std::string_view chars = "0123456789.-_:ABCDEFGHIJKLMNOPQRSTUVWXYZ%/()+,='<>#";
   static constexpr std::uint8_t rows[][5] = {
       {7, 5, 5, 5, 7}, {2, 6, 2, 2, 7}, {7, 1, 7, 4, 7}, {7, 1, 7, 1, 7}, {5, 5, 7, 1, 1},  // 0-4
@@ -51,6 +54,7 @@ inline std::array<std::uint8_t, 5> glyph(char ch) {
   if (k == std::string_view::npos) return {0, 0, 0, 0, 0};
   return {rows[k][0], rows[k][1], rows[k][2], rows[k][3], rows[k][4]};
 }
+#endif  // DVS_BODIES
 
 }  // namespace detail
 
@@ -134,9 +138,13 @@ class RasterImage {
 /// lines centimetres apart), so each point covers a square of `splat` pixels around it; -1 picks
 /// the radius from the mean point spacing, sqrt(bbox area / points). Uncovered pixels stay white.
 /// `metres_per_pixel`, when given, receives the side of a pixel in the cloud's units (metres).
-inline RasterImage render_top_view(const PointCloud& cloud, std::span<const std::int32_t> classes,
-                                   std::span<const Rgb> colours, index_t max_side = 1200, index_t splat = -1,
-                                   double* metres_per_pixel = nullptr) {
+DVS_INLINE RasterImage render_top_view(const PointCloud& cloud, std::span<const std::int32_t> classes,
+                                       std::span<const Rgb> colours, index_t max_side = 1200, index_t splat = -1,
+                                       double* metres_per_pixel = nullptr);
+#if DVS_BODIES
+DVS_INLINE RasterImage render_top_view(const PointCloud& cloud, std::span<const std::int32_t> classes,
+                                       std::span<const Rgb> colours, index_t max_side, index_t splat,
+                                       double* metres_per_pixel) {
   if (cloud.empty()) fail("render_top_view", "the cloud has no point");
   if (static_cast<index_t>(classes.size()) != cloud.size())
     fail("render_top_view", std::to_string(classes.size()) + " classes for " + std::to_string(cloud.size()) + " points");
@@ -181,6 +189,7 @@ inline RasterImage render_top_view(const PointCloud& cloud, std::span<const std:
   }
   return image;
 }
+#endif  // DVS_BODIES
 
 
 /// Where render_classified_top_view puts its legend and scale bar (the tests read them back).
@@ -196,7 +205,9 @@ struct TopViewLayout {
 
 /// The round length (1, 2 or 5 times a power of ten, in metres) that is at most a quarter of
 /// `width_m`: a scale bar long enough to read, short enough to leave the map visible.
-inline double scale_bar_metres(double width_m) {
+DVS_INLINE double scale_bar_metres(double width_m);
+#if DVS_BODIES
+DVS_INLINE double scale_bar_metres(double width_m) {
   const double target = std::max(width_m / 4.0, 1e-6);
   double power = std::pow(10.0, std::floor(std::log10(target)));
   double best = power;
@@ -204,6 +215,7 @@ inline double scale_bar_metres(double width_m) {
     if (m * power <= target * (1.0 + 1e-9)) best = m * power;
   return best;
 }
+#endif  // DVS_BODIES
 
 /// The text of a length in metres: "20 M", "0.5 M" (the font has capitals only).
 inline std::string metres_text(double metres) {
@@ -216,9 +228,13 @@ inline std::string metres_text(double metres) {
 /// share of the points in %, one decimal), and under it a scale bar of a round length in metres
 /// (scale_bar_metres of the map width) with its length written beside it. `names` may be shorter
 /// than `colours` (the rest are named class_N). See TopViewLayout for where each part goes.
-inline RasterImage render_classified_top_view(const PointCloud& cloud, std::span<const std::int32_t> classes,
-                                              std::span<const Rgb> colours, std::span<const std::string> names = {},
-                                              index_t max_side = 1200) {
+DVS_INLINE RasterImage render_classified_top_view(const PointCloud& cloud, std::span<const std::int32_t> classes,
+                                                  std::span<const Rgb> colours, std::span<const std::string> names = {},
+                                                  index_t max_side = 1200);
+#if DVS_BODIES
+DVS_INLINE RasterImage render_classified_top_view(const PointCloud& cloud, std::span<const std::int32_t> classes,
+                                                  std::span<const Rgb> colours, std::span<const std::string> names,
+                                                  index_t max_side) {
   using L = TopViewLayout;
   double pixel = 0.0;
   const RasterImage map = render_top_view(cloud, classes, colours, max_side, -1, &pixel);
@@ -254,13 +270,17 @@ inline RasterImage render_classified_top_view(const PointCloud& cloud, std::span
   image.text(L::margin + bar + L::text_gap, bar_y - 3, metres_text(metres), L::scale, black);
   return image;
 }
+#endif  // DVS_BODIES
 
 /// The row-normalised confusion matrix as a heat map (white 0 -> dark blue 1), one square of
 /// `cell` pixels per (true row, predicted column), with a strip of each class colour on the left
 /// and top edges; with `names`, each row is named left of its strip and each column above its
 /// strip (written upwards), and the corner says which is which.
-inline RasterImage render_confusion(const ConfusionMatrix& cm, std::span<const Rgb> colours, index_t cell = 40,
-                                    std::span<const std::string> names = {}) {
+DVS_INLINE RasterImage render_confusion(const ConfusionMatrix& cm, std::span<const Rgb> colours, index_t cell = 40,
+                                        std::span<const std::string> names = {});
+#if DVS_BODIES
+DVS_INLINE RasterImage render_confusion(const ConfusionMatrix& cm, std::span<const Rgb> colours, index_t cell,
+                                        std::span<const std::string> names) {
   const index_t n = cm.num_classes();
   const index_t strip = cell / 4, gap = 6, scale = 2;
   const auto name = [&](index_t c) {
@@ -300,6 +320,7 @@ inline RasterImage render_confusion(const ConfusionMatrix& cm, std::span<const R
   }
   return image;
 }
+#endif  // DVS_BODIES
 
 /// One line of render_curves: a name for the legend and a value per epoch (NaN: gap).
 struct Curve {
@@ -318,8 +339,11 @@ inline Rgb curve_colour(std::size_t k) {
 /// with grid lines at tenths, numbered 0.0, 0.2 .. 1.0, the epochs numbered below, "epoch" under
 /// the x axis and an optional `title` above; curve k in curve_colour(k). When any curve has a
 /// name, a legend in the top-right corner of the plot shows each name beside its colour.
-inline RasterImage render_curves(std::span<const Curve> curves, index_t width = 640, index_t height = 400,
-                                 std::string_view title = {}) {
+DVS_INLINE RasterImage render_curves(std::span<const Curve> curves, index_t width = 640, index_t height = 400,
+                                     std::string_view title = {});
+#if DVS_BODIES
+DVS_INLINE RasterImage render_curves(std::span<const Curve> curves, index_t width, index_t height,
+                                     std::string_view title) {
   std::size_t longest = 0;
   for (const auto& c : curves) longest = std::max(longest, c.values.size());
   if (longest == 0) fail("render_curves", "no value to plot");
@@ -378,6 +402,7 @@ inline RasterImage render_curves(std::span<const Curve> curves, index_t width = 
   }
   return image;
 }
+#endif  // DVS_BODIES
 
 /// render_curves of one unnamed curve (no legend); for validation mIoU per epoch.
 inline RasterImage render_curve(std::span<const double> values, index_t width = 640, index_t height = 400,

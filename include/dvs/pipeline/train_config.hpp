@@ -18,6 +18,7 @@
 
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/augment.hpp"
 #include "dvs/data/class_map.hpp"
 
@@ -59,27 +60,33 @@ struct TrainConfig {
   int threads = 0;  ///< voxelizer worker threads; 0: all hardware threads
 
   /// Throws dvs::error naming the first setting out of range.
-  void check() const {
-    const auto bad = [](const std::string& what) { fail("TrainConfig", what); };
-    if (train_files.empty()) bad("no training file");
-    if (epochs < 1) bad("epochs must be at least 1");
-    if (points_per_class < 1) bad("points_per_class must be at least 1");
-    if (!(sampling_exponent >= 0.0 && sampling_exponent <= 1.0)) bad("sampling_exponent must lie in [0, 1]");
-    if (batch_size < 2) bad("batch_size must be at least 2 (BatchNorm needs two samples)");
-    if (!(learning_rate > 0.0)) bad("learning_rate must be positive");
-    if (!(lr_decay > 0.0 && lr_decay <= 1.0)) bad("lr_decay must lie in (0, 1]");
-    if (!(subsample_cell >= 0.0)) bad("subsample_cell must be non-negative");
-    if (!(val_cell >= 0.0)) bad("val_cell must be non-negative");
-    if (std::isnan(prior_exponent) || std::isinf(prior_exponent)) bad("prior_exponent must be a number");
-    if (!(prior_cell > 0.0)) bad("prior_cell must be positive");
-    for (double d : voxel_sizes)
-      if (!(d > 0.0)) bad("voxel sizes must be positive");
-    if (threads < 0) bad("threads must be non-negative");
-    if (augment) augmentation.check();
-  }
+  void check() const;
 };
 
-inline nlohmann::json to_json(const AugmentConfig& a) {
+#if DVS_BODIES
+DVS_INLINE void TrainConfig::check() const {
+  const auto bad = [](const std::string& what) { fail("TrainConfig", what); };
+  if (train_files.empty()) bad("no training file");
+  if (epochs < 1) bad("epochs must be at least 1");
+  if (points_per_class < 1) bad("points_per_class must be at least 1");
+  if (!(sampling_exponent >= 0.0 && sampling_exponent <= 1.0)) bad("sampling_exponent must lie in [0, 1]");
+  if (batch_size < 2) bad("batch_size must be at least 2 (BatchNorm needs two samples)");
+  if (!(learning_rate > 0.0)) bad("learning_rate must be positive");
+  if (!(lr_decay > 0.0 && lr_decay <= 1.0)) bad("lr_decay must lie in (0, 1]");
+  if (!(subsample_cell >= 0.0)) bad("subsample_cell must be non-negative");
+  if (!(val_cell >= 0.0)) bad("val_cell must be non-negative");
+  if (std::isnan(prior_exponent) || std::isinf(prior_exponent)) bad("prior_exponent must be a number");
+  if (!(prior_cell > 0.0)) bad("prior_cell must be positive");
+  for (double d : voxel_sizes)
+    if (!(d > 0.0)) bad("voxel sizes must be positive");
+  if (threads < 0) bad("threads must be non-negative");
+  if (augment) augmentation.check();
+}
+#endif  // DVS_BODIES
+
+DVS_INLINE nlohmann::json to_json(const AugmentConfig& a);
+#if DVS_BODIES
+DVS_INLINE nlohmann::json to_json(const AugmentConfig& a) {
   return {{"flip", a.flip},
           {"flip_probability", a.flip_probability},
           {"rotate", a.rotate},
@@ -93,9 +100,12 @@ inline nlohmann::json to_json(const AugmentConfig& a) {
           {"noise", a.noise},
           {"noise_sigma", a.noise_sigma}};
 }
+#endif  // DVS_BODIES
 
 /// The config as JSON (every key written, so a run folder records what it really used).
-inline nlohmann::json to_json(const TrainConfig& c) {
+DVS_INLINE nlohmann::json to_json(const TrainConfig& c);
+#if DVS_BODIES
+DVS_INLINE nlohmann::json to_json(const TrainConfig& c) {
   return {{"model", c.model},
           {"class_map", c.class_map},
           {"train_files", c.train_files},
@@ -118,6 +128,7 @@ inline nlohmann::json to_json(const TrainConfig& c) {
           {"seed", c.seed},
           {"threads", c.threads}};
 }
+#endif  // DVS_BODIES
 
 namespace detail {
 
@@ -141,7 +152,9 @@ inline void check_keys(const nlohmann::json& j, const nlohmann::json& known, con
 }  // namespace detail
 
 /// Updates `a` from a JSON object (missing keys keep their value); `source` names it in errors.
-inline void update_from_json(AugmentConfig& a, const nlohmann::json& j, const std::string& source) {
+DVS_INLINE void update_from_json(AugmentConfig& a, const nlohmann::json& j, const std::string& source);
+#if DVS_BODIES
+DVS_INLINE void update_from_json(AugmentConfig& a, const nlohmann::json& j, const std::string& source) {
   detail::check_keys(j, to_json(a), source, "augmentation.");
   detail::read_key(j, "flip", a.flip, source);
   detail::read_key(j, "flip_probability", a.flip_probability, source);
@@ -156,10 +169,13 @@ inline void update_from_json(AugmentConfig& a, const nlohmann::json& j, const st
   detail::read_key(j, "noise", a.noise, source);
   detail::read_key(j, "noise_sigma", a.noise_sigma, source);
 }
+#endif  // DVS_BODIES
 
 /// Updates `c` from a JSON object (missing keys keep their value); unknown keys and wrong types
 /// throw dvs::error naming `source` and the key.
-inline void update_from_json(TrainConfig& c, const nlohmann::json& j, const std::string& source) {
+DVS_INLINE void update_from_json(TrainConfig& c, const nlohmann::json& j, const std::string& source);
+#if DVS_BODIES
+DVS_INLINE void update_from_json(TrainConfig& c, const nlohmann::json& j, const std::string& source) {
   detail::check_keys(j, to_json(c), source, "");
   detail::read_key(j, "model", c.model, source);
   detail::read_key(j, "class_map", c.class_map, source);
@@ -183,6 +199,7 @@ inline void update_from_json(TrainConfig& c, const nlohmann::json& j, const std:
   detail::read_key(j, "seed", c.seed, source);
   detail::read_key(j, "threads", c.threads, source);
 }
+#endif  // DVS_BODIES
 
 /// Parses JSON text; errors name `source`. Every error of the JSON library is turned into
 /// dvs::error, a number too large for a double (out_of_range, not a parse_error) included.

@@ -34,6 +34,7 @@
 #include <nlohmann/json.hpp>
 
 #include "dvs/core/error.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/class_balanced_sampler.hpp"
 #include "dvs/data/spatial_index.hpp"
 #include "dvs/data/voxelizer.hpp"
@@ -102,7 +103,9 @@ inline std::string metrics_csv_header(const std::vector<std::string>& names) {
   return h + ",seconds,samples_per_s,learning_rate\n";
 }
 
-inline std::string metrics_csv_row(const EpochRecord& r) {
+DVS_INLINE std::string metrics_csv_row(const EpochRecord& r);
+#if DVS_BODIES
+DVS_INLINE std::string metrics_csv_row(const EpochRecord& r) {
   const auto num = [](double v) {
     if (std::isnan(v)) return std::string();
     char buf[64];
@@ -114,6 +117,7 @@ inline std::string metrics_csv_row(const EpochRecord& r) {
   for (double v : r.val_iou) row += "," + num(v);
   return row + "," + num(r.seconds) + "," + num(r.samples_per_second) + "," + num(r.learning_rate) + "\n";
 }
+#endif  // DVS_BODIES
 
 namespace detail {
 
@@ -122,7 +126,9 @@ inline double number_from(const nlohmann::json& j) {
   return j.is_null() ? std::numeric_limits<double>::quiet_NaN() : j.get<double>();
 }
 
-inline nlohmann::json to_json(const EpochRecord& r) {
+DVS_INLINE nlohmann::json to_json(const EpochRecord& r);
+#if DVS_BODIES
+DVS_INLINE nlohmann::json to_json(const EpochRecord& r) {
   nlohmann::json iou = nlohmann::json::array();
   for (double v : r.val_iou) iou.push_back(number_or_null(v));
   return {{"epoch", r.epoch},
@@ -135,8 +141,11 @@ inline nlohmann::json to_json(const EpochRecord& r) {
           {"samples_per_s", r.samples_per_second},
           {"learning_rate", r.learning_rate}};
 }
+#endif  // DVS_BODIES
 
-inline EpochRecord epoch_from_json(const nlohmann::json& j) {
+DVS_INLINE EpochRecord epoch_from_json(const nlohmann::json& j);
+#if DVS_BODIES
+DVS_INLINE EpochRecord epoch_from_json(const nlohmann::json& j) {
   EpochRecord r;
   r.epoch = j.at("epoch").get<index_t>();
   r.loss = number_from(j.at("loss"));
@@ -149,6 +158,7 @@ inline EpochRecord epoch_from_json(const nlohmann::json& j) {
   r.learning_rate = j.at("learning_rate").get<double>();
   return r;
 }
+#endif  // DVS_BODIES
 
 inline void write_text_atomically(const std::string& path, const std::string& text) {
   AtomicFile file(path);

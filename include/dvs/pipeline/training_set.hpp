@@ -40,46 +40,7 @@ struct TrainingSet {
 
   /// Appends one labelled cloud (already read). Throws when it has no labels.
   void add(const PointCloud& cloud, const std::string& name, const ClassMap& map, double subsample_cell,
-           double gap = 100.0) {
-    if (!cloud.has_labels()) fail(name, "has no labels to train on");
-    if (cloud.empty()) fail(name, "has no point");
-    PointCloud local = cloud;
-    local.choose_offset();
-    std::vector<index_t> kept;
-    if (subsample_cell > 0.0) {
-      kept = subsample(local, subsample_cell).kept;
-    } else {
-      kept.resize(static_cast<std::size_t>(local.size()));
-      for (index_t i = 0; i < local.size(); ++i) kept[static_cast<std::size_t>(i)] = i;
-    }
-    float min_x = 0.0f, max_x = 0.0f;
-    bool first = true;
-    for (const index_t i : kept) {
-      const float x = local.local(i)[0];
-      min_x = first ? x : std::min(min_x, x);
-      max_x = first ? x : std::max(max_x, x);
-      first = false;
-    }
-    MappedLabels mapped = map.map_labels(local.labels);
-    const float shift = cursor_ - min_x;
-    if (class_counts.empty()) class_counts.assign(static_cast<std::size_t>(map.num_classes()), 0);
-    if (point_class_counts.empty()) point_class_counts.assign(static_cast<std::size_t>(map.num_classes()), 0);
-    for (const std::int32_t c : mapped.classes)
-      if (c >= 0) ++point_class_counts[static_cast<std::size_t>(c)];
-    for (const index_t i : kept) {
-      auto p = local.local(i);
-      positions.push_back(p[0] + shift);
-      positions.push_back(p[1]);
-      positions.push_back(p[2]);
-      const std::int32_t c = mapped.classes[static_cast<std::size_t>(i)];
-      classes.push_back(c);
-      if (c >= 0) ++class_counts[static_cast<std::size_t>(c)];
-    }
-    cursor_ += (max_x - min_x) + static_cast<float>(gap);
-    files.push_back(name);
-    file_points.push_back(static_cast<index_t>(kept.size()));
-    label_reports.push_back(std::move(mapped.report));
-  }
+           double gap = 100.0);
 
   /// Fraction of the labelled points of each class, before subsampling.
   std::vector<double> class_point_frequencies() const {
@@ -107,5 +68,49 @@ struct TrainingSet {
  private:
   float cursor_ = 0.0f;
 };
+
+#if DVS_BODIES
+DVS_INLINE void TrainingSet::add(const PointCloud& cloud, const std::string& name, const ClassMap& map, double subsample_cell,
+                                 double gap) {
+  if (!cloud.has_labels()) fail(name, "has no labels to train on");
+  if (cloud.empty()) fail(name, "has no point");
+  PointCloud local = cloud;
+  local.choose_offset();
+  std::vector<index_t> kept;
+  if (subsample_cell > 0.0) {
+    kept = subsample(local, subsample_cell).kept;
+  } else {
+    kept.resize(static_cast<std::size_t>(local.size()));
+    for (index_t i = 0; i < local.size(); ++i) kept[static_cast<std::size_t>(i)] = i;
+  }
+  float min_x = 0.0f, max_x = 0.0f;
+  bool first = true;
+  for (const index_t i : kept) {
+    const float x = local.local(i)[0];
+    min_x = first ? x : std::min(min_x, x);
+    max_x = first ? x : std::max(max_x, x);
+    first = false;
+  }
+  MappedLabels mapped = map.map_labels(local.labels);
+  const float shift = cursor_ - min_x;
+  if (class_counts.empty()) class_counts.assign(static_cast<std::size_t>(map.num_classes()), 0);
+  if (point_class_counts.empty()) point_class_counts.assign(static_cast<std::size_t>(map.num_classes()), 0);
+  for (const std::int32_t c : mapped.classes)
+    if (c >= 0) ++point_class_counts[static_cast<std::size_t>(c)];
+  for (const index_t i : kept) {
+    auto p = local.local(i);
+    positions.push_back(p[0] + shift);
+    positions.push_back(p[1]);
+    positions.push_back(p[2]);
+    const std::int32_t c = mapped.classes[static_cast<std::size_t>(i)];
+    classes.push_back(c);
+    if (c >= 0) ++class_counts[static_cast<std::size_t>(c)];
+  }
+  cursor_ += (max_x - min_x) + static_cast<float>(gap);
+  files.push_back(name);
+  file_points.push_back(static_cast<index_t>(kept.size()));
+  label_reports.push_back(std::move(mapped.report));
+}
+#endif  // DVS_BODIES
 
 }  // namespace dvs

@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "dvs/core/error.hpp"
+#include "dvs/core/linkage.hpp"
 #include "dvs/core/random.hpp"
 #include "dvs/synth/scene_primitive.hpp"
 #include "dvs/synth/street_class.hpp"
@@ -419,7 +420,9 @@ class StreetBuilder {
 
 /// The street's cross-section for a config: its profile, with both pavement widths drawn in
 /// [3.5, 5.5] m from the seed when config.random_pavements is set.
-inline StreetProfile street_profile(const StreetConfig& config) {
+DVS_INLINE StreetProfile street_profile(const StreetConfig& config);
+#if DVS_BODIES
+DVS_INLINE StreetProfile street_profile(const StreetConfig& config) {
   StreetProfile p = config.profile;
   if (config.random_pavements) {
     Rng rng(synth_detail::mix64(config.seed * 0x2545F4914F6CDD1DULL + 1));
@@ -428,10 +431,13 @@ inline StreetProfile street_profile(const StreetConfig& config) {
   }
   return p;
 }
+#endif  // DVS_BODIES
 
 /// Lays out the street of `config` (the scanner settings only decide which side the scanner
 /// drives on) and indexes it for ray casting. Deterministic for a seed.
-inline StreetScene build_street_scene(const StreetConfig& config) {
+DVS_INLINE StreetScene build_street_scene(const StreetConfig& config);
+#if DVS_BODIES
+DVS_INLINE StreetScene build_street_scene(const StreetConfig& config) {
   if (!(config.length >= 10.0)) fail("build_street_scene", "street length must be at least 10 m");
   const StreetProfile p = street_profile(config);
   if (p.pavement_width_left < 3.0 || p.pavement_width_right < 3.0)
@@ -440,5 +446,6 @@ inline StreetScene build_street_scene(const StreetConfig& config) {
     fail("build_street_scene", "lanes need a positive width, parking strips at least 2 m");
   return synth_detail::StreetBuilder(config, p).build();
 }
+#endif  // DVS_BODIES
 
 }  // namespace dvs

@@ -11,6 +11,7 @@
 /// metres, x along the street from 0 to config.length, y across (0 = road crown), z up
 /// (0 = crown height); with config.utm_offset they are shifted by config.utm_origin, which is
 /// also the cloud's offset.
+#include "dvs/core/linkage.hpp"
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/synth/build_street_scene.hpp"
 #include "dvs/synth/mls_scanner.hpp"
@@ -21,7 +22,9 @@ namespace dvs {
 
 /// Scans `scene` with the scanner of `config` (same seed, threads and offset handling as
 /// synthesize_street); for callers that keep the scene to compare points with the geometry.
-inline PointCloud scan_street(const StreetScene& scene, const StreetConfig& config) {
+DVS_INLINE PointCloud scan_street(const StreetScene& scene, const StreetConfig& config);
+#if DVS_BODIES
+DVS_INLINE PointCloud scan_street(const StreetScene& scene, const StreetConfig& config) {
   PointCloud cloud = MlsScanner(config.scanner).scan(scene, config.seed, config.threads);
   if (config.utm_offset) {
     const auto& o = config.utm_origin;
@@ -32,6 +35,7 @@ inline PointCloud scan_street(const StreetScene& scene, const StreetConfig& conf
   }
   return cloud;
 }
+#endif  // DVS_BODIES
 
 /// Builds the street of `config` and scans it.
 inline PointCloud synthesize_street(const StreetConfig& config) {
