@@ -1,10 +1,15 @@
 #!/usr/bin/env bash
-# The Oakland 3-D benchmark protocol (issue 6) in one go: train on ac ad ae ag ah, validate on ai,
+# The Oakland 3-D benchmark protocol in one go: train on ac ad ae ag ah, validate on ai,
 # classify the five scoring files ai aj ak al ao with the last checkpoint, optionally smooth the
 # labels, and score every labelled point of the five files together (one summed confusion matrix).
+# Other splits of the ten part2 files with --train, --val and --score (scripts/oakland_heldout.sh
+# validates on a training file that the network is not trained on).
 # Usage: scripts/oakland.sh [options]          (docs/cli.md, "scripts/oakland.sh")
 #   --data DIR            the oakland_part2_*.xyz_label_conf files (default $DVS_DATA_DIR/oakland3d,
 #                         else ../shared/data/oakland3d beside the repository)
+#   --train A,B,..        the training files, by their part2 name (default ac,ad,ae,ag,ah)
+#   --val A               the validation file of the training run (default ai, a scoring file)
+#   --score A,B,..        the files classified and scored (default ai,aj,ak,al,ao)
 #   --model M             ms3, ms1 or voxnet (default ms3)
 #   --seed S              training seed (default 1)
 #   --epochs E            training epochs (default 20)
@@ -25,8 +30,9 @@
 #                         are those of the corrected classes (dvs classify --priors-from); the
 #                         training files classified for "tune" follow the network's own classes
 #   --checkpoint C        last (default) or best: which checkpoint classifies the scoring files.
-#                         Validation runs on ai, itself a scoring file, so "best" picks the epoch on
-#                         test data (an optimistic score); it is there to compare, not to report.
+#                         With the default split validation runs on ai, itself a scoring file, so
+#                         "best" picks the epoch on test data (an optimistic score); it is there to
+#                         compare, not to report, unless --val names a file outside --score.
 #   --val-cell S          train: validation classifies one centre per cell of S metres (default:
 #                         dvs train's, the finest voxel size; each epoch then classifies all of ai)
 #   --prior-exponent A    correct the class-balanced network's probabilities for the class
@@ -67,6 +73,9 @@ views=""
 refine=""
 prior=""
 threads=""
+train_names=ac,ad,ae,ag,ah
+val_name=ai
+score_names=ai,aj,ak,al,ao
 dvs="$root/build/cli/dvs"
 usage() { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | sed '$d; s/^# \{0,1\}//'; }
 die() { echo "oakland.sh: $*" >&2; exit 1; }
@@ -88,6 +97,9 @@ while [ $# -gt 0 ]; do
     --prior-exponent) prior=${2:?--prior-exponent needs a number or tune}; shift 2 ;;
     --threads) threads=${2:?--threads needs a number}; shift 2 ;;
     --dvs) dvs=${2:?--dvs needs the program}; shift 2 ;;
+    --train) train_names=${2:?--train needs part2 names, comma-separated}; shift 2 ;;
+    --val) val_name=${2:?--val needs a part2 name}; shift 2 ;;
+    --score) score_names=${2:?--score needs part2 names, comma-separated}; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) die "unknown option '$1' (see --help)" ;;
   esac
@@ -117,9 +129,15 @@ if [ -n "$threads" ]; then
 fi
 file_of() { echo "$data/oakland_part2_$1.xyz_label_conf"; }
 train_files=() score_files=()
-for s in ac ad ae ag ah; do train_files+=("$(file_of "$s")"); done
-for s in ai aj ak al ao; do score_files+=("$(file_of "$s")"); done
-for f in "${train_files[@]}" "${score_files[@]}"; do [ -f "$f" ] || die "$f: missing"; done
+IFS=, read -r -a names <<< "$train_names"
+for s in "${names[@]}"; do train_files+=("$(file_of "$s")"); done
+IFS=, read -r -a names <<< "$score_names"
+for s in "${names[@]}"; do score_files+=("$(file_of "$s")"); done
+[ ${#train_files[@]} -gt 0 ] && [ ${#score_files[@]} -gt 0 ] || die "--train and --score each need at least one file"
+for s in ${train_names//,/ }; do
+  case ",$val_name," in ",$s,") die "--val $val_name is also a training file" ;; esac
+done
+for f in "${train_files[@]}" "${score_files[@]}" "$(file_of "$val_name")"; do [ -f "$f" ] || die "$f: missing"; done
 
 # Stage timings, in seconds; the file is written once all stages are done.
 timings=()
@@ -141,13 +159,18 @@ if [ -f "$out/run/state.json" ]; then
   if [ "$have_model" != "$model_type" ] || [ "$have_seed" != "$seed" ]; then
     die "$out/run holds a run of $have_model with seed $have_seed, not $model_type with seed $seed; choose another --out"
   fi
+  # ... or one trained on other files (config.json lists them one per line, in order).
+  have_files=$(sed -n '/^  "train_files": \[/,/^  \]/{s/^    "\(.*\)",*$/\1/p}' "$out/run/config.json")
+  if [ "$have_files" != "$(printf '%s\n' "${train_files[@]}")" ]; then
+    die "$out/run was trained on other files ($(echo $have_files)); choose another --out"
+  fi
   echo "== resuming $out/run"
   "$dvs" train --resume "$out/run" --epochs "$epochs"  # the run keeps its own --threads
 else
   # No state.json: no epoch finished (a fresh folder, or one killed in its first epoch): start over.
   val_args=()
   [ -n "$val_cell" ] && val_args=(--val-cell "$val_cell")
-  "$dvs" train --model "$model" --class-map oakland3d-5 --train "${train_files[@]}" --val "$(file_of ai)" \
+  "$dvs" train --model "$model" --class-map oakland3d-5 --train "${train_files[@]}" --val "$(file_of "$val_name")" \
     --epochs "$epochs" --points-per-class "$points" --seed "$seed" "${val_args[@]}" "${thread_args[@]}" --out "$out/run"
 fi
 stage_done train "$t"
@@ -280,6 +303,9 @@ stage_done checkpoint "$t"
 settings_text() {
   echo "model $model ($model_type)"
   echo "seed $seed"
+  echo "train $train_names"
+  echo "val $val_name"
+  echo "score $score_names"
   echo "epochs $epochs"
   echo "points_per_class $points"
   echo "val_cell ${val_cell:-default}"

@@ -1,0 +1,139 @@
+#!/usr/bin/env bash
+# The Oakland 3-D protocol with every setting chosen on a held-out file: train on four of the five
+# files of one half of part2, validate on the fifth (never trained on, never scored), choose there
+# the epoch (the best checkpoint on it), the prior exponent and the classification settings, then
+# classify and score the other half's five files once, with those settings frozen.
+# Usage: scripts/oakland_heldout.sh [options]   (docs/cli.md, "scripts/oakland_heldout.sh")
+#   --fold F              1 (default): train ac ad ae ag, validate ah, score ai aj ak al ao (the
+#                         benchmark's scoring files); 2: train ai aj ak al, validate ao, score ac ad
+#                         ae ag ah (the roles of the halves swapped)
+#   --candidates LIST     the classification settings compared on the validation file, separated by
+#                         ';', each a list of scripts/oakland.sh options (default
+#                         "--refine 0.5,0.25;--refine 0.5,0.25 --views 4": the protocol of the
+#                         headline figure and the same without test-time views)
+#   --exponents LIST      the prior exponents compared on the validation file (default
+#                         "0 0.25 0.5 0.75 1"; 0: no correction)
+#   --model, --seed, --epochs, --points-per-class, --val-cell, --threads, --data, --dvs: as for
+#                         scripts/oakland.sh (defaults ms3, 1, 9, 1000)
+#   --out DIR             output folder (default oakland_heldout_out)
+#
+# Writes OUT/run/ (the training run), OUT/choice.txt (every setting tried on the validation file,
+# its mIoU there, and what was chosen), OUT/val_K/ (scripts/oakland.sh's outputs for candidate K on
+# the validation file) and OUT/score/ (the one scoring run: eval.{txt,json,csv}, per-file lines
+# and the metrics of the five files together). Run again with the same --out to continue: training
+# resumes, files classified already with the same checkpoint and settings are not classified again.
+set -euo pipefail
+
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+fold=1
+candidates="--refine 0.5,0.25;--refine 0.5,0.25 --views 4"
+exponents="0 0.25 0.5 0.75 1"
+model=ms3
+seed=1
+epochs=9
+points=1000
+val_cell=""
+threads=""
+data=""
+dvs="$root/build/cli/dvs"
+out=oakland_heldout_out
+usage() { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | sed '$d; s/^# \{0,1\}//'; }
+die() { echo "oakland_heldout.sh: $*" >&2; exit 1; }
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --fold) fold=${2:?--fold needs 1 or 2}; shift 2 ;;
+    --candidates) candidates=${2:?--candidates needs settings separated by ;}; shift 2 ;;
+    --exponents) exponents=${2:?--exponents needs numbers}; shift 2 ;;
+    --model) model=${2:?--model needs ms3, ms1 or voxnet}; shift 2 ;;
+    --seed) seed=${2:?--seed needs a number}; shift 2 ;;
+    --epochs) epochs=${2:?--epochs needs a number}; shift 2 ;;
+    --points-per-class) points=${2:?--points-per-class needs a number}; shift 2 ;;
+    --val-cell) val_cell=${2:?--val-cell needs metres}; shift 2 ;;
+    --threads) threads=${2:?--threads needs a number}; shift 2 ;;
+    --data) data=${2:?--data needs a folder}; shift 2 ;;
+    --dvs) dvs=${2:?--dvs needs the program}; shift 2 ;;
+    --out) out=${2:?--out needs a folder}; shift 2 ;;
+    -h|--help) usage; exit 0 ;;
+    *) die "unknown option '$1' (see --help)" ;;
+  esac
+done
+case "$fold" in
+  1) train=ac,ad,ae,ag val=ah score=ai,aj,ak,al,ao ;;
+  2) train=ai,aj,ak,al val=ao score=ac,ad,ae,ag,ah ;;
+  *) die "--fold: expected 1 or 2, got '$fold'" ;;
+esac
+for a in $exponents; do
+  awk -v a="$a" 'BEGIN { exit !(a + 0 == a && a >= 0) }' || die "--exponents: expected numbers >= 0, got '$a'"
+done
+[ -x "$dvs" ] || die "$dvs: not found; build first (cmake --build build --target dvs_cli) or give --dvs"
+if [ -z "$data" ]; then
+  if [ -n "${DVS_DATA_DIR:-}" ]; then data="$DVS_DATA_DIR/oakland3d"; else data="$root/../shared/data/oakland3d"; fi
+fi
+mkdir -p "$out/run"
+out=$(cd "$out" && pwd)
+common=(--data "$data" --dvs "$dvs" --model "$model" --seed "$seed" --epochs "$epochs"
+        --points-per-class "$points" --train "$train" --val "$val" --checkpoint best)
+[ -n "$val_cell" ] && common+=(--val-cell "$val_cell")
+[ -n "$threads" ] && common+=(--threads "$threads")
+val_file="$data/oakland_part2_$val.xyz_label_conf"
+train_files=()
+for s in ${train//,/ }; do train_files+=("$data/oakland_part2_$s.xyz_label_conf"); done
+miou_of() { sed -n 's/.*  mIoU \([0-9.]*\).*/\1/p' "$1" | tail -n 1; }
+better() { awk -v m="$1" -v b="$2" 'BEGIN { exit !(m > b) }'; }
+# Every candidate's folder shares the one training run.
+candidate_folder() {
+  mkdir -p "$out/val_$1"
+  [ -L "$out/val_$1/run" ] || ln -s ../run "$out/val_$1/run"
+  echo "$out/val_$1"
+}
+IFS=';' read -r -a settings <<< "$candidates"
+[ ${#settings[@]} -gt 0 ] || die "--candidates: no setting"
+choice=("fold $fold: train $train, validate $val, score $score; $model seed $seed, $epochs epochs x $points points/class"
+        "checkpoint: the epoch best on $val (dvs train's validation)")
+
+# 1. Train (with the first candidate), and choose the prior exponent on the validation file from
+#    that candidate's probabilities (dvs reweight recomputes the classes from them; the exponent
+#    that dvs train chose on the training files and recorded is not used).
+echo "== oakland_heldout.sh: fold $fold, training on $train, validating on $val"
+read -r -a first <<< "${settings[0]}"
+folder=$(candidate_folder 1)
+"$root/scripts/oakland.sh" "${common[@]}" --score "$val" --out "$folder" "${first[@]}"
+val_pred="$folder/classified/oakland_part2_$val.ply"
+best_a="" best_miou=-1
+for a in $exponents; do
+  "$dvs" reweight "$val_pred" -o "$folder/val.prior.ply" --class-map oakland3d-5 \
+    --priors-from "${train_files[@]}" --prior-exponent "$a" > /dev/null
+  "$dvs" eval --class-map oakland3d-5 --pred "$folder/val.prior.ply" --truth "$val_file" > "$folder/val.prior.txt"
+  m=$(miou_of "$folder/val.prior.txt")
+  echo "   prior exponent $a: $val mIoU $m"
+  choice+=("prior exponent $a (candidate 1: ${settings[0]}): $val mIoU $m")
+  if better "$m" "$best_miou"; then best_a=$a best_miou=$m; fi
+done
+rm -f "$folder/val.prior.ply" "$folder/val.prior.txt"
+choice+=("chosen prior exponent $best_a")
+echo "== prior exponent $best_a"
+
+# 2. Each candidate with that exponent on the validation file.
+best_k="" best_miou=-1
+for k in "${!settings[@]}"; do
+  read -r -a setting <<< "${settings[$k]}"
+  folder=$(candidate_folder $((k + 1)))
+  # Always explicit: without it dvs classify applies the exponent that training chose on the
+  # training files and recorded in the checkpoint.
+  "$root/scripts/oakland.sh" "${common[@]}" --score "$val" --out "$folder" "${setting[@]}" --prior-exponent "$best_a" \
+    > "$folder/log.txt"
+  m=$(miou_of "$folder/eval.txt")
+  echo "   candidate $((k + 1)) (${settings[$k]}): $val mIoU $m"
+  choice+=("candidate $((k + 1)) (${settings[$k]}), prior exponent $best_a: $val mIoU $m")
+  if better "$m" "$best_miou"; then best_k=$k best_miou=$m; fi
+done
+choice+=("chosen candidate $((best_k + 1)): ${settings[$best_k]}")
+printf '%s\n' "${choice[@]}" > "$out/choice.txt"
+echo "== chosen: ${settings[$best_k]}, prior exponent $best_a ($val mIoU $best_miou)"
+
+# 3. Score the other half once, with everything frozen.
+read -r -a setting <<< "${settings[$best_k]}"
+mkdir -p "$out/score"
+[ -L "$out/score/run" ] || ln -s ../run "$out/score/run"
+"$root/scripts/oakland.sh" "${common[@]}" --score "$score" --out "$out/score" "${setting[@]}" --prior-exponent "$best_a"
+echo "== done: $out/choice.txt, $out/score/eval.txt"
