@@ -102,15 +102,15 @@ function(dvs_use_precompiled)
     endforeach()
   endif()
 endfunction()
-# The header is built for dvs_prebuilt, whose flags every program shares (or, without
-# it, for an empty stand-in).
+# The header is built for dvs_prebuilt's models, whose flags every program shares (or, without
+# them, for an empty stand-in: src/prebuilt_functions.cpp does not use it).
 if(DVS_PRECOMPILED_HEADERS)
   target_compile_options(dvs_project_flags INTERFACE -Winvalid-pch)
-  if(dvs_prebuilt_sources)
+  if(DVS_PREBUILT_MODELS)
     set(dvs_pch_owner dvs_prebuilt)
   else()
     add_library(dvs_pch OBJECT cmake/precompiled.cpp)
-    target_link_libraries(dvs_pch PRIVATE dvs dvs_project_flags)
+    target_link_libraries(dvs_pch PRIVATE dvs_prebuilt dvs_project_flags)
     set(dvs_pch_owner dvs_pch)
   endif()
   target_precompile_headers(${dvs_pch_owner} PRIVATE ${dvs_common_headers})

@@ -13,7 +13,10 @@
 #                         headline figure and the same without test-time views)
 #   --exponents LIST      the prior exponents compared on the validation file (default
 #                         "0 0.25 0.5 0.75 1"; 0: no correction)
-#   --model, --seed, --epochs, --points-per-class, --val-cell, --threads, --data, --dvs: as for
+#   --val-cell S          the epochs' validation classifies one centre per cell of S metres
+#                         (default 1, as dvs classify's cells: at the finest voxel size each epoch of
+#                         MS1 took 14 minutes of this 2-core machine for ah alone)
+#   --model, --seed, --epochs, --points-per-class, --threads, --data, --dvs: as for
 #                         scripts/oakland.sh (defaults ms3, 1, 9, 1000)
 #   --out DIR             output folder (default oakland_heldout_out)
 #
@@ -32,7 +35,7 @@ model=ms3
 seed=1
 epochs=9
 points=1000
-val_cell=""
+val_cell=1
 threads=""
 data=""
 dvs="$root/build/cli/dvs"
@@ -72,8 +75,7 @@ fi
 mkdir -p "$out/run"
 out=$(cd "$out" && pwd)
 common=(--data "$data" --dvs "$dvs" --model "$model" --seed "$seed" --epochs "$epochs"
-        --points-per-class "$points" --train "$train" --val "$val" --checkpoint best)
-[ -n "$val_cell" ] && common+=(--val-cell "$val_cell")
+        --points-per-class "$points" --train "$train" --val "$val" --val-cell "$val_cell" --checkpoint best)
 [ -n "$threads" ] && common+=(--threads "$threads")
 val_file="$data/oakland_part2_$val.xyz_label_conf"
 train_files=()

@@ -215,7 +215,21 @@ TEST_CASE("TrainConfig: JSON round trip, partial files, unknown keys and bad val
   CHECK_THROWS_WITH_AS(dvs::update_from_json(e, nlohmann::json{{"augmentation", {{"flipp", true}}}}, "cfg.json"),
                        doctest::Contains("augmentation.flipp"), dvs::error);
   CHECK_THROWS_WITH_AS(dvs::update_from_json(e, nlohmann::json{{"epochs", "many"}}, "cfg.json"),
-                       doctest::Contains("'epochs' has the wrong type"), dvs::error);
+                       doctest::Contains("cfg.json: setting 'epochs': expected a whole number"), dvs::error);
+  CHECK_THROWS_WITH_AS(dvs::update_from_json(e, nlohmann::json{{"learning_rate", "fast"}}, "cfg.json"),
+                       doctest::Contains("'learning_rate' has the wrong type"), dvs::error);
+  // Whole numbers only, and only those the field holds: JSON's reader would cast a float without
+  // a check (1e42 into an int is undefined; the fuzzer found it) and wrap a large integer.
+  CHECK_THROWS_WITH_AS(dvs::update_from_json(e, nlohmann::json::parse(R"({"points_per_class": 1.6e42})"), "cfg.json"),
+                       doctest::Contains("'points_per_class': expected a whole number"), dvs::error);
+  CHECK_THROWS_WITH_AS(dvs::update_from_json(e, nlohmann::json{{"epochs", 2.5}}, "cfg.json"),
+                       doctest::Contains("got 2.5"), dvs::error);
+  CHECK_THROWS_WITH_AS(dvs::update_from_json(e, nlohmann::json{{"threads", std::int64_t{1} << 40}}, "cfg.json"),
+                       doctest::Contains("from -2147483648 to 2147483647, got 1099511627776"), dvs::error);
+  CHECK_THROWS_AS(dvs::update_from_json(e, nlohmann::json{{"seed", -1}}, "cfg.json"), dvs::error);
+  dvs::update_from_json(e, nlohmann::json{{"epochs", 12}, {"seed", std::uint64_t{1} << 63}}, "cfg.json");
+  CHECK(e.epochs == 12);
+  CHECK(e.seed == std::uint64_t{1} << 63);
   e.train_files = {"x.ply"};
   e.batch_size = 1;
   CHECK_THROWS_WITH_AS(e.check(), doctest::Contains("batch_size"), dvs::error);

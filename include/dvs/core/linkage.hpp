@@ -7,8 +7,9 @@
 /// metrics that a program links, plus the templates their bodies name). A project that builds
 /// many programs can compile them once instead: it defines `DVS_PREBUILT_FUNCTIONS` for every
 /// file, and compiles one file that also defines `DVS_DEFINE_PREBUILT_FUNCTIONS` and includes
-/// every header (this project's dvs_prebuilt library, src/prebuilt_functions_*.cpp, does both).
-/// The headers then declare those functions, and only that file sees their bodies.
+/// dvs/library_functions.hpp (this project's dvs_prebuilt library does both, in
+/// src/prebuilt_functions.cpp; tests/consumer/project shows it for an installed dvs). The headers
+/// then declare those functions, and only that file sees their bodies.
 ///
 /// In a header, a non-template function reads
 ///

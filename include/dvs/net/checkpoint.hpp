@@ -19,6 +19,7 @@
 #include <nlohmann/json.hpp>
 
 #include "dvs/core/linkage.hpp"
+#include "dvs/io/json_integer.hpp"
 #include "dvs/io/safetensors.hpp"
 #include "dvs/net/model_info.hpp"
 #include "dvs/net/network.hpp"
@@ -88,7 +89,8 @@ DVS_INLINE ModelInfo read_model_info(const SafetensorsFile& file) {
     for (const auto& f : nlohmann::json::parse(file.meta("class_frequencies", "[]")))
       info.class_frequencies.push_back(f.get<double>());
     info.prior_exponent = std::stod(file.meta("prior_exponent", "-1"));
-    for (const auto& code : nlohmann::json::parse(file.meta("asprs_codes", "[]"))) info.asprs_codes.push_back(code.get<int>());
+    for (const auto& code : nlohmann::json::parse(file.meta("asprs_codes", "[]")))
+      info.asprs_codes.push_back(json_integer<int>(code, file.path() + ": asprs_codes"));
   } catch (const std::exception& e) {
     fail(file.path(), std::string("malformed __metadata__: ") + e.what());
   }

@@ -21,6 +21,7 @@
 #include "dvs/core/linkage.hpp"
 #include "dvs/data/augment.hpp"
 #include "dvs/data/class_map.hpp"
+#include "dvs/io/json_integer.hpp"
 
 namespace dvs {
 
@@ -135,6 +136,10 @@ namespace detail {
 template <class T>
 void read_key(const nlohmann::json& j, const char* key, T& value, const std::string& source) {
   if (!j.contains(key)) return;
+  if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
+    value = json_integer<T>(j.at(key), source + ": setting '" + key + "'");
+    return;
+  }
   try {
     value = j.at(key).get<T>();
   } catch (const nlohmann::json::exception&) {

@@ -40,6 +40,7 @@
 #include "dvs/data/voxelizer.hpp"
 #include "dvs/eval/confusion_matrix.hpp"
 #include "dvs/io/atomic_file.hpp"
+#include "dvs/io/json_integer.hpp"
 #include "dvs/net/checkpoint.hpp"
 #include "dvs/net/network.hpp"
 #include "dvs/net/trainer.hpp"
@@ -147,7 +148,7 @@ DVS_INLINE EpochRecord epoch_from_json(const nlohmann::json& j);
 #if DVS_BODIES
 DVS_INLINE EpochRecord epoch_from_json(const nlohmann::json& j) {
   EpochRecord r;
-  r.epoch = j.at("epoch").get<index_t>();
+  r.epoch = json_integer<index_t>(j.at("epoch"), "state.json history: epoch");
   r.loss = number_from(j.at("loss"));
   r.train_accuracy = number_from(j.at("train_accuracy"));
   r.val_oa = number_from(j.at("val_oa"));
@@ -206,18 +207,18 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
   if (resume) {
     const nlohmann::json state = read_json_file(state_path);
     try {
-      result.epochs_done = state.at("epochs_done").get<index_t>();
+      result.epochs_done = json_integer<index_t>(state.at("epochs_done"), state_path + ": epochs_done");
       // Epochs still to train change the weights: the exponent is then chosen again at the end.
       if (state.contains("prior_exponent") && result.epochs_done >= config.epochs)
         result.prior_exponent = state.at("prior_exponent").get<double>();
-      result.best_epoch = state.at("best_epoch").get<index_t>();
+      result.best_epoch = json_integer<index_t>(state.at("best_epoch"), state_path + ": best_epoch");
       best_score = state.at("best_score").is_null() ? best_score : state.at("best_score").get<double>();
       for (const auto& r : state.at("history")) result.history.push_back(epoch_from_json(r));
       load_checkpoint(net, last_path);
       load_optimizer(net, trainer.optimizer(), last_opt_path);
-      net.set_seed(state.at("network_seed").get<std::uint64_t>());
-      net.set_step(state.at("network_step").get<std::uint64_t>());
-      if (trainer.optimizer().steps() != state.at("adam_steps").get<index_t>())
+      net.set_seed(json_integer<std::uint64_t>(state.at("network_seed"), state_path + ": network_seed"));
+      net.set_step(json_integer<std::uint64_t>(state.at("network_step"), state_path + ": network_step"));
+      if (trainer.optimizer().steps() != json_integer<index_t>(state.at("adam_steps"), state_path + ": adam_steps"))
         fail(state_path, "does not match " + last_opt_path + " (the run was stopped while saving); "
                          "delete the run folder's last epoch files or start again");
     } catch (const nlohmann::json::exception& e) {
