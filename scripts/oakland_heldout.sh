@@ -82,11 +82,11 @@ train_files=()
 for s in ${train//,/ }; do train_files+=("$data/oakland_part2_$s.xyz_label_conf"); done
 miou_of() { sed -n 's/.*  mIoU \([0-9.]*\).*/\1/p' "$1" | tail -n 1; }
 better() { awk -v m="$1" -v b="$2" 'BEGIN { exit !(m > b) }'; }
-# Every candidate's folder shares the one training run.
-candidate_folder() {
-  mkdir -p "$out/val_$1"
-  [ -L "$out/val_$1/run" ] || ln -s ../run "$out/val_$1/run"
-  echo "$out/val_$1"
+# Every candidate's folder, and the scoring one, share the one training run.
+run_folder() {
+  mkdir -p "$out/$1"
+  [ -L "$out/$1/run" ] || ln -s ../run "$out/$1/run"
+  echo "$out/$1"
 }
 IFS=';' read -r -a settings <<< "$candidates"
 [ ${#settings[@]} -gt 0 ] || die "--candidates: no setting"
@@ -98,7 +98,7 @@ choice=("fold $fold: train $train, validate $val, score $score; $model seed $see
 #    that dvs train chose on the training files and recorded is not used).
 echo "== oakland_heldout.sh: fold $fold, training on $train, validating on $val"
 read -r -a first <<< "${settings[0]}"
-folder=$(candidate_folder 1)
+folder=$(run_folder val_1)
 "$root/scripts/oakland.sh" "${common[@]}" --score "$val" --out "$folder" "${first[@]}"
 val_pred="$folder/classified/oakland_part2_$val.ply"
 best_a="" best_miou=-1
@@ -119,7 +119,7 @@ echo "== prior exponent $best_a"
 best_k="" best_miou=-1
 for k in "${!settings[@]}"; do
   read -r -a setting <<< "${settings[$k]}"
-  folder=$(candidate_folder $((k + 1)))
+  folder=$(run_folder val_$((k + 1)))
   # Always explicit: without it dvs classify applies the exponent that training chose on the
   # training files and recorded in the checkpoint.
   "$root/scripts/oakland.sh" "${common[@]}" --score "$val" --out "$folder" "${setting[@]}" --prior-exponent "$best_a" \
@@ -135,7 +135,5 @@ echo "== chosen: ${settings[$best_k]}, prior exponent $best_a ($val mIoU $best_m
 
 # 3. Score the other half once, with everything frozen.
 read -r -a setting <<< "${settings[$best_k]}"
-mkdir -p "$out/score"
-[ -L "$out/score/run" ] || ln -s ../run "$out/score/run"
-"$root/scripts/oakland.sh" "${common[@]}" --score "$score" --out "$out/score" "${setting[@]}" --prior-exponent "$best_a"
+"$root/scripts/oakland.sh" "${common[@]}" --score "$score" --out "$(run_folder score)" "${setting[@]}" --prior-exponent "$best_a"
 echo "== done: $out/choice.txt, $out/score/eval.txt"
