@@ -10,13 +10,14 @@
 
 namespace {
 
-// Activation memory of the batch (exact) and the process's peak resident set so far (run one
-// benchmark alone, e.g. --benchmark_filter=MS3_train/64, for its own peak).
+// Activation memory of the batch as the pass measured plans it (exact: evaluation's own plan for
+// the fused passes) and the process's peak resident set so far (run one benchmark alone, e.g.
+// --benchmark_filter=MS3_train/64, for its own peak).
 template <class Arch>
-void memory_counters(benchmark::State& state, const dvs::Network<Arch>& net, dvs::index_t batch) {
+void memory_counters(benchmark::State& state, const dvs::Network<Arch>& net, dvs::index_t batch, dvs::Mode mode) {
   rusage usage{};
   getrusage(RUSAGE_SELF, &usage);
-  state.counters["arena_MB"] = static_cast<double>(net.arena_bytes(batch)) / 1e6;
+  state.counters["arena_MB"] = static_cast<double>(net.arena_bytes(batch, mode)) / 1e6;
   state.counters["peak_rss_MB"] = static_cast<double>(usage.ru_maxrss) * 1024.0 / 1e6;  // ru_maxrss is in KiB
 }
 
@@ -40,7 +41,7 @@ void infer(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(net.forward(input.grids.data(), batch, dvs::Mode::eval));
   state.counters["samples_per_s"] = benchmark::Counter(static_cast<double>(batch), benchmark::Counter::kIsIterationInvariantRate);
   state.counters["occupancy"] = input.occupancy;
-  memory_counters<Arch>(state, net, batch);
+  memory_counters<Arch>(state, net, batch, dvs::Mode::eval);
 }
 
 template <class Arch, bool Sparse = true, bool Winograd = true>
@@ -57,7 +58,7 @@ void train(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(trainer.train_step(input.grids.data(), labels.data(), batch));
   state.counters["samples_per_s"] = benchmark::Counter(static_cast<double>(batch), benchmark::Counter::kIsIterationInvariantRate);
   state.counters["occupancy"] = input.occupancy;
-  memory_counters<Arch>(state, net, batch);
+  memory_counters<Arch>(state, net, batch, dvs::Mode::train);
 }
 
 void MS1_infer(benchmark::State& s) { infer<dvs::MS1_DVS>(s); }

@@ -53,15 +53,29 @@ class MultiScale {
   static constexpr index_t param_count(index_t classes) { return head_offset + head::num_params(classes); }
 
   /// Each extractor keeps its own activations; the backward ping-pong buffers are shared (the
-  /// scales' backward passes run one after the other), which saves K - 1 of them.
+  /// scales' backward passes run one after the other), which saves K - 1 of them. An evaluation
+  /// pass alone (Run::evaluation_plan) keeps nothing for backward: the scales run one after the
+  /// other in one extractor arena laid out for evaluation, each output copied out as it ends.
   struct ArenaPlan {
     index_t extractor_bytes = 0;  ///< one extractor's arena, without its gradient buffers
+    index_t extractor_stride = 0;  ///< from one scale's arena to the next (0: shared)
     index_t gradients = 0, concat = 0, concat_grad = 0, scale_grad = 0, output = 0, total = 0;
   };
-  static constexpr ArenaPlan arena_plan(index_t batch, index_t classes) {
+  static constexpr ArenaPlan arena_plan(index_t batch, index_t classes, bool evaluation = false) {
     ArenaPlan plan;
     const auto floats = [](index_t n) { return detail::align_bytes(n * static_cast<index_t>(sizeof(float))); };
+    if (evaluation) {
+      plan.extractor_bytes = Extractor::arena_bytes(batch, false, true);
+      index_t at = plan.extractor_bytes;
+      plan.concat = at;
+      at += floats(batch * K * features);
+      plan.output = at;
+      at += floats(batch * classes);
+      plan.total = at;
+      return plan;
+    }
     plan.extractor_bytes = Extractor::arena_bytes(batch, false);
+    plan.extractor_stride = plan.extractor_bytes;
     index_t at = K * plan.extractor_bytes;
     plan.gradients = at;
     at += Extractor::gradient_bytes(batch);
@@ -76,7 +90,9 @@ class MultiScale {
     plan.total = at;
     return plan;
   }
-  static constexpr index_t arena_bytes(index_t batch, index_t classes) { return arena_plan(batch, classes).total; }
+  static constexpr index_t arena_bytes(index_t batch, index_t classes, bool evaluation = false) {
+    return arena_plan(batch, classes, evaluation).total;
+  }
 
   static void init(float* params, float* state, Rng& rng, index_t classes) {
     for (index_t k = 0; k < K; ++k) Extractor::init(params + k * extractor_params, state + k * extractor_state, rng);
@@ -84,7 +100,7 @@ class MultiScale {
   }
 
   static const float* forward(const float* input, const Run& run) {
-    const ArenaPlan plan = arena_plan(run.batch, run.classes);
+    const ArenaPlan plan = arena_plan(run.batch, run.classes, evaluation_only(run));
     auto* concat = reinterpret_cast<float*>(run.arena + plan.concat);
     for (index_t k = 0; k < K; ++k) {
       const float* out = Extractor::forward(input + k * run.batch * in_shape::size, scale_run(run, plan, k));
@@ -100,6 +116,10 @@ class MultiScale {
   static void backward(const float* input, const float* dout, float* din, float* grads, const Run& run) {
     DVS_ASSERT(din == nullptr);
     (void)din;
+    if (evaluation_only(run))
+      fail("MultiScale::backward",
+           "the evaluation forward pass overwrote the scales' activations as it went (Run::evaluation_plan); "
+           "run it without (Network::set_fuse(false)) to take gradients in evaluation mode");
     const ArenaPlan plan = arena_plan(run.batch, run.classes);
     const auto* concat = reinterpret_cast<const float*>(run.arena + plan.concat);
     auto* dconcat = reinterpret_cast<float*>(run.arena + plan.concat_grad);
@@ -121,11 +141,12 @@ class MultiScale {
   }
 
  private:
+  static bool evaluation_only(const Run& run) { return run.evaluation_plan && run.mode == Mode::eval; }
   static Run scale_run(const Run& run, const ArenaPlan& plan, index_t k) {
     Run r = run;
     r.params = run.params + k * extractor_params;
     r.state = run.state + k * extractor_state;
-    r.arena = run.arena + k * plan.extractor_bytes;
+    r.arena = run.arena + k * plan.extractor_stride;
     r.gradients = run.arena + plan.gradients;
     r.seed = run.seed ^ (0xA0761D6478BD642FULL * static_cast<std::uint64_t>(k + 1));
     return r;

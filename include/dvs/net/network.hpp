@@ -3,6 +3,11 @@
 /// Network<Arch>: an architecture (Sequential or MultiScale) with its memory: parameters,
 /// gradients, non-trainable state and the activation arena, plus its ModelInfo.
 ///
+/// Memory is taken as it is needed: the gradient buffer at the first backward pass (or
+/// gradients() call), and the arena grows to the largest plan asked for. A fused evaluation
+/// pass (the default in Mode::eval) lays its arena out for evaluation alone (Run::evaluation_plan),
+/// so a network that only classifies never holds a training-sized arena.
+///
 /// Input: scale-major float grids `[num_scales][batch][in_shape::size]` (NDHWC per sample;
 /// for occupancy grids the voxel (ix, iy, iz) of an n^3 grid is at (ix * n + iy) * n + iz).
 /// forward() returns the logits `[batch][num_classes]`; predict() the class probabilities.
@@ -115,7 +120,8 @@ class Network {
     if (batch < 1) fail("Network::forward", "batch size must be at least 1, got " + std::to_string(batch));
     if (mode == Mode::train && batch < 2 && has_batch_norm())
       fail("Network::forward", "training with BatchNorm needs a batch of at least 2 samples");
-    reserve(batch);
+    const bool evaluation_plan = mode == Mode::eval && fuse_;
+    reserve(arena_bytes(batch, mode));
     run_.batch = batch;
     run_.classes = classes_;
     run_.mode = mode;
@@ -126,6 +132,7 @@ class Network {
     run_.sparse = sparse_;
     run_.fuse = fuse_;
     run_.winograd = winograd_;
+    run_.evaluation_plan = evaluation_plan;
     last_input_ = grids;
     return ArchitecturePasses<Arch>::forward(grids, run_);
   }
@@ -145,7 +152,11 @@ class Network {
   /// As above, `dlogits` pointing at batch * num_classes floats (not checked).
   void backward(const float* dlogits) {
     if (last_input_ == nullptr) fail("Network::backward", "call forward before backward");
-    ArchitecturePasses<Arch>::backward(last_input_, dlogits, grads_.data(), run_);
+    if (run_.evaluation_plan)
+      fail("Network::backward",
+           "the last forward pass was a fused evaluation, which keeps no activations for backward; "
+           "set_fuse(false) runs evaluation layer by layer and keeps them");
+    ArchitecturePasses<Arch>::backward(last_input_, dlogits, gradients().data(), run_);
   }
 
   /// Class probabilities `[batch][num_classes]` in evaluation mode; the batch as forward()'s.
@@ -173,7 +184,13 @@ class Network {
 
   std::span<float> parameters() { return params_.span(); }
   std::span<const float> parameters() const { return params_.span(); }
-  std::span<float> gradients() { return grads_.span(); }
+  /// The gradient buffer (num_params() floats, zero until a backward pass), allocated at the
+  /// first call: a network that only classifies never holds it.
+  std::span<float> gradients() {
+    if (grads_.size() == 0) grads_.resize(num_params());
+    return grads_.span();
+  }
+  /// Empty until the first backward pass or non-const gradients() call.
   std::span<const float> gradients() const { return grads_.span(); }
   std::span<float> state() { return state_.span(); }
   std::span<const float> state() const { return state_.span(); }
@@ -199,25 +216,28 @@ class Network {
   /// comparison: both give the same numbers to float rounding).
   void set_sparse(bool on) { sparse_ = on; }
   bool sparse() const { return sparse_; }
-  /// Run Conv -> BatchNorm -> PReLU as one pass in evaluation (on by default; see Sequential).
-  /// Off computes layer by layer, for comparison, and lets backward follow an evaluation forward.
+  /// Run Conv -> BatchNorm -> PReLU as one pass in evaluation (on by default; see Sequential),
+  /// in an arena laid out for evaluation alone. Off computes layer by layer, for comparison,
+  /// keeping every output: backward may then follow an evaluation forward.
   void set_fuse(bool on) { fuse_ = on; }
   bool fuse() const { return fuse_; }
   /// Let 3x3x3 stride-1 convolutions use Winograd F(2x2x2, 3x3x3) (on by default; off: the
   /// direct kernels, for comparison: both give the same numbers to float rounding).
   void set_winograd(bool on) { winograd_ = on; }
   bool winograd() const { return winograd_; }
-  /// Bytes of activation memory a batch needs.
-  index_t arena_bytes(index_t batch) const {
+  /// Bytes of activation memory a batch needs: for a training pass, or for an evaluation pass
+  /// as this network runs it (laid out for evaluation alone unless set_fuse(false)).
+  index_t arena_bytes(index_t batch, Mode mode = Mode::train) const {
+    const bool evaluation = mode == Mode::eval && fuse_;
     if constexpr (runtime_classes)
-      return Arch::arena_bytes(batch, classes_);
+      return Arch::arena_bytes(batch, classes_, evaluation);
     else
-      return Arch::arena_bytes(batch);
+      return Arch::arena_bytes(batch, true, evaluation);
   }
 
  private:
   Network(index_t classes, std::uint64_t seed, int)
-      : classes_(classes), params_(param_count(classes)), grads_(param_count(classes)), state_(num_state) {
+      : classes_(classes), params_(param_count(classes)), state_(num_state) {
     initialize(seed);
     info_.grid_size = Arch::in_shape::depth;
     info_.input_channels = Arch::in_shape::channels;
@@ -236,18 +256,15 @@ class Network {
       return Arch::num_params;
   }
   bool has_batch_norm() const { return num_state > 0; }
-  void reserve(index_t batch) {
-    if (batch != arena_batch_) {
-      arena_.resize(arena_bytes(batch));
-      arena_batch_ = batch;
-    }
+  /// Grows the arena to `bytes`; a smaller plan runs in the larger arena already there.
+  void reserve(index_t bytes) {
+    if (bytes > arena_.size()) arena_.resize(bytes);
   }
 
   index_t classes_;
 
   AlignedBuffer<float> params_, grads_, state_;
   AlignedBuffer<std::byte> arena_;
-  index_t arena_batch_ = 0;
   Run run_;
   const float* last_input_ = nullptr;
 

@@ -10,7 +10,11 @@
 ///
 /// Memory: parameters, gradients and state are flat float buffers with each layer at a
 /// compile-time offset. Activations live in one arena of arena_bytes(batch) bytes: every layer's
-/// output, every layer's workspace, and two ping-pong buffers for the backward pass.
+/// output, every layer's workspace, and two ping-pong buffers for the backward pass. An
+/// evaluation pass that no backward pass will follow (Run::evaluation_plan) needs far less: each
+/// output is read only by the next layer, so all outputs alternate between two buffers of the
+/// largest one's size and the workspaces share one scratch (a MaxPool whose indices a MaxUnPool
+/// reads keeps its own). For MS1_DVS's extractor at batch 16: 117 MB against 571 MB.
 ///
 /// Fusion: in evaluation (Run::fuse, on by default), each Conv -> BatchNorm -> PReLU run whose
 /// convolution takes the fast kernels is one pass: BatchNorm's running-statistics transform is
@@ -73,6 +77,10 @@ struct Run {
   /// In evaluation, run Conv -> BatchNorm -> PReLU as one pass (see the file comment); off: layer
   /// by layer, for comparison and for a backward pass after an evaluation forward.
   bool fuse = true;
+  /// In evaluation, lay the arena out for the forward pass alone (see the file comment): the
+  /// outputs of the layers are overwritten as the pass goes, so backward refuses to follow it.
+  /// Network sets it for its fused evaluation passes; off, every output is kept, as in training.
+  bool evaluation_plan = false;
 };
 
 namespace detail {
@@ -290,7 +298,10 @@ class Sequential {
   /// Bytes of the two backward ping-pong buffers (see Run::gradients).
   static constexpr index_t gradient_bytes(index_t batch) { return 2 * gradient_buffer_bytes(batch); }
   /// with_gradients = false: the plan for a Run whose `gradients` points elsewhere.
-  static constexpr ArenaPlan arena_plan(index_t batch, bool with_gradients = true) {
+  /// evaluation = true: the plan of an evaluation pass alone (Run::evaluation_plan), which holds
+  /// no gradient buffers.
+  static constexpr ArenaPlan arena_plan(index_t batch, bool with_gradients = true, bool evaluation = false) {
+    if (evaluation) return evaluation_arena_plan(batch);
     ArenaPlan plan;
     index_t at = 0;
     for (std::size_t i = 0; i < out_sizes.size(); ++i) {
@@ -306,20 +317,11 @@ class Sequential {
       plan.gradient[g] = (with_gradients ? at : 0) + static_cast<index_t>(g) * gradient_buffer_bytes(batch);
     }
     if (with_gradients) at += gradient_bytes(batch);
-    if (uses_masks) {
-      plan.input_mask = at;
-      at += detail::align_bytes(batch * in_shape::voxels);
-      for (std::size_t i = 0; i < out_masks.size(); ++i)
-        if (out_masks[i] == static_cast<index_t>(i)) {
-          plan.mask[i] = at;
-          at += detail::align_bytes(batch * out_voxels[i]);
-        }
-    }
-    plan.total = at;
+    plan.total = place_masks(plan, batch, at);
     return plan;
   }
-  static constexpr index_t arena_bytes(index_t batch, bool with_gradients = true) {
-    return arena_plan(batch, with_gradients).total;
+  static constexpr index_t arena_bytes(index_t batch, bool with_gradients = true, bool evaluation = false) {
+    return arena_plan(batch, with_gradients, evaluation).total;
   }
 
   static void init(float* params, float* state, Rng& rng) {
@@ -330,7 +332,7 @@ class Sequential {
 
   /// Runs every layer; returns the output, which lives in the arena.
   static const float* forward(const float* input, const Run& run) {
-    const ArenaPlan plan = arena_plan(run.batch, run.gradients == nullptr);
+    const ArenaPlan plan = plan_of(run);
     if constexpr (uses_masks) {
       if (run.sparse) {
         auto* mask = reinterpret_cast<kernels::mask_t*>(at(run, plan.input_mask));
@@ -349,13 +351,17 @@ class Sequential {
   /// Given dout (the gradient of the output), writes every parameter gradient into `grads` and
   /// adds the input gradient into `din` unless it is null. Needs the arena of the forward pass.
   static void backward(const float* input, const float* dout, float* din, float* grads, const Run& run) {
+    if (evaluation_only(run))
+      fail("Sequential::backward",
+           "the evaluation forward pass overwrote the layers' outputs as it went (Run::evaluation_plan); "
+           "run it without (Network::set_fuse(false)) to take gradients in evaluation mode");
     if constexpr (has_fusions) {
       if (fuses(run))
         fail("Sequential::backward",
              "the evaluation forward pass fused Conv, BatchNorm and PReLU and left their own outputs unwritten; "
              "run it with Run::fuse = false (Network::set_fuse(false)) to take gradients in evaluation mode");
     }
-    const ArenaPlan plan = arena_plan(run.batch, run.gradients == nullptr);
+    const ArenaPlan plan = plan_of(run);
     // Per (sample, channel) sums over the inactive voxels for the sparse backward pass, alternating
     // like the gradient buffers; empty when the pass is not used.
     std::array<std::vector<double>, 2> inactive;
@@ -380,6 +386,52 @@ class Sequential {
   }
 
  private:
+  /// Layer I is a MaxPool whose workspace (its argmax indices) a later MaxUnPool reads.
+  static constexpr bool read_by_partner(std::size_t i) {
+    return std::find(partners.begin(), partners.end(), static_cast<index_t>(i) + 1) != partners.end();
+  }
+  static constexpr ArenaPlan evaluation_arena_plan(index_t batch) {
+    ArenaPlan plan;
+    // Output i is written by layer i and read by layer i + 1 only; a fused run (Conv at i writes
+    // output i + 2, read by layer i + 3) keeps input and output in different buffers too.
+    const index_t buffer = gradient_buffer_bytes(batch);
+    for (std::size_t i = 0; i < out_sizes.size(); ++i) plan.output[i] = static_cast<index_t>(i % 2) * buffer;
+    index_t at = 2 * buffer;
+    index_t scratch = 0;
+    for (std::size_t i = 0; i < out_sizes.size(); ++i)
+      if (!read_by_partner(i))
+        scratch = std::max(scratch, detail::align_bytes(batch * workspace_per_sample[i] + workspace_fixed[i]));
+    for (std::size_t i = 0; i < out_sizes.size(); ++i) {
+      if (read_by_partner(i)) continue;
+      plan.workspace[i] = at;
+    }
+    at += scratch;
+    for (std::size_t i = 0; i < out_sizes.size(); ++i) {
+      if (!read_by_partner(i)) continue;
+      plan.workspace[i] = at;
+      at += detail::align_bytes(batch * workspace_per_sample[i] + workspace_fixed[i]);
+    }
+    plan.own_gradients = false;
+    plan.total = place_masks(plan, batch, at);
+    return plan;
+  }
+  /// Puts the activity masks (one byte per voxel, small) from `at` on; returns the end.
+  static constexpr index_t place_masks(ArenaPlan& plan, index_t batch, index_t at) {
+    if (uses_masks) {
+      plan.input_mask = at;
+      at += detail::align_bytes(batch * in_shape::voxels);
+      for (std::size_t i = 0; i < out_masks.size(); ++i)
+        if (out_masks[i] == static_cast<index_t>(i)) {
+          plan.mask[i] = at;
+          at += detail::align_bytes(batch * out_voxels[i]);
+        }
+    }
+    return at;
+  }
+  static bool evaluation_only(const Run& run) { return run.evaluation_plan && run.mode == Mode::eval; }
+  static ArenaPlan plan_of(const Run& run) {
+    return arena_plan(run.batch, run.gradients == nullptr, evaluation_only(run));
+  }
   static std::byte* at(const Run& run, index_t offset) { return run.arena + offset; }
   static bool fuses(const Run& run) { return run.fuse && run.mode == Mode::eval; }
   /// Layer I is the BatchNorm or PReLU of a fused run: the pass at its Conv computes its output.
