@@ -11,6 +11,7 @@
 #include "dvs/core/random.hpp"
 #include "dvs/kernels/conv3d.hpp"
 #include "dvs/kernels/winograd.hpp"
+#include "machine_context.hpp"
 
 namespace {
 
@@ -123,4 +124,4 @@ BENCHMARK(conv<32, 32, 30, 4, false>)->Name("conv2_backward_data_winograd")->Uni
 BENCHMARK(conv<64, 64, 12, 4, false>)->Name("conv4_backward_data_winograd")->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(conv<32, 32, 30, 5, false>)->Name("conv2_backward_weights_winograd")->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(conv<64, 64, 12, 5, false>)->Name("conv4_backward_weights_winograd")->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_MAIN();
+DVS_BENCHMARK_MAIN();

@@ -6,6 +6,7 @@
 
 #include "dvs/net/models.hpp"
 #include "dvs/net/trainer.hpp"
+#include "machine_context.hpp"
 #include "net_grids.hpp"
 
 namespace {
@@ -96,4 +97,4 @@ BENCHMARK(MS3_infer_dense)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime(
 BENCHMARK(MS3_train_dense)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(MS1_infer_unfused)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(MS3_infer_unfused)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_MAIN();
+DVS_BENCHMARK_MAIN();

@@ -30,12 +30,13 @@ def dvs_rates(bench, name, batch, iters, threads):
     out = subprocess.run([bench, f"--benchmark_filter={name.upper()}_(infer|train)/{batch}/",
                           f"--benchmark_repetitions={iters}", "--benchmark_min_time=0",
                           "--benchmark_format=json"], env=env, check=True, capture_output=True, text=True).stdout
+    report = json.loads(out)
     rates = {"infer": [], "train": []}
-    for b in json.loads(out)["benchmarks"]:
+    for b in report["benchmarks"]:
         if b.get("run_type") == "iteration":
             kind = "infer" if "_infer" in b["name"] else "train"
             rates[kind].append(b["samples_per_s"])
-    return {k: statistics.median(v) for k, v in rates.items()}
+    return {k: statistics.median(v) for k, v in rates.items()}, report["context"]
 
 
 def main():
@@ -47,11 +48,14 @@ def main():
     p.add_argument("--models", default="ms1,ms3")
     a = p.parse_args()
     torch.set_num_threads(a.threads)
-    print(f"batch {a.batch}, {a.threads} thread(s), medians of {a.iters}")
-    print(f"{'case':12} {'PyTorch':>10} {'dvs':>10} {'dvs/PyTorch':>12}")
-    for name in a.models.split(","):
+    for i, name in enumerate(a.models.split(",")):
         t = torch_rates(name, a.batch, a.iters)
-        d = dvs_rates(a.bench, name, a.batch, a.iters, a.threads)
+        d, context = dvs_rates(a.bench, name, a.batch, a.iters, a.threads)
+        if i == 0:  # figures from an AVX2-only and an AVX-512 machine differ: say which this was
+            print(f"machine: {context.get('dvs_cpu_model', '?')}; dvs kernels: {context.get('dvs_simd_arch', '?')}; "
+                  f"PyTorch {torch.__version__}")
+            print(f"batch {a.batch}, {a.threads} thread(s), medians of {a.iters}")
+            print(f"{'case':12} {'PyTorch':>10} {'dvs':>10} {'dvs/PyTorch':>12}")
         for kind in ("infer", "train"):
             print(f"{name.upper() + '_' + kind:12} {t[kind]:10.2f} {d[kind]:10.2f} {d[kind] / t[kind]:12.2f}")
 
