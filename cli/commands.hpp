@@ -24,6 +24,7 @@ struct TrainCommand {
 struct ClassifyCommand {
   std::string checkpoint, input, output;
   std::string png;        ///< top view, empty: none
+  std::string profile;    ///< JSON of where the time went (classify_profile), empty: none
   bool colour = false;    ///< add red/green/blue per class
   bool probabilities = false;  ///< add the network's probability of every class (probability_field)
   /// Prior correction with the checkpoint's class frequencies when config.class_weights is empty:

@@ -419,6 +419,9 @@ int main(int argc, char** argv) {
   c->add_flag("--colour,--color", classify.colour, "add red/green/blue per class");
   c->add_option("--class-map", classify.class_map, "class map for the colours (default: from the checkpoint's classes)");
   c->add_option("--png", classify.png, "write a top view coloured by class");
+  c->add_option("--profile", classify.profile,
+                "write where the time went as JSON: seconds of reading, subsampling, gathering, voxelization, network, "
+                "boundaries, transfer, writing; centres/s and points/s (a summary goes to stderr either way)");
   auto* cell_option = c->add_option("--cell", classify.config.cell,
                                     "one classified point per cell of this size, metres (default 1; 0: the finest voxel size)");
   c->add_option("--input-cell", classify.config.input_cell, "subsampling of the network's input, metres (default 0.02, as training)");
@@ -612,7 +615,7 @@ int main(int argc, char** argv) {
         coarser = r;
       }
       // Refuse outputs that cannot be written before the long classification.
-      for (const std::string* path : {&classify.output, &classify.png}) {
+      for (const std::string* path : {&classify.output, &classify.png, &classify.profile}) {
         if (path->empty()) continue;
         const std::filesystem::path folder = std::filesystem::absolute(*path).parent_path();
         if (!std::filesystem::is_directory(folder)) dvs::fail(*path, "its folder " + folder.string() + " does not exist");

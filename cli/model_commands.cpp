@@ -1,13 +1,21 @@
 // dvs train, dvs classify and dvs forward: the only translation unit that instantiates the ready-made models
 // (with_model; each once, whatever the class count), since each costs compile time.
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
+
+#include <nlohmann/json.hpp>
 
 #include "class_colours.hpp"
 #include "commands.hpp"
+#include "dvs/core/scoped_seconds.hpp"
+#include "dvs/core/thread_pool.hpp"
+#include "dvs/io/atomic_file.hpp"
 #include "dvs/io/npy.hpp"
 #include "dvs/io/write_cloud.hpp"
 #include "dvs/net/checkpoint.hpp"
@@ -77,16 +85,71 @@ int train(const TrainCommand& command, const dvs::TrainConfig& config) {
   return 0;
 }
 
+using Clock = std::chrono::steady_clock;
+
+/// Where dvs classify's time went (`--profile`, and the stderr summary): seconds per step, the
+/// network's share of the wall time, and centres and points per second.
+nlohmann::json classify_profile(const ClassifyCommand& command, const std::string& model, dvs::index_t points,
+                                const dvs::Classification& result, double reading, double writing, double total) {
+  const dvs::ClassifyTimings& t = result.timings;
+  const double steps = reading + t.subsampling + t.gathering + t.voxelization + t.network + t.boundaries + t.transfer + writing;
+  nlohmann::json seconds = {{"reading", reading},           {"subsampling", t.subsampling}, {"gathering", t.gathering},
+                            {"voxelization", t.voxelization}, {"network", t.network},       {"boundaries", t.boundaries},
+                            {"transfer", t.transfer},         {"writing", writing},         {"other", std::max(0.0, total - steps)},
+                            {"total", total}};
+  const auto rate = [](double count, double s) { return s > 0.0 ? nlohmann::json(count / s) : nlohmann::json(nullptr); };
+  const auto centres = static_cast<double>(result.centres);
+  return {{"input", command.input},
+          {"model", model},
+          {"points", points},
+          {"centres", result.centres},
+          {"refined_centres", result.refined_centres},
+          {"tiles", result.tiles},
+          {"views", command.config.views},
+          {"batch_size", command.config.batch_size},
+          {"threads", dvs::ThreadPool::global().size()},
+          {"seconds", seconds},
+          {"network_share", total > 0.0 ? t.network / total : 0.0},
+          {"centres_per_second", rate(centres, total)},
+          {"points_per_second", rate(static_cast<double>(points), total)},
+          {"network_centres_per_second", rate(centres * static_cast<double>(command.config.views), t.network)}};
+}
+
+void print_classify_profile(const nlohmann::json& profile) {
+  const auto& s = profile["seconds"];
+  const double total = s["total"].get<double>();
+  std::string line = "time:";
+  for (const char* step : {"reading", "subsampling", "gathering", "voxelization", "network", "boundaries", "transfer",
+                           "writing", "other"}) {
+    char part[96];
+    const double v = s[step].get<double>();
+    std::snprintf(part, sizeof part, " %s %.2f s (%.1f %%),", step, v, total > 0.0 ? 100.0 * v / total : 0.0);
+    line += part;
+  }
+  char tail[160];
+  std::snprintf(tail, sizeof tail, " total %.2f s", total);
+  std::fprintf(stderr, "%s%s\n", line.c_str(), tail);
+  const auto number = [](const nlohmann::json& v) { return v.is_null() ? 0.0 : v.get<double>(); };
+  std::fprintf(stderr, "speed: %.1f centres/s and %.0f points/s overall; the network alone %.1f centres/s (x views)\n",
+               number(profile["centres_per_second"]), number(profile["points_per_second"]),
+               number(profile["network_centres_per_second"]));
+}
+
 template <class Arch>
 int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
+  const auto started = Clock::now();
   dvs::Network<Arch> net = dvs::load_network<Arch>(file);
   const dvs::index_t classes = net.num_classes();
   const auto colours = class_colours(net.info().class_names, classes, command.class_map);
 
   std::fprintf(stderr, "reading %s\n", command.input.c_str());
+  double reading = 0.0, writing = 0.0;
+  std::optional<dvs::ScopedSeconds> timer(std::in_place, reading);
   dvs::PointCloud cloud = dvs::read_cloud(command.input, command.read);
   if (cloud.empty()) dvs::fail(command.input, "has no point");
   cloud.choose_offset();
+  timer.reset();
+  const dvs::index_t points = cloud.size();
   ProgressBar bar("classifying", "centres");
   dvs::ClassifyConfig config = command.config;
   config.keep_probabilities = command.probabilities;
@@ -145,11 +208,22 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   options.label_field = "class";
   const auto map = command.class_map.empty() ? nullptr : std::make_unique<dvs::ClassMap>(dvs::resolve_class_map(command.class_map));
   const auto codes = dvs::model_asprs_codes(net.info().asprs_codes, net.info().class_names, classes, map.get());
+  timer.emplace(writing);
   dvs::write_classified_cloud(command.input, command.output, out, codes, new_fields, options);
   std::fprintf(stderr, "wrote %s\n", command.output.c_str());
   if (!command.png.empty()) {
     write_png(command.png, dvs::render_classified_top_view(out, out.labels, colours, net.info().class_names));
     std::fprintf(stderr, "wrote %s\n", command.png.c_str());
+  }
+  timer.reset();
+  const nlohmann::json profile = classify_profile(command, net.info().model_type, points, result, reading, writing,
+                                                  std::chrono::duration<double>(Clock::now() - started).count());
+  print_classify_profile(profile);
+  if (!command.profile.empty()) {
+    dvs::AtomicFile f(command.profile);
+    f.write(profile.dump(2) + "\n");
+    f.commit();
+    std::fprintf(stderr, "wrote %s\n", command.profile.c_str());
   }
   std::vector<long long> histogram(classes, 0);
   for (const auto c : out.labels) ++histogram[static_cast<std::size_t>(c)];

@@ -10,6 +10,8 @@
 #include <string>
 #include <utility>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 #include <sys/wait.h>
 
 #include "support/temp_dir.hpp"
@@ -194,8 +196,26 @@ TEST_CASE("dvs train --stop-after 1 then --resume gives the uninterrupted run's 
 
 TEST_CASE("dvs classify labels every point; dvs eval scores it") {
   prepare();
-  const Result r = run_dvs("classify --model run/best.safetensors val.ply -o classified.ply --colour --png top.png --cell 1");
+  const Result r =
+      run_dvs("classify --model run/best.safetensors val.ply -o classified.ply --colour --png top.png --cell 1 --profile profile.json");
   REQUIRE_MESSAGE(r.status == 0, r.err);
+  // Where the time went: a summary on stderr, the figures as JSON.
+  CHECK(contains(r.err, "time: reading "));
+  CHECK(contains(r.err, " network "));
+  CHECK(contains(r.err, "centres/s"));
+  const nlohmann::json profile = nlohmann::json::parse(slurp(at("profile.json")));
+  double steps = 0.0;
+  for (const char* step : {"reading", "subsampling", "gathering", "voxelization", "network", "boundaries", "transfer", "writing", "other"}) {
+    REQUIRE_MESSAGE(profile["seconds"].contains(step), step);
+    CHECK(profile["seconds"][step].get<double>() >= 0.0);
+    steps += profile["seconds"][step].get<double>();
+  }
+  CHECK(profile["seconds"]["network"].get<double>() > 0.0);
+  CHECK(steps == doctest::Approx(profile["seconds"]["total"].get<double>()).epsilon(1e-6));
+  CHECK(profile["network_share"].get<double>() > 0.0);
+  CHECK(profile["network_share"].get<double>() <= 1.0);
+  CHECK(profile["centres"].get<long long>() > 0);
+  CHECK(profile["model"].get<std::string>() == "VoxNet");
   const Result info = run_dvs("info classified.ply");
   const Result truth = run_dvs("info val.ply");
   const auto points_line = [](const std::string& s) { return s.substr(s.find("points:"), s.find('\n', s.find("points:")) - s.find("points:")); };

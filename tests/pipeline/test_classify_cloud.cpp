@@ -199,6 +199,17 @@ TEST_CASE("classify_cloud with refine cells relabels the boundary points as a pa
   CHECK(last_done == refined.centres);
   CHECK(last_total == refined.centres);
 
+  // Where the time went: every step measured, none counted twice (the steps fit in the whole).
+  const dvs::ClassifyTimings& t = refined.timings;
+  const double steps = t.subsampling + t.gathering + t.voxelization + t.network + t.boundaries + t.transfer;
+  CHECK(t.network > 0.0);
+  CHECK(t.voxelization > 0.0);
+  CHECK(t.gathering > 0.0);
+  CHECK(t.subsampling > 0.0);
+  CHECK(t.boundaries > 0.0);
+  CHECK(t.transfer > 0.0);
+  CHECK(steps <= t.total);
+
   std::size_t wrong = 0, differ = 0;
   float worst = 0.0f;
   for (std::size_t i = 0; i < near.size(); ++i) {

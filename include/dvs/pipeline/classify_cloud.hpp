@@ -26,11 +26,13 @@
 /// plus one batch of grids; the result vectors hold one class and one float per point.
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <functional>
 #include <limits>
 #include <map>
+#include <optional>
 #include <span>
 #include <string>
 #include <utility>
@@ -39,6 +41,7 @@
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
 #include "dvs/core/linkage.hpp"
+#include "dvs/core/scoped_seconds.hpp"
 #include "dvs/data/class_boundary.hpp"
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/data/spatial_index.hpp"
@@ -75,6 +78,17 @@ struct ClassifyConfig {
   std::vector<double> refine_cells{0.5, 0.25};
 };
 
+/// Where classify_cloud()'s wall time went, in seconds.
+struct ClassifyTimings {
+  double subsampling = 0.0;   ///< choosing the centres, and each tile's network input (input_cell)
+  double gathering = 0.0;     ///< each tile's points within the margin, and their spatial index
+  double voxelization = 0.0;  ///< the batches' occupancy grids (and their test-time views)
+  double network = 0.0;       ///< predict(), every view
+  double boundaries = 0.0;    ///< the refine passes' search for points near a class boundary
+  double transfer = 0.0;      ///< the centres' results onto every point
+  double total = 0.0;         ///< the whole call (the rest: choosing classes, bookkeeping)
+};
+
 /// Per-point result of classify_cloud().
 struct Classification {
   std::vector<std::int32_t> classes;  ///< class index of every original point
@@ -85,6 +99,7 @@ struct Classification {
   index_t refined_centres = 0;        ///< of `centres`, those of the refine passes
   index_t refined_points = 0;         ///< points labelled again by the refine passes (counted per pass)
   index_t tiles = 0;                  ///< tiles processed (every pass)
+  ClassifyTimings timings;
 };
 
 /// Called after each batch with the centres classified so far and their total (which grows when a
@@ -159,11 +174,12 @@ struct CentreResults {
 };
 
 /// Classifies the given centres tile by tile (see the file comment); `on_batch` gets the number
-/// of centres each batch classified.
+/// of centres each batch classified; the time of each step is added to `timings`.
 template <class Arch>
 CentreResults classify_centres(Network<Arch>& net, const PointCloud& cloud, const Tiling& tiling,
                                std::span<const index_t> centre_points, const ClassifyConfig& config,
-                               const std::vector<GridView>& views, const std::function<void(index_t)>& on_batch) {
+                               const std::vector<GridView>& views, const std::function<void(index_t)>& on_batch,
+                               ClassifyTimings& timings) {
   const index_t num_classes = net.num_classes();
   const ModelInfo& info = net.info();
   const bool weighted = !config.class_weights.empty();
@@ -191,6 +207,7 @@ CentreResults classify_centres(Network<Arch>& net, const PointCloud& cloud, cons
     // Every point within the margin of this tile, in increasing index (so the subsample below
     // breaks ties as a single pass over the whole cloud would).
     std::vector<index_t> region;
+    std::optional<ScopedSeconds> timer(std::in_place, timings.gathering);
     if (!tiled) {
       region.resize(static_cast<std::size_t>(cloud.size()));
       for (index_t i = 0; i < cloud.size(); ++i) region[static_cast<std::size_t>(i)] = i;
@@ -209,16 +226,20 @@ CentreResults classify_centres(Network<Arch>& net, const PointCloud& cloud, cons
         }
       std::sort(region.begin(), region.end());
     }
+    timer.reset();
     std::vector<index_t> input_points;
     if (config.input_cell > 0.0) {
+      const ScopedSeconds subsampling(timings.subsampling);
       const Subsample s = subsample(coordinates_of(cloud, region), config.input_cell);
       input_points.reserve(s.kept.size());
       for (const index_t k : s.kept) input_points.push_back(region[static_cast<std::size_t>(k)]);
     } else {
       input_points = std::move(region);
     }
+    timer.emplace(timings.gathering);
     const SpatialIndex index(local_positions_of(cloud, input_points),
                              static_cast<float>(classify_margin(info.voxel_sizes, info.grid_size, 0.0) / 2.0));
+    timer.reset();
     const Voxelizer voxelizer(index, vc);
     for (std::size_t b = 0; b < members.size(); b += static_cast<std::size_t>(config.batch_size)) {
       const std::size_t e = std::min(members.size(), b + static_cast<std::size_t>(config.batch_size));
@@ -227,13 +248,19 @@ CentreResults classify_centres(Network<Arch>& net, const PointCloud& cloud, cons
         batch_centres.push_back(cloud.local(centre_points[static_cast<std::size_t>(members[m])]));
       const auto batch = static_cast<index_t>(batch_centres.size());
       grids.resize(static_cast<std::size_t>(voxelizer.output_size(batch)));
+      timer.emplace(timings.voxelization);
       voxelizer.voxelize(std::span<const std::array<float, 3>>(batch_centres), std::span<float>(grids));
+      timer.emplace(timings.network);
       std::vector<float> p = net.predict(grids.data(), batch);
+      timer.reset();
       if (views.size() > 1) {
         view_grids.resize(grids.size());
         for (std::size_t v = 1; v < views.size(); ++v) {
+          timer.emplace(timings.voxelization);
           apply_grid_view(grids, view_grids, info.grid_size, views[v]);
+          timer.emplace(timings.network);
           const std::vector<float> q = net.predict(view_grids.data(), batch);
+          timer.reset();
           for (std::size_t i = 0; i < p.size(); ++i) p[i] += q[i];
         }
         const float share = 1.0f / static_cast<float>(views.size());
@@ -270,6 +297,9 @@ CentreResults classify_centres(Network<Arch>& net, const PointCloud& cloud, cons
 template <class Arch>
 Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const ClassifyConfig& config = {},
                               const ClassifyProgress& progress = {}) {
+  const auto started = std::chrono::steady_clock::now();
+  Classification result;
+  ClassifyTimings& timings = result.timings;
   const index_t num_classes = net.num_classes();
   const ModelInfo& info = net.info();
   if (static_cast<index_t>(info.voxel_sizes.size()) != Network<Arch>::num_scales)
@@ -290,42 +320,51 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
                                  std::to_string(r) + " m after " + std::to_string(coarser) + " m");
     coarser = r;
   }
+  std::optional<ScopedSeconds> timer(std::in_place, timings.gathering);
   const detail::Tiling tiling(cloud, config.tile_size);
   const auto c = static_cast<std::size_t>(num_classes);
 
+  timer.emplace(timings.subsampling);
   const Subsample centres = subsample(cloud, cell);
+  timer.reset();
   index_t done = 0, total = centres.size();
   const auto on_batch = [&](index_t batch) {
     done += batch;
     if (progress) progress(done, total);
   };
   const detail::CentreResults coarse =
-      detail::classify_centres(net, cloud, tiling, centres.kept, config, views, on_batch);
+      detail::classify_centres(net, cloud, tiling, centres.kept, config, views, on_batch, timings);
 
-  Classification result;
   result.centres = total;
   result.tiles = coarse.tiles;
+  timer.emplace(timings.transfer);
   result.classes = transfer_labels(centres, coarse.classes);
   result.confidence.resize(centres.representative.size());
   for (std::size_t i = 0; i < centres.representative.size(); ++i)
     result.confidence[i] = coarse.confidence[static_cast<std::size_t>(centres.representative[i])];
   if (config.keep_probabilities) result.probabilities = transfer_probabilities(centres, coarse.probabilities, num_classes);
+  timer.reset();
 
   // Each refinement classifies again, from one centre per finer cell, the points near a boundary
   // of the classes so far; they take the finer centre's result.
   for (const double r : config.refine_cells) {
+    timer.emplace(timings.boundaries);
     const std::vector<std::uint8_t> near = class_boundary_points(cloud, result.classes, r);
     std::vector<index_t> marked;
     for (std::size_t i = 0; i < near.size(); ++i)
       if (near[i] != 0) marked.push_back(static_cast<index_t>(i));
+    timer.reset();
     if (marked.empty()) continue;
+    timer.emplace(timings.subsampling);
     const Subsample fine = subsample(detail::coordinates_of(cloud, marked), r);
+    timer.reset();
     std::vector<index_t> fine_points(fine.kept.size());
     for (std::size_t j = 0; j < fine.kept.size(); ++j)
       fine_points[j] = marked[static_cast<std::size_t>(fine.kept[j])];
     total += fine.size();
     const detail::CentreResults refined =
-        detail::classify_centres(net, cloud, tiling, fine_points, config, views, on_batch);
+        detail::classify_centres(net, cloud, tiling, fine_points, config, views, on_batch, timings);
+    const ScopedSeconds transferring(timings.transfer);
     for (std::size_t q = 0; q < marked.size(); ++q) {
       const auto i = static_cast<std::size_t>(marked[q]);
       const auto j = static_cast<std::size_t>(fine.representative[q]);
@@ -339,6 +378,7 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
     result.refined_points += static_cast<index_t>(marked.size());
     result.tiles += refined.tiles;
   }
+  timings.total = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   return result;
 }
 
