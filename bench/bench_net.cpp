@@ -45,7 +45,7 @@ void infer(benchmark::State& state) {
   memory_counters<Arch>(state, net, batch, dvs::Mode::eval);
 }
 
-template <class Arch, bool Sparse = true, bool Winograd = true>
+template <class Arch, bool Sparse = true, bool Winograd = true, bool Recompute = true>
 void train(benchmark::State& state) {
   const dvs::index_t batch = state.range(0);
   const auto input = dvs::bench::street_grids(voxel_sizes<Arch>(), batch);
@@ -54,6 +54,7 @@ void train(benchmark::State& state) {
   dvs::Network<Arch> net(9, 1);
   net.set_sparse(Sparse);
   net.set_winograd(Winograd);
+  net.set_recompute(Recompute);
   dvs::Trainer<Arch> trainer(net);
   trainer.train_step(input.grids.data(), labels.data(), batch);
   for (auto _ : state) benchmark::DoNotOptimize(trainer.train_step(input.grids.data(), labels.data(), batch));
@@ -75,6 +76,11 @@ void MS3_train_dense(benchmark::State& s) { train<dvs::MS3_DVS, false>(s); }
 void MS1_infer_unfused(benchmark::State& s) { infer<dvs::MS1_DVS, true, false>(s); }
 void MS3_infer_unfused(benchmark::State& s) { infer<dvs::MS3_DVS, true, false>(s); }
 
+// Every layer's output kept for the backward pass (Network::set_recompute(false)): the baseline
+// of recomputing the per-voxel outputs.
+void MS1_train_kept(benchmark::State& s) { train<dvs::MS1_DVS, true, true, false>(s); }
+void MS3_train_kept(benchmark::State& s) { train<dvs::MS3_DVS, true, true, false>(s); }
+
 // The direct convolution kernels only (Run::winograd off): the Winograd path's baseline.
 void MS1_infer_direct(benchmark::State& s) { infer<dvs::MS1_DVS, true, true, false>(s); }
 void MS1_train_direct(benchmark::State& s) { train<dvs::MS1_DVS, true, false>(s); }
@@ -87,6 +93,8 @@ BENCHMARK(MS1_infer)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTi
 BENCHMARK(MS1_train)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(MS3_infer)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(MS3_train)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(MS1_train_kept)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(MS3_train_kept)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(MS1_infer_direct)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(MS1_train_direct)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(MS3_infer_direct)->Arg(16)->Unit(benchmark::kMillisecond)->UseRealTime();

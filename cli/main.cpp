@@ -396,6 +396,10 @@ int main(int argc, char** argv) {
   auto* o_lr = t->add_option("--lr", tc.learning_rate, "Adam learning rate (default 1e-3)");
   auto* o_decay = t->add_option("--lr-decay", tc.lr_decay, "learning rate factor per epoch (default 1: none; with --resume: from now on)");
   auto* o_noaug = t->add_flag("--no-augment", no_augment, "switch the six augmentations off");
+  bool keep_activations = false;
+  auto* o_keep = t->add_flag("--keep-activations", keep_activations,
+                             "keep every layer's output for the backward pass: ~15 % faster MS3 training, twice the "
+                             "memory (default: BatchNorm, PReLU and SE outputs recomputed; the same weights either way)");
   auto* o_cell = t->add_option("--subsample", tc.subsample_cell, "training subsampling cell in metres (default 0.02)");
   auto* o_vs = t->add_option("--voxel-sizes", voxel_sizes, "voxel size per scale in metres (default: the model's)");
   auto* o_valcell = t->add_option("--val-cell", tc.val_cell, "validation: one classified point per cell of this size (default: finest voxel size)");
@@ -577,6 +581,7 @@ int main(int argc, char** argv) {
         tc.model = model_type_from_name(train_model);
       }
       if (o_noaug->count() > 0) tc.augment = false;
+      if (o_keep->count() > 0) tc.keep_activations = true;
       if (o_vs->count() > 0) tc.voxel_sizes = voxel_sizes;
       if (train.out_dir.empty()) dvs::fail("dvs train", "--out RUN/ is required (or --resume RUN/)");
       tc.check();

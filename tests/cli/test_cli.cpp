@@ -121,6 +121,19 @@ TEST_CASE("dvs info describes a CSV with projected coordinates; a truncated PLY 
   CHECK_MESSAGE(std::count(bad.err.begin(), bad.err.end(), '\n') == 1, bad.err);
 }
 
+TEST_CASE("dvs train --keep-activations trains the same weights, and its config records it") {
+  prepare();
+  const Result lean = run_dvs(std::string(train_args) + " --out lean_run");
+  REQUIRE_MESSAGE(lean.status == 0, lean.err);
+  const Result kept = run_dvs(std::string(train_args) + " --out kept_run --keep-activations");
+  REQUIRE_MESSAGE(kept.status == 0, kept.err);
+  CHECK(contains(slurp(at("kept_run/config.json")), "\"keep_activations\": true"));
+  CHECK(contains(slurp(at("lean_run/config.json")), "\"keep_activations\": false"));
+  // Recomputing the per-voxel outputs changes no bit of the weights (VoxNet's first convolution
+  // and LeakyReLU outputs are recomputed).
+  CHECK(slurp(at("kept_run/last.safetensors")) == slurp(at("lean_run/last.safetensors")));
+}
+
 TEST_CASE("a bad DVS_THREADS is a one-line error before any work") {
   prepare();
   ::setenv("DVS_THREADS", "two", 1);

@@ -1,6 +1,6 @@
 # tiny_models.cpp compiles the tiny models' passes beside the area's unity file, on another core.
 dvs_add_test(test_net tiny_models.cpp test_network_fixtures.cpp test_checkpoint.cpp test_training.cpp test_sparse.cpp
-             test_fusion.cpp test_evaluation_plan.cpp test_models.cpp test_eigen_tensor.cpp)
+             test_fusion.cpp test_evaluation_plan.cpp test_recompute.cpp test_models.cpp test_eigen_tensor.cpp)
 set_source_files_properties(tiny_models.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 
 if(TARGET dvs_cli)

@@ -114,9 +114,10 @@ TEST_CASE("evaluation plan: MS1_DVS and MS3_DVS give the kept pass's logits in a
     const float* logits = net.forward(grids.data(), batch, Mode::eval);
     check_identical({logits, logits + batch * classes},
                     forward_in_fresh_arena<Model>(run, grids, batch * classes, false, classes));
+    net.set_recompute(false);  // against the training arena that keeps every layer's output
     const double ratio = static_cast<double>(net.arena_bytes(16, Mode::eval)) / static_cast<double>(net.arena_bytes(16));
     MESSAGE("evaluation arena at batch 16: " << net.arena_bytes(16, Mode::eval) / 1000000 << " MB, "
-                                             << ratio << " of the training arena");
+                                             << ratio << " of the training arena keeping every output");
     // MS_K runs its scales one after the other in one extractor arena: 1/K of MS1's share.
     CHECK(ratio < 0.25 / static_cast<double>(Model::num_scales));
   };

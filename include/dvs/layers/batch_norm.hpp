@@ -32,6 +32,8 @@ struct BatchNormLayer : LayerBase<In, In> {
   static constexpr Activity activity = Activity::keeps;
   static constexpr bool can_overwrite_dx = true;
   static constexpr bool sparse_backward = true;
+  /// replay() gives forward's output again from the statistics forward stored (Run::recompute).
+  static constexpr bool replayable = true;
   static constexpr double eps = 1e-5;
   static constexpr double momentum = 0.1;
 
@@ -70,7 +72,14 @@ struct BatchNormLayer : LayerBase<In, In> {
         inv_std[c] = static_cast<float>(1.0 / std::sqrt(static_cast<double>(state[C + c]) + eps));
       }
     }
-    // y = (x - mean) * inv_std * gamma + beta = x * scale + shift
+    replay(x, y, params, ctx);
+  }
+
+  /// y = (x - mean) * inv_std * gamma + beta = x * scale + shift, with the mean and inv_std of the
+  /// last forward pass (its workspace): that pass's output again, with no statistics updated.
+  static void replay(const float* x, float* y, const float* params, const LayerContext& ctx) {
+    const float* mean = reinterpret_cast<const float*>(ctx.workspace);
+    const float* inv_std = mean + C;
     const float* gamma = params;
     const float* beta = params + C;
     alignas(64) float scale[C], shift[C];
@@ -78,7 +87,7 @@ struct BatchNormLayer : LayerBase<In, In> {
       scale[c] = inv_std[c] * gamma[c];
       shift[c] = beta[c] - mean[c] * scale[c];
     }
-    kernels::affine<C>(x, y, count, scale, shift);
+    kernels::affine<C>(x, y, ctx.batch * In::voxels, scale, shift);
   }
 
   /// The evaluation transform y = x * scale + shift from the running statistics, computed as

@@ -18,6 +18,7 @@ struct DropOutLayer : LayerBase<In, In> {
   static constexpr index_t position = Position;
   static constexpr float probability = P;
   static constexpr index_t workspace_per_sample = In::size * static_cast<index_t>(sizeof(float));
+  static constexpr bool backward_reads_input = false;  // its workspace suffices (Run::recompute)
   static constexpr std::string_view name = "dropout";
 
   static void forward(const float* x, float* y, const float*, float*, const LayerContext& ctx) {

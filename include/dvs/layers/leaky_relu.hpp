@@ -12,6 +12,7 @@ template <ShapeType In, index_t Position, float Slope>
 struct LeakyReLULayer : LayerBase<In, In> {
   static constexpr index_t position = Position;
   static constexpr float slope = Slope;
+  static constexpr bool replayable = true;  // a pure function of its input (Run::recompute)
   static constexpr std::string_view name = "leaky_relu";
   static constexpr Activity activity = Activity::keeps;
 

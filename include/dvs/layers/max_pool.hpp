@@ -32,6 +32,7 @@ struct MaxPoolLayer : LayerBase<In, Shape<In::channels, std::max<index_t>(1, In:
   static constexpr index_t position = Position;
   static constexpr index_t window = K;
   static constexpr index_t workspace_per_sample = out_shape::size * static_cast<index_t>(sizeof(std::int32_t));
+  static constexpr bool backward_reads_input = false;  // its workspace suffices (Run::recompute)
   static constexpr std::string_view name = "pool";
   static constexpr Activity activity = Activity::pool;
 

@@ -51,6 +51,7 @@ struct MaxUnPoolLayer
   static constexpr index_t position = Position;
   static constexpr index_t partner_position = pool::position;
   static constexpr index_t window = K;
+  static constexpr bool backward_reads_input = false;  // its workspace suffices (Run::recompute)
   static constexpr std::string_view name = "unpool";
 
   static void forward(const float* x, float* y, const float*, float*, const LayerContext& ctx) {

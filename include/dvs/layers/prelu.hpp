@@ -17,6 +17,7 @@ template <ShapeType In, index_t Position>
 struct PReLULayer : LayerBase<In, In> {
   static constexpr index_t position = Position;
   static constexpr index_t num_params = In::channels;
+  static constexpr bool replayable = true;  // a pure function of its input (Run::recompute)
   static constexpr std::string_view name = "prelu";
   static constexpr Activity activity = Activity::keeps;
   static constexpr bool can_overwrite_dx = true;

@@ -10,6 +10,7 @@ namespace dvs {
 template <ShapeType In, index_t Position>
 struct ReLULayer : LayerBase<In, In> {
   static constexpr index_t position = Position;
+  static constexpr bool replayable = true;  // a pure function of its input (Run::recompute)
   static constexpr std::string_view name = "relu";
   static constexpr Activity activity = Activity::keeps;
 

@@ -31,6 +31,7 @@ struct SELayer : LayerBase<In, In> {
   static constexpr index_t num_params = 2 * H * C + H + C;
   static constexpr index_t floats_per_sample = 2 * C + H;
   static constexpr index_t workspace_per_sample = floats_per_sample * static_cast<index_t>(sizeof(float));
+  static constexpr bool replayable = true;  // a pure function of its input (Run::recompute)
   static constexpr std::string_view name = "se";
   static constexpr Activity activity = Activity::keeps;
   static constexpr bool can_overwrite_dx = true;

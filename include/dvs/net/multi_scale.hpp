@@ -61,7 +61,9 @@ class MultiScale {
     index_t extractor_stride = 0;  ///< from one scale's arena to the next (0: shared)
     index_t gradients = 0, concat = 0, concat_grad = 0, scale_grad = 0, output = 0, total = 0;
   };
-  static constexpr ArenaPlan arena_plan(index_t batch, index_t classes, bool evaluation = false) {
+  /// recompute: the plan of Run::recompute, whose recomputation buffers the scales share as
+  /// they share the backward buffers.
+  static constexpr ArenaPlan arena_plan(index_t batch, index_t classes, bool evaluation = false, bool recompute = false) {
     ArenaPlan plan;
     const auto floats = [](index_t n) { return detail::align_bytes(n * static_cast<index_t>(sizeof(float))); };
     if (evaluation) {
@@ -74,11 +76,11 @@ class MultiScale {
       plan.total = at;
       return plan;
     }
-    plan.extractor_bytes = Extractor::arena_bytes(batch, false);
+    plan.extractor_bytes = Extractor::arena_bytes(batch, false, false, recompute);
     plan.extractor_stride = plan.extractor_bytes;
     index_t at = K * plan.extractor_bytes;
     plan.gradients = at;
-    at += Extractor::gradient_bytes(batch);
+    at += Extractor::gradient_bytes(batch, recompute);
     plan.concat = at;
     at += floats(batch * K * features);
     plan.concat_grad = at;
@@ -90,8 +92,12 @@ class MultiScale {
     plan.total = at;
     return plan;
   }
-  static constexpr index_t arena_bytes(index_t batch, index_t classes, bool evaluation = false) {
-    return arena_plan(batch, classes, evaluation).total;
+  static constexpr index_t arena_bytes(index_t batch, index_t classes, bool evaluation = false, bool recompute = false) {
+    return arena_plan(batch, classes, evaluation, recompute).total;
+  }
+  static ArenaPlan plan_of(const Run& run) {
+    const bool evaluation = evaluation_only(run);
+    return arena_plan(run.batch, run.classes, evaluation, run.recompute && !evaluation);
   }
 
   static void init(float* params, float* state, Rng& rng, index_t classes) {
@@ -100,7 +106,7 @@ class MultiScale {
   }
 
   static const float* forward(const float* input, const Run& run) {
-    const ArenaPlan plan = arena_plan(run.batch, run.classes, evaluation_only(run));
+    const ArenaPlan plan = plan_of(run);
     auto* concat = reinterpret_cast<float*>(run.arena + plan.concat);
     for (index_t k = 0; k < K; ++k) {
       const float* out = Extractor::forward(input + k * run.batch * in_shape::size, scale_run(run, plan, k));
@@ -120,7 +126,7 @@ class MultiScale {
       fail("MultiScale::backward",
            "the evaluation forward pass overwrote the scales' activations as it went (Run::evaluation_plan); "
            "run it without (Network::set_fuse(false)) to take gradients in evaluation mode");
-    const ArenaPlan plan = arena_plan(run.batch, run.classes);
+    const ArenaPlan plan = plan_of(run);
     const auto* concat = reinterpret_cast<const float*>(run.arena + plan.concat);
     auto* dconcat = reinterpret_cast<float*>(run.arena + plan.concat_grad);
     auto* dscale = reinterpret_cast<float*>(run.arena + plan.scale_grad);

@@ -6,7 +6,8 @@
 /// Memory is taken as it is needed: the gradient buffer at the first backward pass (or
 /// gradients() call), and the arena grows to the largest plan asked for. A fused evaluation
 /// pass (the default in Mode::eval) lays its arena out for evaluation alone (Run::evaluation_plan),
-/// so a network that only classifies never holds a training-sized arena.
+/// so a network that only classifies never holds a training-sized arena. Training keeps only the
+/// outputs its backward pass cannot cheaply compute again (Run::recompute, set_recompute).
 ///
 /// Input: scale-major float grids `[num_scales][batch][in_shape::size]` (NDHWC per sample;
 /// for occupancy grids the voxel (ix, iy, iz) of an n^3 grid is at (ix * n + iy) * n + iz).
@@ -133,6 +134,7 @@ class Network {
     run_.fuse = fuse_;
     run_.winograd = winograd_;
     run_.evaluation_plan = evaluation_plan;
+    run_.recompute = recompute_;
     last_input_ = grids;
     return ArchitecturePasses<Arch>::forward(grids, run_);
   }
@@ -225,14 +227,20 @@ class Network {
   /// direct kernels, for comparison: both give the same numbers to float rounding).
   void set_winograd(bool on) { winograd_ = on; }
   bool winograd() const { return winograd_; }
+  /// Keep only the activations the backward pass cannot cheaply compute again (on by default:
+  /// BatchNorm, PReLU and SE outputs are recomputed from the convolution outputs; see Sequential);
+  /// off keeps every layer's output, for comparison. Both give the same gradients bit for bit.
+  void set_recompute(bool on) { recompute_ = on; }
+  bool recompute() const { return recompute_; }
   /// Bytes of activation memory a batch needs: for a training pass, or for an evaluation pass
   /// as this network runs it (laid out for evaluation alone unless set_fuse(false)).
   index_t arena_bytes(index_t batch, Mode mode = Mode::train) const {
     const bool evaluation = mode == Mode::eval && fuse_;
+    const bool recompute = recompute_ && !evaluation;
     if constexpr (runtime_classes)
-      return Arch::arena_bytes(batch, classes_, evaluation);
+      return Arch::arena_bytes(batch, classes_, evaluation, recompute);
     else
-      return Arch::arena_bytes(batch, true, evaluation);
+      return Arch::arena_bytes(batch, true, evaluation, recompute);
   }
 
  private:
@@ -280,6 +288,7 @@ class Network {
   bool sparse_ = true;
   bool fuse_ = true;
   bool winograd_ = true;
+  bool recompute_ = true;
   ModelInfo info_;
 };
 

@@ -16,6 +16,15 @@
 /// largest one's size and the workspaces share one scratch (a MaxPool whose indices a MaxUnPool
 /// reads keeps its own). For MS1_DVS's extractor at batch 16: 117 MB against 571 MB.
 ///
+/// Recomputation (Run::recompute, which Network sets for training): the outputs of the per-voxel
+/// layers that can run again from their input with identical results (`replayable`: BatchNorm
+/// from the batch statistics its forward pass stored, PReLU, SE, ReLU, LeakyReLU) are not kept.
+/// The forward pass writes them into two buffers beside the backward ping-pong buffers, alternating,
+/// and the backward pass computes them again from the nearest kept output when a layer needs its
+/// input (layers that do not, such as MaxPool, cost nothing). Of a Conv -> BatchNorm -> PReLU -> SE
+/// block only the convolution's output is kept: one map instead of four. The gradients are those
+/// of the pass that keeps everything, bit for bit (the same kernels on the same values).
+///
 /// Fusion: in evaluation (Run::fuse, on by default), each Conv -> BatchNorm -> PReLU run whose
 /// convolution takes the fast kernels is one pass: BatchNorm's running-statistics transform is
 /// folded into the convolution's weights and bias, PReLU is applied as the kernels store, and the
@@ -81,6 +90,9 @@ struct Run {
   /// outputs of the layers are overwritten as the pass goes, so backward refuses to follow it.
   /// Network sets it for its fused evaluation passes; off, every output is kept, as in training.
   bool evaluation_plan = false;
+  /// Keep only the outputs a backward pass cannot cheaply compute again (see the file comment);
+  /// the two recomputation buffers then live beside the backward ones (gradient_bytes(batch, true)).
+  bool recompute = false;
 };
 
 namespace detail {
@@ -133,6 +145,26 @@ template <class T>
 struct is_input : std::false_type {};
 template <index_t C, index_t D, index_t H, index_t W>
 struct is_input<Input<C, D, H, W>> : std::true_type {};
+
+/// The layer's forward pass can run again on the same input with the same output and no other
+/// effect (BatchNorm through its replay(), which reuses the stored statistics).
+template <class L>
+constexpr bool replayable_layer() {
+  if constexpr (requires { L::replayable; })
+    return L::replayable;
+  else
+    return false;
+}
+
+/// The layer's backward pass reads its input (MaxPool, MaxUnPool and DropOut read only their
+/// workspaces).
+template <class L>
+constexpr bool reads_input_in_backward() {
+  if constexpr (requires { L::backward_reads_input; })
+    return L::backward_reads_input;
+  else
+    return true;
+}
 
 template <class L>
 constexpr index_t partner_of() {
@@ -282,11 +314,49 @@ class Sequential {
   static constexpr index_t num_state = state_offsets.back();
   static constexpr index_t max_size = std::max(*std::max_element(out_sizes.begin(), out_sizes.end()), in_shape::size);
 
+  /// Outputs not kept under Run::recompute: a replayable layer's, and a first convolution's (its
+  /// input, the network's, is always at hand, and with one input channel it is the cheapest
+  /// convolution), except the last output (returned).
+  static constexpr auto recomputable = [] {
+    const auto replayable = detail::per_layer<layers>([]<class L>() -> index_t { return detail::replayable_layer<L>(); });
+    std::array<bool, sizeof...(Specs)> r{};
+    for (std::size_t i = 0; i + 1 < r.size(); ++i) r[i] = replayable[i] != 0;
+    if (r.size() > 1 && detail::is_conv_layer<layer<0>>::value && in_shape::channels == 1) r[0] = true;
+    return r;
+  }();
+  /// Which of the two recomputation buffers holds output i: alternating along a run of them, so
+  /// a layer's input and output are never the same buffer.
+  static constexpr auto recompute_slot = [] {
+    std::array<index_t, sizeof...(Specs)> slot{};
+    for (std::size_t i = 0; i < slot.size(); ++i)
+      slot[i] = recomputable[i] && i > 0 && recomputable[i - 1] ? 1 - slot[i - 1] : 0;
+    return slot;
+  }();
+  static constexpr index_t recompute_size = [] {
+    index_t size = 0;
+    for (std::size_t i = 0; i < recomputable.size(); ++i)
+      if (recomputable[i]) size = std::max(size, out_sizes[i]);
+    return size;
+  }();
+  /// Recomputation saves memory: the outputs left out outweigh its two buffers (VoxNet's two
+  /// LeakyReLU maps do not). Where it does not, Run::recompute is ignored.
+  static constexpr bool recompute_pays = [] {
+    index_t left_out = 0;
+    for (std::size_t i = 0; i < recomputable.size(); ++i)
+      if (recomputable[i]) left_out += out_sizes[i];
+    return left_out > 2 * recompute_size;
+  }();
+  static constexpr auto reads_input = detail::per_layer<layers>(
+      []<class L>() -> index_t { return detail::reads_input_in_backward<L>() ? 1 : 0; });
+
   /// Byte offsets inside the arena for a given batch size.
   struct ArenaPlan {
     std::array<index_t, sizeof...(Specs)> output{};
     std::array<index_t, sizeof...(Specs)> workspace{};
     std::array<index_t, 2> gradient{};  ///< in the arena, or in Run::gradients (own_gradients false)
+    /// Output i is not kept (Run::recompute): it lives at `output[i]` from the start of the
+    /// backward buffers, like `gradient`.
+    std::array<bool, sizeof...(Specs)> recomputed{};
     bool own_gradients = true;
     std::array<index_t, sizeof...(Specs)> mask{};  ///< own masks (conv and pool layers fed by a mask)
     index_t input_mask = 0;
@@ -295,16 +365,25 @@ class Sequential {
   static constexpr index_t gradient_buffer_bytes(index_t batch) {
     return detail::align_bytes(batch * max_size * static_cast<index_t>(sizeof(float)));
   }
-  /// Bytes of the two backward ping-pong buffers (see Run::gradients).
-  static constexpr index_t gradient_bytes(index_t batch) { return 2 * gradient_buffer_bytes(batch); }
+  static constexpr index_t recompute_buffer_bytes(index_t batch) {
+    return detail::align_bytes(batch * recompute_size * static_cast<index_t>(sizeof(float)));
+  }
+  /// Bytes of the backward buffers (see Run::gradients): the two ping-pong buffers, and with
+  /// `recompute` the two buffers of the outputs computed again.
+  static constexpr index_t gradient_bytes(index_t batch, bool recompute = false) {
+    return 2 * gradient_buffer_bytes(batch) + (recompute && recompute_pays ? 2 * recompute_buffer_bytes(batch) : 0);
+  }
   /// with_gradients = false: the plan for a Run whose `gradients` points elsewhere.
   /// evaluation = true: the plan of an evaluation pass alone (Run::evaluation_plan), which holds
-  /// no gradient buffers.
-  static constexpr ArenaPlan arena_plan(index_t batch, bool with_gradients = true, bool evaluation = false) {
+  /// no gradient buffers. recompute = true: the plan of Run::recompute.
+  static constexpr ArenaPlan arena_plan(index_t batch, bool with_gradients = true, bool evaluation = false,
+                                        bool recompute = false) {
     if (evaluation) return evaluation_arena_plan(batch);
     ArenaPlan plan;
     index_t at = 0;
     for (std::size_t i = 0; i < out_sizes.size(); ++i) {
+      plan.recomputed[i] = recompute && recompute_pays && recomputable[i];
+      if (plan.recomputed[i]) continue;
       plan.output[i] = at;
       at += detail::align_bytes(batch * out_sizes[i] * static_cast<index_t>(sizeof(float)));
     }
@@ -312,16 +391,21 @@ class Sequential {
       plan.workspace[i] = at;
       at += detail::align_bytes(batch * workspace_per_sample[i] + workspace_fixed[i]);
     }
+    // The backward buffers: here, or at Run::gradients (offsets from there).
     plan.own_gradients = with_gradients;
-    for (std::size_t g = 0; g < plan.gradient.size(); ++g) {
-      plan.gradient[g] = (with_gradients ? at : 0) + static_cast<index_t>(g) * gradient_buffer_bytes(batch);
-    }
-    if (with_gradients) at += gradient_bytes(batch);
+    const index_t backward_base = with_gradients ? at : 0;
+    for (std::size_t g = 0; g < plan.gradient.size(); ++g)
+      plan.gradient[g] = backward_base + static_cast<index_t>(g) * gradient_buffer_bytes(batch);
+    for (std::size_t i = 0; i < out_sizes.size(); ++i)
+      if (plan.recomputed[i])
+        plan.output[i] = backward_base + 2 * gradient_buffer_bytes(batch) + recompute_slot[i] * recompute_buffer_bytes(batch);
+    if (with_gradients) at += gradient_bytes(batch, recompute);
     plan.total = place_masks(plan, batch, at);
     return plan;
   }
-  static constexpr index_t arena_bytes(index_t batch, bool with_gradients = true, bool evaluation = false) {
-    return arena_plan(batch, with_gradients, evaluation).total;
+  static constexpr index_t arena_bytes(index_t batch, bool with_gradients = true, bool evaluation = false,
+                                       bool recompute = false) {
+    return arena_plan(batch, with_gradients, evaluation, recompute).total;
   }
 
   static void init(float* params, float* state, Rng& rng) {
@@ -371,8 +455,9 @@ class Sequential {
         channels = std::max(channels, out_sizes[static_cast<std::size_t>(i)] / out_voxels[static_cast<std::size_t>(i)]);
       for (auto& sums : inactive) sums.resize(static_cast<std::size_t>(run.batch * channels));
     }
+    std::array<bool, sizeof...(Specs)> valid{};  // recomputed outputs holding their values (none yet)
     [&]<std::size_t... I>(std::index_sequence<I...>) {
-      (backward_one<sizeof...(Specs) - 1 - I>(input, dout, din, grads, plan, run, inactive), ...);
+      (backward_one<sizeof...(Specs) - 1 - I>(input, dout, din, grads, plan, run, inactive, valid), ...);
     }(std::make_index_sequence<sizeof...(Specs)>{});
   }
 
@@ -430,9 +515,47 @@ class Sequential {
   }
   static bool evaluation_only(const Run& run) { return run.evaluation_plan && run.mode == Mode::eval; }
   static ArenaPlan plan_of(const Run& run) {
-    return arena_plan(run.batch, run.gradients == nullptr, evaluation_only(run));
+    const bool evaluation = evaluation_only(run);
+    return arena_plan(run.batch, run.gradients == nullptr, evaluation, run.recompute && !evaluation);
   }
   static std::byte* at(const Run& run, index_t offset) { return run.arena + offset; }
+  /// Where layer i's output lives: in the arena, or among the backward buffers (recomputed).
+  static std::byte* output_at(const Run& run, const ArenaPlan& plan, std::size_t i) {
+    return (plan.recomputed[i] && !plan.own_gradients ? run.gradients : run.arena) + plan.output[i];
+  }
+
+  using Replayer = void (*)(const float*, const ArenaPlan&, const Run&);
+  /// Runs layer I's forward pass again into its recomputation buffer (see the file comment).
+  template <std::size_t I>
+  static void replay_one(const float* input, const ArenaPlan& plan, const Run& run) {
+    if constexpr (recomputable[I]) {
+      using L = layer<I>;
+      const float* x = input;
+      if constexpr (I > 0) x = reinterpret_cast<const float*>(output_at(run, plan, I - 1));
+      auto* y = reinterpret_cast<float*>(output_at(run, plan, I));
+      const LayerContext ctx = context<I>(plan, run);
+      if constexpr (requires(const float* a, float* b, const float* p, const LayerContext& c) { L::replay(a, b, p, c); })
+        L::replay(x, y, run.params + param_offsets[I], ctx);
+      else
+        L::forward(x, y, run.params + param_offsets[I], run.state + state_offsets[I], ctx);
+    }
+  }
+  /// Makes output i hold its values, recomputing it (and what it needs) if it is not kept and
+  /// its buffer has been overwritten since; `valid` says which recomputed outputs hold theirs.
+  static void ensure_output(index_t i, const float* input, const ArenaPlan& plan, const Run& run,
+                            std::array<bool, sizeof...(Specs)>& valid) {
+    if (i < 0) return;
+    const auto k = static_cast<std::size_t>(i);
+    if (!plan.recomputed[k] || valid[k]) return;
+    ensure_output(i - 1, input, plan, run, valid);
+    static constexpr auto replayers = []<std::size_t... I>(std::index_sequence<I...>) {
+      return std::array<Replayer, sizeof...(Specs)>{&replay_one<I>...};
+    }(std::make_index_sequence<sizeof...(Specs)>{});
+    replayers[k](input, plan, run);
+    for (std::size_t j = 0; j < valid.size(); ++j)
+      if (plan.recomputed[j] && recompute_slot[j] == recompute_slot[k]) valid[j] = false;
+    valid[k] = true;
+  }
   static bool fuses(const Run& run) { return run.fuse && run.mode == Mode::eval; }
   /// Layer I is the BatchNorm or PReLU of a fused run: the pass at its Conv computes its output.
   template <std::size_t I>
@@ -505,7 +628,7 @@ class Sequential {
     if constexpr (fused_away<I>()) {
       if (fuses(run)) return x;  // x is already this layer's output
     }
-    auto* y = reinterpret_cast<float*>(at(run, plan.output[I]));
+    auto* y = reinterpret_cast<float*>(output_at(run, plan, I));
     const LayerContext ctx = context<I>(plan, run);
     if constexpr (out_masks[I] == static_cast<index_t>(I)) {
       if (run.sparse) compute_mask<I>(plan, run, ctx);
@@ -515,7 +638,7 @@ class Sequential {
         using BN = layer<I + 1>;
         alignas(64) float scale[BN::C], shift[BN::C];
         BN::eval_affine(run.params + param_offsets[I + 1], run.state + state_offsets[I + 1], scale, shift);
-        auto* activated = reinterpret_cast<float*>(at(run, plan.output[I + 2]));
+        auto* activated = reinterpret_cast<float*>(output_at(run, plan, I + 2));
         layer<I>::forward_batch_norm_prelu(x, activated, run.params + param_offsets[I], scale, shift,
                                            run.params + param_offsets[I + 2], ctx);
         return activated;
@@ -527,9 +650,12 @@ class Sequential {
 
   template <std::size_t I>
   static void backward_one(const float* input, const float* dout, float* din, float* grads, const ArenaPlan& plan,
-                           const Run& run, std::array<std::vector<double>, 2>& inactive) {
-    const float* x = I == 0 ? input : reinterpret_cast<const float*>(at(run, plan.output[I - 1]));
-    const auto* y = reinterpret_cast<const float*>(at(run, plan.output[I]));
+                           const Run& run, std::array<std::vector<double>, 2>& inactive,
+                           std::array<bool, sizeof...(Specs)>& valid) {
+    if constexpr (I > 0 && reads_input[I] != 0) ensure_output(static_cast<index_t>(I) - 1, input, plan, run, valid);
+    const float* x = I == 0 ? input : reinterpret_cast<const float*>(output_at(run, plan, I == 0 ? 0 : I - 1));
+    // A replayable layer's backward pass does not read its output, which may not hold it then.
+    const auto* y = reinterpret_cast<const float*>(output_at(run, plan, I));
     const float* dy =
         I + 1 == sizeof...(Specs) ? dout : reinterpret_cast<const float*>(gradient_at(run, plan, (I + 1) % 2));
     float* dx = nullptr;

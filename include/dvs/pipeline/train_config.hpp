@@ -46,6 +46,9 @@ struct TrainConfig {
   double learning_rate = 1e-3;  ///< Adam
   double lr_decay = 1.0;        ///< learning rate multiplied by this after each epoch (1: none)
   bool augment = true;          ///< the paper's six augmentations, as set in `augmentation`
+  /// Keep every layer's output for the backward pass instead of recomputing the per-voxel ones
+  /// (Network::set_recompute(false)): the same weights, ~15 % faster for MS3, twice the memory.
+  bool keep_activations = false;
   AugmentConfig augmentation{};
   double subsample_cell = 0.02;   ///< metres; training and input clouds are voxel-subsampled first (0: off)
   std::vector<double> voxel_sizes;  ///< metres per scale; empty: the model's own (MS3: 5, 10, 15 cm)
@@ -120,6 +123,7 @@ DVS_INLINE nlohmann::json to_json(const TrainConfig& c) {
           {"learning_rate", c.learning_rate},
           {"lr_decay", c.lr_decay},
           {"augment", c.augment},
+          {"keep_activations", c.keep_activations},
           {"augmentation", to_json(c.augmentation)},
           {"subsample_cell", c.subsample_cell},
           {"voxel_sizes", c.voxel_sizes},
@@ -195,6 +199,7 @@ DVS_INLINE void update_from_json(TrainConfig& c, const nlohmann::json& j, const 
   detail::read_key(j, "learning_rate", c.learning_rate, source);
   detail::read_key(j, "lr_decay", c.lr_decay, source);
   detail::read_key(j, "augment", c.augment, source);
+  detail::read_key(j, "keep_activations", c.keep_activations, source);
   if (j.contains("augmentation")) update_from_json(c.augmentation, j.at("augmentation"), source);
   detail::read_key(j, "subsample_cell", c.subsample_cell, source);
   detail::read_key(j, "voxel_sizes", c.voxel_sizes, source);

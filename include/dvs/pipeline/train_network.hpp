@@ -181,6 +181,7 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
   config.check();
   const ClassMap map = resolve_class_map(config.class_map);
   Network<Arch> net = make_network<Arch>(map.num_classes(), config.seed);
+  net.set_recompute(!config.keep_activations);
   if (!config.model.empty() && !net.info().model_type.empty() && config.model != net.info().model_type)
     fail("train_network", "config names model '" + config.model + "' but the network is " + net.info().model_type);
   net.info().class_names = map.names();
