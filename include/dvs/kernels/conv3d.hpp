@@ -55,10 +55,20 @@ struct PReLUEpilogue {
 
 namespace detail {
 
+/// Accumulator vectors a register block may hold: AVX-512 has 32 vector registers, AVX2 and SSE
+/// 16, of which the block also needs one broadcast input (the weights can be FMA memory operands).
+/// More accumulators than registers spill to the stack on every multiply-add.
+#if XSIMD_WITH_AVX512F
 constexpr index_t register_budget = 24;
+#else
+constexpr index_t register_budget = 12;
+#endif
+/// At least two output voxels per block even where their accumulators spill a little (64
+/// channels on AVX2): with one, every weight vector loaded feeds a single FMA.
+constexpr index_t min_block = 2;
 
 /// Output voxels per register block for NV vectors of output channels.
-constexpr index_t wide_block(index_t nv) { return std::clamp<index_t>(register_budget / nv, 1, 12); }
+constexpr index_t wide_block(index_t nv) { return std::clamp<index_t>(register_budget / nv, min_block, 12); }
 
 /// R consecutive output voxels of one row, all of whose inputs lie inside the input row (no
 /// bounds checks, accumulators stay in registers across every tap).

@@ -320,7 +320,7 @@ void conv3d(const ConvGeometry& g, const float* x, const float* u, const float* 
   using ArchIn = arch_for<In>;
   using ArchOut = arch_for<Out>;
   constexpr index_t NV = Out / kernels::detail::lanes_of<ArchOut>;
-  constexpr index_t R = std::clamp<index_t>(24 / NV, 1, 8);
+  constexpr index_t R = std::clamp<index_t>(kernels::detail::register_budget / NV, kernels::detail::min_block, 8);
   const index_t td = (g.out_d + 1) / 2, th = (g.out_h + 1) / 2, tw = (g.out_w + 1) / 2;
   const index_t tiles_per_sample = td * th * tw;
   const auto background_of = [&](index_t n) -> const mask_t* {
