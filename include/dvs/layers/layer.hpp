@@ -25,6 +25,10 @@
 /// A layer that declares `static constexpr bool can_overwrite_dx = true` also honours
 /// LayerContext::overwrite_dx: it then *writes* every element of dx, so Sequential can skip
 /// zeroing the buffer first (one pass over the largest tensors saved per layer).
+/// Recomputation (Run::recompute): a layer that declares `replayable = true` promises that forward
+/// (or a `static void replay(x, y, params, ctx)`) run again on the same input gives the same output
+/// with no other effect, and that its backward does not read y; Sequential then need not keep its
+/// output. `backward_reads_input = false` says backward needs neither x nor y (MaxPool).
 #include <cmath>
 #include <concepts>
 #include <cstddef>

@@ -18,7 +18,8 @@
 ///
 /// Recomputation (Run::recompute, which Network sets for training): the outputs of the per-voxel
 /// layers that can run again from their input with identical results (`replayable`: BatchNorm
-/// from the batch statistics its forward pass stored, PReLU, SE, ReLU, LeakyReLU) are not kept.
+/// from the batch statistics its forward pass stored, PReLU, SE, ReLU, LeakyReLU), and a first
+/// convolution's on a one-channel input (always at hand), are not kept.
 /// The forward pass writes them into two buffers beside the backward ping-pong buffers, alternating,
 /// and the backward pass computes them again from the nearest kept output when a layer needs its
 /// input (layers that do not, such as MaxPool, cost nothing). Of a Conv -> BatchNorm -> PReLU -> SE
@@ -338,8 +339,8 @@ class Sequential {
       if (recomputable[i]) size = std::max(size, out_sizes[i]);
     return size;
   }();
-  /// Recomputation saves memory: the outputs left out outweigh its two buffers (VoxNet's two
-  /// LeakyReLU maps do not). Where it does not, Run::recompute is ignored.
+  /// Recomputation saves memory: the outputs left out outweigh its two buffers (a network whose
+  /// only replayable layers sit on small maps may not). Where it does not, Run::recompute is ignored.
   static constexpr bool recompute_pays = [] {
     index_t left_out = 0;
     for (std::size_t i = 0; i < recomputable.size(); ++i)
