@@ -96,7 +96,7 @@ class MultiScale {
     return arena_plan(batch, classes, evaluation, recompute).total;
   }
   static ArenaPlan plan_of(const Run& run) {
-    const bool evaluation = evaluation_only(run);
+    const bool evaluation = run.evaluation_only();
     return arena_plan(run.batch, run.classes, evaluation, run.recompute && !evaluation);
   }
 
@@ -122,7 +122,7 @@ class MultiScale {
   static void backward(const float* input, const float* dout, float* din, float* grads, const Run& run) {
     DVS_ASSERT(din == nullptr);
     (void)din;
-    if (evaluation_only(run))
+    if (run.evaluation_only())
       fail("MultiScale::backward",
            "the evaluation forward pass overwrote the scales' activations as it went (Run::evaluation_plan); "
            "run it without (Network::set_fuse(false)) to take gradients in evaluation mode");
@@ -147,7 +147,6 @@ class MultiScale {
   }
 
  private:
-  static bool evaluation_only(const Run& run) { return run.evaluation_plan && run.mode == Mode::eval; }
   static Run scale_run(const Run& run, const ArenaPlan& plan, index_t k) {
     Run r = run;
     r.params = run.params + k * extractor_params;

@@ -121,7 +121,6 @@ class Network {
     if (batch < 1) fail("Network::forward", "batch size must be at least 1, got " + std::to_string(batch));
     if (mode == Mode::train && batch < 2 && has_batch_norm())
       fail("Network::forward", "training with BatchNorm needs a batch of at least 2 samples");
-    const bool evaluation_plan = mode == Mode::eval && fuse_;
     reserve(arena_bytes(batch, mode));
     run_.batch = batch;
     run_.classes = classes_;
@@ -133,7 +132,7 @@ class Network {
     run_.sparse = sparse_;
     run_.fuse = fuse_;
     run_.winograd = winograd_;
-    run_.evaluation_plan = evaluation_plan;
+    run_.evaluation_plan = evaluation_plan(mode);
     run_.recompute = recompute_;
     last_input_ = grids;
     return ArchitecturePasses<Arch>::forward(grids, run_);
@@ -235,7 +234,7 @@ class Network {
   /// Bytes of activation memory a batch needs: for a training pass, or for an evaluation pass
   /// as this network runs it (laid out for evaluation alone unless set_fuse(false)).
   index_t arena_bytes(index_t batch, Mode mode = Mode::train) const {
-    const bool evaluation = mode == Mode::eval && fuse_;
+    const bool evaluation = evaluation_plan(mode);
     const bool recompute = recompute_ && !evaluation;
     if constexpr (runtime_classes)
       return Arch::arena_bytes(batch, classes_, evaluation, recompute);
@@ -264,6 +263,8 @@ class Network {
       return Arch::num_params;
   }
   bool has_batch_norm() const { return num_state > 0; }
+  /// A pass in `mode` runs in the arena laid out for evaluation alone (fused evaluation).
+  bool evaluation_plan(Mode mode) const { return mode == Mode::eval && fuse_; }
   /// Grows the arena to `bytes`; a smaller plan runs in the larger arena already there.
   void reserve(index_t bytes) {
     if (bytes > arena_.size()) arena_.resize(bytes);

@@ -94,6 +94,9 @@ struct Run {
   /// Keep only the outputs a backward pass cannot cheaply compute again (see the file comment);
   /// the two recomputation buffers then live beside the backward ones (gradient_bytes(batch, true)).
   bool recompute = false;
+
+  /// This pass runs in the evaluation plan (and no backward pass may follow it).
+  bool evaluation_only() const { return evaluation_plan && mode == Mode::eval; }
 };
 
 namespace detail {
@@ -436,7 +439,7 @@ class Sequential {
   /// Given dout (the gradient of the output), writes every parameter gradient into `grads` and
   /// adds the input gradient into `din` unless it is null. Needs the arena of the forward pass.
   static void backward(const float* input, const float* dout, float* din, float* grads, const Run& run) {
-    if (evaluation_only(run))
+    if (run.evaluation_only())
       fail("Sequential::backward",
            "the evaluation forward pass overwrote the layers' outputs as it went (Run::evaluation_plan); "
            "run it without (Network::set_fuse(false)) to take gradients in evaluation mode");
@@ -514,9 +517,8 @@ class Sequential {
     }
     return at;
   }
-  static bool evaluation_only(const Run& run) { return run.evaluation_plan && run.mode == Mode::eval; }
   static ArenaPlan plan_of(const Run& run) {
-    const bool evaluation = evaluation_only(run);
+    const bool evaluation = run.evaluation_only();
     return arena_plan(run.batch, run.gradients == nullptr, evaluation, run.recompute && !evaluation);
   }
   static std::byte* at(const Run& run, index_t offset) { return run.arena + offset; }
