@@ -12,13 +12,14 @@
 namespace {
 
 // Activation memory of the batch as the pass measured plans it (exact: evaluation's own plan for
-// the fused passes) and the process's peak resident set so far (run one benchmark alone, e.g.
+// the fused passes), the compact outputs training keeps beside it, and the process's peak resident set so far (run one benchmark alone, e.g.
 // --benchmark_filter=MS3_train/64, for its own peak).
 template <class Arch>
 void memory_counters(benchmark::State& state, const dvs::Network<Arch>& net, dvs::index_t batch, dvs::Mode mode) {
   rusage usage{};
   getrusage(RUSAGE_SELF, &usage);
   state.counters["arena_MB"] = static_cast<double>(net.arena_bytes(batch, mode)) / 1e6;
+  state.counters["compact_MB"] = static_cast<double>(net.compact_bytes()) / 1e6;  // beside the arena
   state.counters["peak_rss_MB"] = static_cast<double>(usage.ru_maxrss) * 1024.0 / 1e6;  // ru_maxrss is in KiB
 }
 

@@ -398,8 +398,9 @@ int main(int argc, char** argv) {
   auto* o_noaug = t->add_flag("--no-augment", no_augment, "switch the six augmentations off");
   bool keep_activations = false;
   auto* o_keep = t->add_flag("--keep-activations", keep_activations,
-                             "keep every layer's output for the backward pass: 2-15 % faster MS3 training (measured), twice the "
-                             "memory (default: BatchNorm, PReLU and SE outputs recomputed; the same weights either way)");
+                             "keep every layer's output for the backward pass: 2-15 % faster MS3 training (measured), 3-4x the "
+                             "memory (default: BatchNorm, PReLU and SE outputs recomputed, masked outputs kept compact; the "
+                             "same weights either way)");
   auto* o_cell = t->add_option("--subsample", tc.subsample_cell, "training subsampling cell in metres (default 0.02)");
   auto* o_vs = t->add_option("--voxel-sizes", voxel_sizes, "voxel size per scale in metres (default: the model's)");
   auto* o_valcell = t->add_option("--val-cell", tc.val_cell, "validation: one classified point per cell of this size (default: finest voxel size)");

@@ -28,9 +28,10 @@ static_assert(Blocks::recomputable[0]);  // the first convolution, from the netw
 static_assert(!Blocks::recomputable[4] && !Blocks::recomputable[5] && !Blocks::recomputable[12]);
 static_assert(Blocks::recompute_slot[1] != Blocks::recompute_slot[2] && Blocks::recompute_slot[2] != Blocks::recompute_slot[3]);
 static_assert(Blocks::recompute_pays && MS1_DVS::extractor::recompute_pays && VoxNet::extractor::recompute_pays);
-// Where the outputs left out weigh less than the two recomputation buffers, nothing is left out.
-using SmallLast = Sequential<Input<2, 6, 6, 6>, Conv<4, 3>, ReLU, Conv<8, 3>, ReLU, Conv<2, 1>>;
-static_assert(!SmallLast::recompute_pays);
+// Where the replayable outputs left out weigh no more than the recomputation buffer, nothing is
+// left out (the compactable convolution outputs neither).
+using SmallLast = Sequential<Input<2, 6, 6, 6>, Conv<8, 3>, ReLU, Conv<2, 1>>;
+static_assert(!SmallLast::recompute_pays && SmallLast::compactable[0]);
 static_assert(SmallLast::arena_bytes(4, true, false, true) == SmallLast::arena_bytes(4));
 
 /// Counts the floats that differ in their bits.
@@ -42,7 +43,13 @@ index_t bits_differ(const float* a, const float* b, index_t n) {
 
 struct Step {
   std::vector<float> output, grads, din, state;
+  index_t compact_bytes = 0;
 };
+static_assert(Blocks::compactable[4] && Blocks::compactable[5] && Blocks::compactable[8] && !Blocks::compactable[0]);
+// In-place backward passes (BatchNorm, PReLU, SE) keep a block's gradients in one buffer.
+static_assert(Blocks::gradient_of[12] == -1 && Blocks::gradient_of[11] == 0 && Blocks::gradient_of[9] == 0 &&
+              Blocks::gradient_of[8] == 1 && Blocks::gradient_of[7] == 0 && Blocks::gradient_of[6] == 1 &&
+              Blocks::gradient_of[5] == 1 && Blocks::gradient_of[4] == 0 && Blocks::gradient_of[0] == 1);
 
 /// One training forward and backward pass of Blocks, in an arena filled with NaN beforehand.
 Step blocks_step(bool recompute, bool sparse, const std::vector<float>& params, const std::vector<float>& input,
@@ -60,11 +67,14 @@ Step blocks_step(bool recompute, bool sparse, const std::vector<float>& params, 
   run.arena = arena.data();
   run.sparse = sparse;
   run.recompute = recompute;
+  CompactActivations compact;
+  run.compact = &compact;
   const float* y = Blocks::forward(input.data(), run);
   step.output.assign(y, y + batch * Blocks::out_shape::size);
   step.grads.assign(Blocks::num_params, 0.0f);
   step.din.assign(input.size(), 0.0f);
   Blocks::backward(input.data(), dout.data(), sparse ? nullptr : step.din.data(), step.grads.data(), run);
+  step.compact_bytes = compact.bytes();
   return step;
 }
 
@@ -130,6 +140,14 @@ TEST_CASE("recompute: a small network's gradients, input gradient and statistics
     bool finite = true;
     for (const float g : recomputed.grads) finite = finite && std::isfinite(g);
     CHECK(finite);  // nothing read from the NaN-filled arena
+    // The compacted outputs (the pool's and two convolutions'): all their rows when dense, fewer
+    // under the masks, plus one background row per sample.
+    const index_t dense = batch * (Blocks::out_sizes[4] + Blocks::out_sizes[5] + Blocks::out_sizes[8]) * 4;
+    CHECK(kept.compact_bytes == 0);
+    if (sparse)
+      CHECK(recomputed.compact_bytes < dense);
+    else
+      CHECK(recomputed.compact_bytes >= dense);
   }
 }
 

@@ -31,6 +31,7 @@ struct BatchNormLayer : LayerBase<In, In> {
   static constexpr std::string_view name = "bn";
   static constexpr Activity activity = Activity::keeps;
   static constexpr bool can_overwrite_dx = true;
+  static constexpr bool backward_in_place = true;  // sums over dy first, then dx elementwise
   static constexpr bool sparse_backward = true;
   /// replay() gives forward's output again from the statistics forward stored (Run::recompute).
   static constexpr bool replayable = true;

@@ -27,8 +27,10 @@
 /// zeroing the buffer first (one pass over the largest tensors saved per layer).
 /// Recomputation (Run::recompute): a layer that declares `replayable = true` promises that forward
 /// (or a `static void replay(x, y, params, ctx)`) run again on the same input gives the same output
-/// with no other effect, and that its backward does not read y; Sequential then need not keep its
-/// output. `backward_reads_input = false` says backward needs neither x nor y (MaxPool).
+/// with no other effect, also in place (x == y), and that its backward does not read y; Sequential
+/// then need not keep its output. `backward_reads_input = false` says backward needs neither x nor
+/// y (MaxPool). `backward_in_place = true` (with can_overwrite_dx) says backward may be given
+/// dx == dy: it takes every sum over dy before writing dx element by element.
 #include <cmath>
 #include <concepts>
 #include <cstddef>

@@ -21,6 +21,7 @@ struct PReLULayer : LayerBase<In, In> {
   static constexpr std::string_view name = "prelu";
   static constexpr Activity activity = Activity::keeps;
   static constexpr bool can_overwrite_dx = true;
+  static constexpr bool backward_in_place = true;  // one elementwise pass: dy read where dx is written
   static constexpr bool sparse_backward = true;
   static constexpr float initial_slope = 0.25f;
 

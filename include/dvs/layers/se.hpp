@@ -35,6 +35,7 @@ struct SELayer : LayerBase<In, In> {
   static constexpr std::string_view name = "se";
   static constexpr Activity activity = Activity::keeps;
   static constexpr bool can_overwrite_dx = true;
+  static constexpr bool backward_in_place = true;  // sums over dy first, then dx elementwise
   static constexpr bool sparse_backward = true;
 
   static void init(float* params, float*, Rng& rng) {

@@ -61,7 +61,7 @@ class MultiScale {
     index_t extractor_stride = 0;  ///< from one scale's arena to the next (0: shared)
     index_t gradients = 0, concat = 0, concat_grad = 0, scale_grad = 0, output = 0, total = 0;
   };
-  /// recompute: the plan of Run::recompute, whose recomputation buffers the scales share as
+  /// recompute: the plan of Run::recompute, whose recomputation buffer the scales share as
   /// they share the backward buffers.
   static constexpr ArenaPlan arena_plan(index_t batch, index_t classes, bool evaluation = false, bool recompute = false) {
     ArenaPlan plan;
@@ -153,6 +153,7 @@ class MultiScale {
     r.state = run.state + k * extractor_state;
     r.arena = run.arena + k * plan.extractor_stride;
     r.gradients = run.arena + plan.gradients;
+    r.compact_key = run.compact_key + k * Extractor::num_layers;
     r.seed = run.seed ^ (0xA0761D6478BD642FULL * static_cast<std::uint64_t>(k + 1));
     return r;
   }

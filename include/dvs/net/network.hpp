@@ -134,6 +134,7 @@ class Network {
     run_.winograd = winograd_;
     run_.evaluation_plan = evaluation_plan(mode);
     run_.recompute = recompute_;
+    run_.compact = &compact_;
     last_input_ = grids;
     return ArchitecturePasses<Arch>::forward(grids, run_);
   }
@@ -233,6 +234,9 @@ class Network {
   bool recompute() const { return recompute_; }
   /// Bytes of activation memory a batch needs: for a training pass, or for an evaluation pass
   /// as this network runs it (laid out for evaluation alone unless set_fuse(false)).
+  /// Bytes of the compact outputs kept for backward beside the arena (Run::recompute): as large
+  /// as the sparsest batches seen so far needed, since they depend on the grids' activity.
+  index_t compact_bytes() const { return compact_.bytes(); }
   index_t arena_bytes(index_t batch, Mode mode = Mode::train) const {
     const bool evaluation = evaluation_plan(mode);
     const bool recompute = recompute_ && !evaluation;
@@ -274,6 +278,7 @@ class Network {
 
   AlignedBuffer<float> params_, grads_, state_;
   AlignedBuffer<std::byte> arena_;
+  CompactActivations compact_;
   Run run_;
   const float* last_input_ = nullptr;
 

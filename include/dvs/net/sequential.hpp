@@ -19,12 +19,17 @@
 /// Recomputation (Run::recompute, which Network sets for training): the outputs of the per-voxel
 /// layers that can run again from their input with identical results (`replayable`: BatchNorm
 /// from the batch statistics its forward pass stored, PReLU, SE, ReLU, LeakyReLU), and a first
-/// convolution's on a one-channel input (always at hand), are not kept.
-/// The forward pass writes them into two buffers beside the backward ping-pong buffers, alternating,
-/// and the backward pass computes them again from the nearest kept output when a layer needs its
-/// input (layers that do not, such as MaxPool, cost nothing). Of a Conv -> BatchNorm -> PReLU -> SE
-/// block only the convolution's output is kept: one map instead of four. The gradients are those
-/// of the pass that keeps everything, bit for bit (the same kernels on the same values).
+/// convolution's on a one-channel input (always at hand), are not kept; those of the convolutions
+/// and pools with an activity mask are kept compact, as one background row per sample plus their
+/// active voxels (CompactActivations, Run::compact). In the forward pass these outputs alternate
+/// between the recomputation buffer and the first backward buffer (free until backward). The
+/// backward pass recomputes (or loads) an output when a layer needs its input (layers that do not,
+/// such as MaxPool, cost nothing), into the recomputation buffer and whichever backward buffer the
+/// current layer leaves free: BatchNorm, PReLU and SE write their input gradient over their
+/// output gradient, so along a block one backward buffer holds the gradient and the other is
+/// free. Of a Conv -> BatchNorm -> PReLU -> SE block only the convolution's output is kept, and
+/// compact: a fraction of one map instead of four. The gradients are those of the pass that keeps
+/// everything, bit for bit (the same kernels on the same values; a compact map loads back exactly).
 ///
 /// Fusion: in evaluation (Run::fuse, on by default), each Conv -> BatchNorm -> PReLU run whose
 /// convolution takes the fast kernels is one pass: BatchNorm's running-statistics transform is
@@ -58,6 +63,7 @@
 #include "dvs/layers/max_pool.hpp"
 #include "dvs/layers/max_unpool.hpp"
 #include "dvs/layers/prelu.hpp"
+#include "dvs/net/compact_activations.hpp"
 
 namespace dvs {
 
@@ -92,8 +98,13 @@ struct Run {
   /// Network sets it for its fused evaluation passes; off, every output is kept, as in training.
   bool evaluation_plan = false;
   /// Keep only the outputs a backward pass cannot cheaply compute again (see the file comment);
-  /// the two recomputation buffers then live beside the backward ones (gradient_bytes(batch, true)).
+  /// the recomputation buffer then lives beside the backward ones (gradient_bytes(batch, true)),
+  /// and the outputs of masked convolutions and pools are kept compact in `compact`.
   bool recompute = false;
+  /// Where Run::recompute keeps the masked outputs it needs again (required with it); each
+  /// layer i stores under key compact_key + i (MultiScale moves the key per scale).
+  CompactActivations* compact = nullptr;
+  index_t compact_key = 0;
 
   /// This pass runs in the evaluation plan (and no backward pass may follow it).
   bool evaluation_only() const { return evaluation_plan && mode == Mode::eval; }
@@ -168,6 +179,16 @@ constexpr bool reads_input_in_backward() {
     return L::backward_reads_input;
   else
     return true;
+}
+
+/// The layer's backward pass may write dx over dy (the same buffer): it takes every sum over dy
+/// before writing, and writes dx element by element (LayerContext::overwrite_dx).
+template <class L>
+constexpr bool backward_in_place() {
+  if constexpr (requires { L::backward_in_place; })
+    return L::backward_in_place && L::can_overwrite_dx;
+  else
+    return false;
 }
 
 template <class L>
@@ -328,39 +349,63 @@ class Sequential {
     if (r.size() > 1 && detail::is_conv_layer<layer<0>>::value && in_shape::channels == 1) r[0] = true;
     return r;
   }();
-  /// Which of the two recomputation buffers holds output i: alternating along a run of them, so
-  /// a layer's input and output are never the same buffer.
+  /// Outputs kept compact under Run::recompute (CompactActivations): those of the convolutions
+  /// and pools with their own activity mask (whose backward passes read x, never y), except the
+  /// last. The backward pass loads them into the recomputation buffers when a layer reads them.
+  static constexpr auto compactable = [] {
+    std::array<bool, sizeof...(Specs)> c{};
+    for (std::size_t i = 0; i + 1 < c.size(); ++i) c[i] = !recomputable[i] && out_masks[i] == static_cast<index_t>(i);
+    return c;
+  }();
+  /// Which recomputation buffer holds output i in the forward pass: alternating along a run of
+  /// outputs not kept in the arena, so a layer's input and output are never the same buffer.
+  /// Buffer 0 is the recomputation buffer, buffer 1 the first backward buffer (free until then).
   static constexpr auto recompute_slot = [] {
     std::array<index_t, sizeof...(Specs)> slot{};
-    for (std::size_t i = 0; i < slot.size(); ++i)
-      slot[i] = recomputable[i] && i > 0 && recomputable[i - 1] ? 1 - slot[i - 1] : 0;
+    const auto out = [](std::size_t i) { return recomputable[i] || compactable[i]; };
+    for (std::size_t i = 0; i < slot.size(); ++i) slot[i] = out(i) && i > 0 && out(i - 1) ? 1 - slot[i - 1] : 0;
     return slot;
   }();
   static constexpr index_t recompute_size = [] {
     index_t size = 0;
     for (std::size_t i = 0; i < recomputable.size(); ++i)
-      if (recomputable[i]) size = std::max(size, out_sizes[i]);
+      if (recomputable[i] || compactable[i]) size = std::max(size, out_sizes[i]);
     return size;
   }();
-  /// Recomputation saves memory: the outputs left out outweigh its two buffers (a network whose
-  /// only replayable layers sit on small maps may not). Where it does not, Run::recompute is ignored.
+  /// Recomputation saves memory: the replayable outputs left out outweigh its buffer (a network
+  /// whose only replayable layers sit on small maps may not). Where it does not, Run::recompute
+  /// is ignored, compaction included.
   static constexpr bool recompute_pays = [] {
     index_t left_out = 0;
     for (std::size_t i = 0; i < recomputable.size(); ++i)
       if (recomputable[i]) left_out += out_sizes[i];
-    return left_out > 2 * recompute_size;
+    return left_out > recompute_size;
   }();
   static constexpr auto reads_input = detail::per_layer<layers>(
       []<class L>() -> index_t { return detail::reads_input_in_backward<L>() ? 1 : 0; });
+  /// Which backward buffer (0 or 1) holds the gradient of output i; -1: the caller's dout. A
+  /// layer whose backward runs in place (BatchNorm, PReLU, SE) writes its input gradient over
+  /// its output gradient, so a run of them uses one buffer and leaves the other free for the
+  /// outputs the pass recomputes.
+  static constexpr auto gradient_of = [] {
+    const auto in_place = detail::per_layer<layers>([]<class L>() -> index_t { return detail::backward_in_place<L>() ? 1 : 0; });
+    std::array<index_t, sizeof...(Specs)> g{};
+    g.back() = -1;
+    for (std::size_t i = g.size() - 1; i > 0; --i) g[i - 1] = in_place[i] != 0 && g[i] >= 0 ? g[i] : (g[i] == 0 ? 1 : 0);
+    return g;
+  }();
 
   /// Byte offsets inside the arena for a given batch size.
   struct ArenaPlan {
     std::array<index_t, sizeof...(Specs)> output{};
     std::array<index_t, sizeof...(Specs)> workspace{};
     std::array<index_t, 2> gradient{};  ///< in the arena, or in Run::gradients (own_gradients false)
-    /// Output i is not kept (Run::recompute): it lives at `output[i]` from the start of the
-    /// backward buffers, like `gradient`.
+    index_t replay = 0;                 ///< the recomputation buffer, placed like `gradient`
+    /// Output i is not kept in the arena (Run::recompute): in the forward pass it lives at
+    /// `output[i]`, among the backward buffers like `gradient`.
     std::array<bool, sizeof...(Specs)> recomputed{};
+    /// ... and it is kept compact (Run::compact) rather than computed again.
+    std::array<bool, sizeof...(Specs)> compacted{};
     bool own_gradients = true;
     std::array<index_t, sizeof...(Specs)> mask{};  ///< own masks (conv and pool layers fed by a mask)
     index_t input_mask = 0;
@@ -373,9 +418,9 @@ class Sequential {
     return detail::align_bytes(batch * recompute_size * static_cast<index_t>(sizeof(float)));
   }
   /// Bytes of the backward buffers (see Run::gradients): the two ping-pong buffers, and with
-  /// `recompute` the two buffers of the outputs computed again.
+  /// `recompute` the recomputation buffer.
   static constexpr index_t gradient_bytes(index_t batch, bool recompute = false) {
-    return 2 * gradient_buffer_bytes(batch) + (recompute && recompute_pays ? 2 * recompute_buffer_bytes(batch) : 0);
+    return 2 * gradient_buffer_bytes(batch) + (recompute && recompute_pays ? recompute_buffer_bytes(batch) : 0);
   }
   /// with_gradients = false: the plan for a Run whose `gradients` points elsewhere.
   /// evaluation = true: the plan of an evaluation pass alone (Run::evaluation_plan), which holds
@@ -386,7 +431,8 @@ class Sequential {
     ArenaPlan plan;
     index_t at = 0;
     for (std::size_t i = 0; i < out_sizes.size(); ++i) {
-      plan.recomputed[i] = recompute && recompute_pays && recomputable[i];
+      plan.recomputed[i] = recompute && recompute_pays && (recomputable[i] || compactable[i]);
+      plan.compacted[i] = plan.recomputed[i] && compactable[i];
       if (plan.recomputed[i]) continue;
       plan.output[i] = at;
       at += detail::align_bytes(batch * out_sizes[i] * static_cast<index_t>(sizeof(float)));
@@ -400,9 +446,9 @@ class Sequential {
     const index_t backward_base = with_gradients ? at : 0;
     for (std::size_t g = 0; g < plan.gradient.size(); ++g)
       plan.gradient[g] = backward_base + static_cast<index_t>(g) * gradient_buffer_bytes(batch);
+    plan.replay = backward_base + 2 * gradient_buffer_bytes(batch);
     for (std::size_t i = 0; i < out_sizes.size(); ++i)
-      if (plan.recomputed[i])
-        plan.output[i] = backward_base + 2 * gradient_buffer_bytes(batch) + recompute_slot[i] * recompute_buffer_bytes(batch);
+      if (plan.recomputed[i]) plan.output[i] = recompute_slot[i] == 0 ? plan.replay : plan.gradient[0];
     if (with_gradients) at += gradient_bytes(batch, recompute);
     plan.total = place_masks(plan, batch, at);
     return plan;
@@ -421,6 +467,8 @@ class Sequential {
   /// Runs every layer; returns the output, which lives in the arena.
   static const float* forward(const float* input, const Run& run) {
     const ArenaPlan plan = plan_of(run);
+    if (run.compact == nullptr && std::find(plan.compacted.begin(), plan.compacted.end(), true) != plan.compacted.end())
+      fail("Sequential::forward", "Run::recompute keeps the masked layers' outputs compact: it needs Run::compact");
     if constexpr (uses_masks) {
       if (run.sparse) {
         auto* mask = reinterpret_cast<kernels::mask_t*>(at(run, plan.input_mask));
@@ -459,9 +507,9 @@ class Sequential {
         channels = std::max(channels, out_sizes[static_cast<std::size_t>(i)] / out_voxels[static_cast<std::size_t>(i)]);
       for (auto& sums : inactive) sums.resize(static_cast<std::size_t>(run.batch * channels));
     }
-    std::array<bool, sizeof...(Specs)> valid{};  // recomputed outputs holding their values (none yet)
+    Held held;  // nothing recomputed yet
     [&]<std::size_t... I>(std::index_sequence<I...>) {
-      (backward_one<sizeof...(Specs) - 1 - I>(input, dout, din, grads, plan, run, inactive, valid), ...);
+      (backward_one<sizeof...(Specs) - 1 - I>(input, dout, din, grads, plan, run, inactive, held), ...);
     }(std::make_index_sequence<sizeof...(Specs)>{});
   }
 
@@ -527,15 +575,30 @@ class Sequential {
     return (plan.recomputed[i] && !plan.own_gradients ? run.gradients : run.arena) + plan.output[i];
   }
 
-  using Replayer = void (*)(const float*, const ArenaPlan&, const Run&);
-  /// Runs layer I's forward pass again into its recomputation buffer (see the file comment).
+  /// Which output each buffer the backward pass recomputes into holds (-1: none): [0] the
+  /// recomputation buffer, [1 + g] backward buffer g while no gradient lives there.
+  struct Held {
+    std::array<index_t, 3> output{-1, -1, -1};
+  };
+  static float* held_buffer(const Run& run, const ArenaPlan& plan, std::size_t b) {
+    std::byte* base = plan.own_gradients ? run.arena : run.gradients;
+    return reinterpret_cast<float*>(base + (b == 0 ? plan.replay : plan.gradient[b - 1]));
+  }
+
+  using Replayer = void (*)(const float*, float*, const ArenaPlan&, const Run&);
+  /// Runs layer I's forward pass again from x into y (x == y: in place, which the per-voxel
+  /// replayable layers allow); a compacted output is loaded instead (see the file comment).
   template <std::size_t I>
-  static void replay_one(const float* input, const ArenaPlan& plan, const Run& run) {
+  static void replay_one(const float* x, float* y, const ArenaPlan& plan, const Run& run) {
+    if constexpr (compactable[I]) {
+      if (plan.compacted[I]) {
+        run.compact->load(run.compact_key + static_cast<index_t>(I), y, run.batch, out_voxels[I],
+                          out_sizes[I] / out_voxels[I], run.sparse ? mask_of<out_masks[I]>(plan, run) : nullptr);
+        return;
+      }
+    }
     if constexpr (recomputable[I]) {
       using L = layer<I>;
-      const float* x = input;
-      if constexpr (I > 0) x = reinterpret_cast<const float*>(output_at(run, plan, I - 1));
-      auto* y = reinterpret_cast<float*>(output_at(run, plan, I));
       const LayerContext ctx = context<I>(plan, run);
       if constexpr (requires(const float* a, float* b, const float* p, const LayerContext& c) { L::replay(a, b, p, c); })
         L::replay(x, y, run.params + param_offsets[I], ctx);
@@ -543,21 +606,54 @@ class Sequential {
         L::forward(x, y, run.params + param_offsets[I], run.state + state_offsets[I], ctx);
     }
   }
-  /// Makes output i hold its values, recomputing it (and what it needs) if it is not kept and
-  /// its buffer has been overwritten since; `valid` says which recomputed outputs hold theirs.
-  static void ensure_output(index_t i, const float* input, const ArenaPlan& plan, const Run& run,
-                            std::array<bool, sizeof...(Specs)>& valid) {
-    if (i < 0) return;
+  /// Output i for the backward pass of layer i + 1: from the arena if kept there, else from a
+  /// buffer in `usable` (recomputed from the nearest output at hand, or loaded if compacted).
+  /// Along a run of recomputed outputs the buffers alternate when two are usable; with one, the
+  /// per-voxel layers replay in place.
+  static const float* ensure_output(index_t i, const float* input, const ArenaPlan& plan, const Run& run, Held& held,
+                                    const std::array<bool, 3>& usable) {
+    if (i < 0) return input;
     const auto k = static_cast<std::size_t>(i);
-    if (!plan.recomputed[k] || valid[k]) return;
-    ensure_output(i - 1, input, plan, run, valid);
+    if (!plan.recomputed[k]) return reinterpret_cast<const float*>(at(run, plan.output[k]));
+    const auto holding = [&](index_t j) -> int {
+      for (std::size_t b = 0; b < 3; ++b)
+        if (usable[b] && held.output[b] == j) return static_cast<int>(b);
+      return -1;
+    };
+    if (const int b = holding(i); b >= 0) return held_buffer(run, plan, static_cast<std::size_t>(b));
+    // Walk down to an output at hand: kept, held, compacted, or the network's input (-1).
+    index_t from = i;
+    while (from >= 0 && plan.recomputed[static_cast<std::size_t>(from)] && !plan.compacted[static_cast<std::size_t>(from)] &&
+           holding(from) < 0)
+      --from;
+    int source = from >= 0 ? holding(from) : -1;  // the buffer holding output `from`, or -1
+    // The buffer to write next: not the source, and preferably not one holding an output below
+    // i, which later layers of this backward pass may still read.
+    const auto target = [&]() -> int {
+      int pick = -1;
+      for (int b = 0; b < 3; ++b) {
+        if (!usable[static_cast<std::size_t>(b)] || b == source) continue;
+        const index_t h = held.output[static_cast<std::size_t>(b)];
+        if (pick < 0 || (h < 0 || h > i)) pick = b;
+        if (h < 0 || h > i) break;
+      }
+      return pick < 0 ? source : pick;  // one usable buffer: in place
+    };
     static constexpr auto replayers = []<std::size_t... I>(std::index_sequence<I...>) {
       return std::array<Replayer, sizeof...(Specs)>{&replay_one<I>...};
     }(std::make_index_sequence<sizeof...(Specs)>{});
-    replayers[k](input, plan, run);
-    for (std::size_t j = 0; j < valid.size(); ++j)
-      if (plan.recomputed[j] && recompute_slot[j] == recompute_slot[k]) valid[j] = false;
-    valid[k] = true;
+    index_t next = from + 1;
+    if (from >= 0 && plan.recomputed[static_cast<std::size_t>(from)] && source < 0) next = from;  // compacted: load it
+    for (; next <= i; ++next) {
+      const float* x = next == 0 ? input
+                       : source >= 0 ? held_buffer(run, plan, static_cast<std::size_t>(source))
+                                     : reinterpret_cast<const float*>(at(run, plan.output[static_cast<std::size_t>(next - 1)]));
+      const int b = target();
+      replayers[static_cast<std::size_t>(next)](x, held_buffer(run, plan, static_cast<std::size_t>(b)), plan, run);
+      held.output[static_cast<std::size_t>(b)] = next;
+      source = b;
+    }
+    return held_buffer(run, plan, static_cast<std::size_t>(source));
   }
   static bool fuses(const Run& run) { return run.fuse && run.mode == Mode::eval; }
   /// Layer I is the BatchNorm or PReLU of a fused run: the pass at its Conv computes its output.
@@ -648,19 +744,32 @@ class Sequential {
       }
     }
     layer<I>::forward(x, y, run.params + param_offsets[I], run.state + state_offsets[I], ctx);
+    if constexpr (compactable[I]) {
+      if (plan.compacted[I])
+        run.compact->store(run.compact_key + static_cast<index_t>(I), y, run.batch, out_voxels[I],
+                           out_sizes[I] / out_voxels[I], run.sparse ? ctx.out_mask : nullptr);
+    }
     return y;
   }
 
   template <std::size_t I>
   static void backward_one(const float* input, const float* dout, float* din, float* grads, const ArenaPlan& plan,
-                           const Run& run, std::array<std::vector<double>, 2>& inactive,
-                           std::array<bool, sizeof...(Specs)>& valid) {
-    if constexpr (I > 0 && reads_input[I] != 0) ensure_output(static_cast<index_t>(I) - 1, input, plan, run, valid);
-    const float* x = I == 0 ? input : reinterpret_cast<const float*>(output_at(run, plan, I == 0 ? 0 : I - 1));
-    // A replayable layer's backward pass does not read its output, which may not hold it then.
-    const auto* y = reinterpret_cast<const float*>(output_at(run, plan, I));
-    const float* dy =
-        I + 1 == sizeof...(Specs) ? dout : reinterpret_cast<const float*>(gradient_at(run, plan, (I + 1) % 2));
+                           const Run& run, std::array<std::vector<double>, 2>& inactive, Held& held) {
+    constexpr index_t dy_buffer = gradient_of[I];
+    constexpr index_t dx_buffer = I == 0 ? -1 : gradient_of[I == 0 ? 0 : I - 1];
+    constexpr bool in_place = I > 0 && dx_buffer == dy_buffer;
+    // The buffers this layer's gradients leave free may hold recomputed outputs.
+    if constexpr (dy_buffer >= 0) held.output[static_cast<std::size_t>(1 + dy_buffer)] = -1;
+    if constexpr (dx_buffer >= 0) held.output[static_cast<std::size_t>(1 + dx_buffer)] = -1;
+    const std::array<bool, 3> usable{true, dy_buffer != 0 && dx_buffer != 0, dy_buffer != 1 && dx_buffer != 1};
+    const float* x = nullptr;
+    if constexpr (I == 0)
+      x = input;
+    else if constexpr (reads_input[I] != 0)
+      x = ensure_output(static_cast<index_t>(I) - 1, input, plan, run, held, usable);
+    // A recomputed or compacted layer's backward pass does not read its output.
+    const auto* y = plan.recomputed[I] ? nullptr : reinterpret_cast<const float*>(at(run, plan.output[I]));
+    const float* dy = dy_buffer < 0 ? dout : reinterpret_cast<const float*>(gradient_at(run, plan, static_cast<std::size_t>(dy_buffer)));
     float* dx = nullptr;
     LayerContext ctx = context<I>(plan, run);
     const bool sparse_pass = static_cast<index_t>(I) <= sparse_top_layer && !inactive[0].empty();
@@ -671,9 +780,9 @@ class Sequential {
     if constexpr (I == 0) {
       dx = din;
     } else {
-      dx = reinterpret_cast<float*>(gradient_at(run, plan, I % 2));
-      if constexpr (can_overwrite<layer<I>>())
-        ctx.overwrite_dx = true;  // the layer writes every element: no zeroing pass
+      dx = reinterpret_cast<float*>(gradient_at(run, plan, static_cast<std::size_t>(dx_buffer)));
+      if constexpr (in_place || can_overwrite<layer<I>>())
+        ctx.overwrite_dx = true;  // the layer writes every element: no zeroing pass (in place: over dy)
       else
         std::fill(dx, dx + run.batch * in_sizes[I], 0.0f);
     }

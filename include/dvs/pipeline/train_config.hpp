@@ -47,7 +47,7 @@ struct TrainConfig {
   double lr_decay = 1.0;        ///< learning rate multiplied by this after each epoch (1: none)
   bool augment = true;          ///< the paper's six augmentations, as set in `augmentation`
   /// Keep every layer's output for the backward pass instead of recomputing the per-voxel ones
-  /// (Network::set_recompute(false)): the same weights, 2-15 % faster for MS3 (measured), twice the memory.
+  /// (Network::set_recompute(false)): the same weights, 2-15 % faster for MS3 (measured), 3-4x the memory.
   bool keep_activations = false;
   AugmentConfig augmentation{};
   double subsample_cell = 0.02;   ///< metres; training and input clouds are voxel-subsampled first (0: off)
