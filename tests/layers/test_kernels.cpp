@@ -308,6 +308,21 @@ void compare_voxel_ops(index_t count) {
     const double d = x[i] - p1[c];
     return s == 0 ? d : d * d;
   }));
+  // Under a mask (every third voxel inactive): the active voxels' moments, against the reference
+  // and against the unmasked reference of the same values with the inactive ones zeroed out.
+  std::vector<kernels::mask_t> mask(static_cast<std::size_t>(count));
+  for (index_t v = 0; v < count; ++v) mask[static_cast<std::size_t>(v)] = v % 3 == 1 ? 0 : 1;
+  kernels::moments<C>(x.data(), count, p1.data(), fast.data(), mask.data());
+  kernels::moments_ref<C>(x.data(), count, p1.data(), ref.data(), mask.data());
+  const auto masked_term = [&](index_t s, index_t i, index_t c) {
+    const double d = mask[static_cast<std::size_t>(i / C)] != 0 ? x[i] - p1[c] : 0.0;
+    return s == 0 ? d : d * d;
+  };
+  CHECK(within(fast, ref, 2, masked_term));
+  std::vector<double> by_hand(2 * C, 0.0);
+  for (index_t i = 0; i < count * C; ++i)
+    for (index_t s = 0; s < 2; ++s) by_hand[static_cast<std::size_t>(s * C + i % C)] += masked_term(s, i, i % C);
+  CHECK(within(fast, by_hand, 2, masked_term));
   kernels::dy_moments<C>(x.data(), dy.data(), count, p1.data(), fast.data());
   kernels::dy_moments_ref<C>(x.data(), dy.data(), count, p1.data(), ref.data());
   CHECK(within(fast, ref, 2, [&](index_t s, index_t i, index_t c) { return s == 0 ? dy[i] : dy[i] * (x[i] - p1[c]); }));

@@ -93,25 +93,27 @@ inline void put(float* dst, const V& value) {
 
 /// sums[c] = sum (x - shift[c]), sums[C + c] = sum (x - shift[c])^2 over count voxels (reference).
 template <index_t C>
-void moments_ref(const float* x, index_t count, const float* shift, double* sums) {
-  channel_reduce(count, C, sums, [&](index_t v, index_t c) { return double{x[v * C + c]} - shift[c]; });
+void moments_ref(const float* x, index_t count, const float* shift, double* sums, const mask_t* mask = nullptr) {
+  const auto on = [&](index_t v) { return mask == nullptr || mask[v] != 0; };
+  channel_reduce(count, C, sums, [&](index_t v, index_t c) { return on(v) ? double{x[v * C + c]} - shift[c] : 0.0; });
   channel_reduce(count, C, sums + C, [&](index_t v, index_t c) {
     const double d = double{x[v * C + c]} - shift[c];
-    return d * d;
+    return on(v) ? d * d : 0.0;
   });
 }
 
+/// As moments_ref; with a mask, over the active voxels only.
 template <index_t C>
-void moments(const float* x, index_t count, const float* shift, double* sums) {
+void moments(const float* x, index_t count, const float* shift, double* sums, const mask_t* mask = nullptr) {
   if constexpr (!vector_channels<C>) {
-    moments_ref<C>(x, count, shift, sums);
+    moments_ref<C>(x, count, shift, sums, mask);
   } else {
     using V = channel_batch<C>;
     detail::vector_sums<C, 2>(count, sums, [&](index_t at, index_t c, auto&& acc) {
       const V d = V::load_unaligned(x + at) - V::load_unaligned(shift + c);
       acc(0) += d;
       acc(1) = xsimd::fma(d, d, acc(1));
-    });
+    }, mask);
   }
 }
 

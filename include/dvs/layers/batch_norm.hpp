@@ -55,7 +55,22 @@ struct BatchNormLayer : LayerBase<In, In> {
       float shift_by[C];
       for (index_t c = 0; c < C; ++c) shift_by[c] = x[c];
       double sums[2 * C];
-      kernels::moments<C>(x, count, shift_by, sums);
+      if (ctx.in_mask != nullptr) {
+        // Under a mask, the active voxels' sums plus each sample's background times its inactive count.
+        kernels::moments<C>(x, count, shift_by, sums, ctx.in_mask);
+        std::vector<float> background(static_cast<std::size_t>(ctx.batch * C));
+        std::vector<index_t> inactive(static_cast<std::size_t>(ctx.batch));
+        kernels::sample_backgrounds<C>(x, ctx.in_mask, ctx.batch, In::voxels, background.data(), inactive.data());
+        for (index_t n = 0; n < ctx.batch; ++n)
+          for (index_t c = 0; c < C; ++c) {
+            const double d = double{background[static_cast<std::size_t>(n * C + c)]} - shift_by[c];
+            const auto k = static_cast<double>(inactive[static_cast<std::size_t>(n)]);
+            sums[c] += k * d;
+            sums[C + c] += k * d * d;
+          }
+      } else {
+        kernels::moments<C>(x, count, shift_by, sums);
+      }
       for (index_t c = 0; c < C; ++c) {
         const double n = static_cast<double>(count);
         const double shifted_mean = sums[c] / n;

@@ -59,7 +59,17 @@ struct SELayer : LayerBase<In, In> {
       float* z = pooled + C;
       float* s = z + H;
       double sum[C];
-      kernels::sample_sums<C>(xn, nullptr, In::voxels, sum);
+      if (ctx.in_mask != nullptr) {
+        // Under a mask, the active voxels' sum plus the background times the inactive count.
+        const kernels::mask_t* mask = ctx.in_mask + n * In::voxels;
+        float background[C];
+        index_t inactive = 0;
+        kernels::sample_backgrounds<C>(xn, mask, 1, In::voxels, background, &inactive);
+        kernels::sample_sums<C>(xn, nullptr, In::voxels, sum, mask);
+        for (index_t c = 0; c < C; ++c) sum[c] += double{background[c]} * static_cast<double>(inactive);
+      } else {
+        kernels::sample_sums<C>(xn, nullptr, In::voxels, sum);
+      }
       for (index_t c = 0; c < C; ++c) pooled[c] = static_cast<float>(sum[c] / In::voxels);
       for (index_t h = 0; h < H; ++h) {
         double acc = params[b1 + h];
