@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "dvs/core/aligned_buffer.hpp"
+#include "dvs/core/assert.hpp"
 #include "dvs/core/index.hpp"
 #include "dvs/core/thread_pool.hpp"
 #include "dvs/kernels/activity.hpp"
