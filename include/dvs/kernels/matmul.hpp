@@ -6,11 +6,15 @@
 ///   backward W     dW[In x Out] = X^T dY,  db = column sums of dY
 /// `*_ref` are plain loops (the ground truth); the others call Eigen's blocked GEMM, which is
 /// well kept, vectorised and already a dependency: no reason to write a GEMM by hand here.
+/// Eigen runs on one thread (dvs builds without OpenMP), so each product is split over the thread
+/// pool by output columns (forward) or by input features (backward), in blocks of 16, and each
+/// thread runs Eigen on its slice: MS3's 8000 x 1024 layer took a tenth of inference on one core.
 #include <algorithm>
 
 #include <Eigen/Core>
 
 #include "dvs/core/index.hpp"
+#include "dvs/core/thread_pool.hpp"
 
 namespace dvs::kernels {
 
@@ -56,21 +60,43 @@ inline void matmul_backward_weights_ref(const float* x, const float* dy, float* 
   }
 }
 
+using Stride = Eigen::OuterStride<>;
+using RowBlock = Eigen::Map<RowMatrix, 0, Stride>;
+using ConstRowBlock = Eigen::Map<const RowMatrix, 0, Stride>;
+
+/// Calls f(first, last) for slices of [0, n) in blocks of 16, one contiguous slice per thread.
+template <class F>
+void over_slices(index_t n, F&& f) {
+  constexpr index_t block = 16;
+  parallel_for((n + block - 1) / block, [&](index_t first, index_t last, int) {
+    const index_t lo = first * block, hi = std::min(n, last * block);
+    if (lo < hi) f(lo, hi);
+  });
+}
+
 inline void matmul_forward(const float* x, const float* w, const float* b, float* y, index_t batch, index_t in,
                            index_t out) {
-  RowMap ym(y, batch, out);
-  ym.noalias() = ConstRowMap(x, batch, in) * ConstRowMap(w, in, out);
-  ym.rowwise() += Eigen::Map<const Eigen::RowVectorXf>(b, out);
+  over_slices(out, [&](index_t o0, index_t o1) {
+    RowBlock ym(y + o0, batch, o1 - o0, Stride(out));
+    ym.noalias() = ConstRowMap(x, batch, in) * ConstRowBlock(w + o0, in, o1 - o0, Stride(out));
+    ym.rowwise() += Eigen::Map<const Eigen::RowVectorXf>(b + o0, o1 - o0);
+  });
 }
 
 inline void matmul_backward_data(const float* dy, const float* w, float* dx, index_t batch, index_t in,
                                  index_t out) {
-  RowMap(dx, batch, in).noalias() += ConstRowMap(dy, batch, out) * ConstRowMap(w, in, out).transpose();
+  over_slices(in, [&](index_t i0, index_t i1) {
+    RowBlock(dx + i0, batch, i1 - i0, Stride(in)).noalias() +=
+        ConstRowMap(dy, batch, out) * ConstRowMap(w + i0 * out, i1 - i0, out).transpose();
+  });
 }
 
 inline void matmul_backward_weights(const float* x, const float* dy, float* dw, float* db, index_t batch,
                                     index_t in, index_t out) {
-  RowMap(dw, in, out).noalias() = ConstRowMap(x, batch, in).transpose() * ConstRowMap(dy, batch, out);
+  over_slices(in, [&](index_t i0, index_t i1) {
+    RowMap(dw + i0 * out, i1 - i0, out).noalias() =
+        ConstRowBlock(x + i0, batch, i1 - i0, Stride(in)).transpose() * ConstRowMap(dy, batch, out);
+  });
   Eigen::Map<Eigen::RowVectorXf>(db, out) = ConstRowMap(dy, batch, out).colwise().sum();
 }
 
