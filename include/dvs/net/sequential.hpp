@@ -581,8 +581,8 @@ class Sequential {
     std::array<index_t, 3> output{-1, -1, -1};
   };
   static float* held_buffer(const Run& run, const ArenaPlan& plan, std::size_t b) {
-    std::byte* base = plan.own_gradients ? run.arena : run.gradients;
-    return reinterpret_cast<float*>(base + (b == 0 ? plan.replay : plan.gradient[b - 1]));
+    if (b > 0) return reinterpret_cast<float*>(gradient_at(run, plan, b - 1));
+    return reinterpret_cast<float*>((plan.own_gradients ? run.arena : run.gradients) + plan.replay);
   }
 
   using Replayer = void (*)(const float*, float*, const ArenaPlan&, const Run&);
@@ -642,11 +642,12 @@ class Sequential {
     static constexpr auto replayers = []<std::size_t... I>(std::index_sequence<I...>) {
       return std::array<Replayer, sizeof...(Specs)>{&replay_one<I>...};
     }(std::make_index_sequence<sizeof...(Specs)>{});
-    index_t next = from + 1;
-    if (from >= 0 && plan.recomputed[static_cast<std::size_t>(from)] && source < 0) next = from;  // compacted: load it
-    for (; next <= i; ++next) {
-      const float* x = next == 0 ? input
+    const bool load_first = from >= 0 && plan.recomputed[static_cast<std::size_t>(from)] && source < 0;  // compacted
+    for (index_t next = load_first ? from : from + 1; next <= i; ++next) {
+      // The input of the replay (a load reads none): the buffer just written, the kept output, or the grids.
+      const float* x = next == from ? nullptr
                        : source >= 0 ? held_buffer(run, plan, static_cast<std::size_t>(source))
+                       : next == 0   ? input
                                      : reinterpret_cast<const float*>(at(run, plan.output[static_cast<std::size_t>(next - 1)]));
       const int b = target();
       replayers[static_cast<std::size_t>(next)](x, held_buffer(run, plan, static_cast<std::size_t>(b)), plan, run);
