@@ -1,6 +1,7 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include "dvs/pipeline/classify_cloud.hpp"
@@ -60,6 +61,61 @@ TEST_CASE("classify_cloud labels every point, and small tiles give exactly the s
   for (std::size_t i = 0; i < tiled.confidence.size(); ++i)
     worst = std::max(worst, std::abs(tiled.confidence[i] - single.confidence[i]));
   CHECK(worst <= 1e-5f);
+}
+
+namespace {
+
+/// The tiny street at millimetre resolution, as scans store it (so many points lie on cell faces).
+dvs::PointCloud millimetre_street() {
+  dvs::PointCloud cloud = dvs_test::tiny_street(5, 10.0);
+  for (auto* axis : {&cloud.x, &cloud.y, &cloud.z})
+    for (double& v : *axis) v = std::round(v * 1000.0) / 1000.0;
+  return cloud;
+}
+
+/// `copies` of the cloud's points, copy c moved by start + c * step (labels dropped).
+dvs::PointCloud copies_of(const dvs::PointCloud& cloud, int copies, std::array<double, 3> step,
+                          std::array<double, 3> start = {0.0, 0.0, 0.0}) {
+  dvs::PointCloud out;
+  for (int c = 0; c < copies; ++c)
+    for (std::size_t i = 0; i < cloud.x.size(); ++i)
+      out.push_back(cloud.x[i] + start[0] + c * step[0], cloud.y[i] + start[1] + c * step[1],
+                    cloud.z[i] + start[2] + c * step[2]);
+  out.choose_offset();
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("classify_cloud: the labels do not depend on where the scan lies") {
+  const dvs::PointCloud local = copies_of(millimetre_street(), 1, {0.0, 0.0, 0.0});
+  auto net = tiny_network();
+  for (float& w : net.parameters()) w *= 3.0f;  // sharpen, so the untrained network predicts several classes
+  dvs::ClassifyConfig config = coarse_config();
+  config.tile_size = 4.0;
+  config.refine_cells = {0.25};
+  const dvs::Classification want = dvs::classify_cloud(net, local, config);
+  std::vector<int> seen(9, 0);
+  for (const auto c : want.classes) seen[static_cast<std::size_t>(c)] = 1;
+  REQUIRE(std::count(seen.begin(), seen.end(), 1) >= 2);
+  const auto n = static_cast<std::size_t>(local.size());
+  const auto same_labels = [&](const dvs::Classification& got, std::size_t copy) {
+    return std::equal(want.classes.begin(), want.classes.end(), got.classes.begin() + static_cast<std::ptrdiff_t>(copy * n));
+  };
+
+  SUBCASE("moved into UTM coordinates by whole metres") {
+    const dvs::PointCloud moved = copies_of(local, 1, {0.0, 0.0, 0.0}, {512000.0, 4100000.0, 150.0});
+    CHECK(same_labels(dvs::classify_cloud(net, moved, config), 0));
+  }
+  SUBCASE("repeated side by side, 137 m apart (not whole tiles), in one cloud") {
+    const dvs::Classification got = dvs::classify_cloud(net, copies_of(local, 3, {137.0, 0.0, 2.0}), config);
+    for (std::size_t copy = 0; copy < 3; ++copy) CHECK(same_labels(got, copy));
+  }
+  SUBCASE("two sites 250 km apart in one cloud, each in its own tiles") {
+    const dvs::Classification got = dvs::classify_cloud(net, copies_of(local, 2, {250000.0, -31000.0, 0.0}), config);
+    CHECK(same_labels(got, 0));
+    CHECK(same_labels(got, 1));
+  }
 }
 
 TEST_CASE("classify_cloud: the margin is the network's reach plus one input cell") {
@@ -130,7 +186,8 @@ TEST_CASE("classify_cloud with views averages the network's probabilities over t
   // subsampled at input_cell, and each centre's own row is its probabilities.
   const dvs::Subsample centres = dvs::subsample(cloud, config.cell);
   const dvs::Subsample input = dvs::subsample(cloud, config.input_cell);
-  const dvs::SpatialIndex index(dvs::detail::local_positions_of(cloud, input.kept), 1.0f);
+  const dvs::detail::TileFrame frame = dvs::detail::tile_frame(cloud, input.kept);
+  const dvs::SpatialIndex index(frame.local_positions(cloud, input.kept), 1.0f);
   dvs::VoxelizerConfig vc;
   vc.voxel_sizes = {0.1f, 0.25f};
   vc.grid = 16;
@@ -138,7 +195,7 @@ TEST_CASE("classify_cloud with views averages the network's probabilities over t
   const dvs::Voxelizer voxelizer(index, vc);
   const dvs::index_t batch = 12;
   std::vector<std::array<float, 3>> positions;
-  for (dvs::index_t j = 0; j < batch; ++j) positions.push_back(cloud.local(centres.kept[static_cast<std::size_t>(j)]));
+  for (dvs::index_t j = 0; j < batch; ++j) positions.push_back(frame.local(cloud, centres.kept[static_cast<std::size_t>(j)]));
   std::vector<float> grids(static_cast<std::size_t>(voxelizer.output_size(batch))), turned(grids.size());
   voxelizer.voxelize(std::span<const std::array<float, 3>>(positions), grids);
   std::vector<double> expected(static_cast<std::size_t>(batch * 9), 0.0);

@@ -14,8 +14,9 @@
 
 namespace dvs {
 
-/// Packs cell coordinates of up to 21 bits each (signed, |c| < 2^20) into one 64-bit key.
-inline constexpr std::int64_t cell_coordinate_limit = std::int64_t{1} << 20;
+/// Cell coordinates are signed 32-bit per axis (|c| < 2^31 - 1): at 5 cm cells that spans far more
+/// than the Earth, so clouds with sites hundreds of kilometres apart hash like any other.
+inline constexpr std::int64_t cell_coordinate_limit = (std::int64_t{1} << 31) - 1;
 
 class CellHashMap {
  public:
@@ -23,13 +24,13 @@ class CellHashMap {
   explicit CellHashMap(index_t expected_cells = 16) { rehash(capacity_for(expected_cells)); }
 
   /// Slot of the cell, inserting it (with the next slot number) when new.
-  /// Coordinates must satisfy |c| < cell_coordinate_limit (callers check; see pack()).
+  /// Coordinates must satisfy |c| < cell_coordinate_limit (callers check; see in_range()).
   index_t insert(std::int64_t ix, std::int64_t iy, std::int64_t iz) {
     if (2 * (size_ + 1) > static_cast<index_t>(keys_.size())) rehash(2 * keys_.size());
-    const std::uint64_t key = pack(ix, iy, iz);
+    const Key key = pack(ix, iy, iz);
     std::size_t pos = hash(key) & mask_;
     while (true) {
-      if (keys_[pos] == empty_key) {
+      if (slots_[pos] < 0) {
         keys_[pos] = key;
         slots_[pos] = size_;
         return size_++;
@@ -42,11 +43,11 @@ class CellHashMap {
   /// Slot of the cell, or -1 when it holds no point.
   index_t find(std::int64_t ix, std::int64_t iy, std::int64_t iz) const {
     if (!in_range(ix) || !in_range(iy) || !in_range(iz)) return -1;
-    const std::uint64_t key = pack(ix, iy, iz);
+    const Key key = pack(ix, iy, iz);
     std::size_t pos = hash(key) & mask_;
     while (true) {
+      if (slots_[pos] < 0) return -1;
       if (keys_[pos] == key) return slots_[pos];
-      if (keys_[pos] == empty_key) return -1;
       pos = (pos + 1) & mask_;
     }
   }
@@ -57,17 +58,21 @@ class CellHashMap {
   static bool in_range(std::int64_t c) { return c > -cell_coordinate_limit && c < cell_coordinate_limit; }
 
  private:
-  // All-ones never results from pack(): the top bit stays clear.
-  static constexpr std::uint64_t empty_key = ~std::uint64_t{0};
+  /// x and y in `high`, z in `low`, each biased to unsigned 32 bits.
+  struct Key {
+    std::uint64_t high = 0;
+    std::uint32_t low = 0;
+    bool operator==(const Key&) const = default;
+  };
 
-  static std::uint64_t pack(std::int64_t ix, std::int64_t iy, std::int64_t iz) {
-    constexpr std::uint64_t bias = static_cast<std::uint64_t>(cell_coordinate_limit);
-    constexpr std::uint64_t bits = 0x1FFFFF;
-    return ((static_cast<std::uint64_t>(ix) + bias) & bits) << 42 |
-           ((static_cast<std::uint64_t>(iy) + bias) & bits) << 21 |
-           ((static_cast<std::uint64_t>(iz) + bias) & bits);
+  static Key pack(std::int64_t ix, std::int64_t iy, std::int64_t iz) {
+    constexpr std::uint64_t bias = std::uint64_t{1} << 31;
+    constexpr std::uint64_t bits = 0xFFFFFFFFu;
+    return {((static_cast<std::uint64_t>(ix) + bias) & bits) << 32 | ((static_cast<std::uint64_t>(iy) + bias) & bits),
+            static_cast<std::uint32_t>((static_cast<std::uint64_t>(iz) + bias) & bits)};
   }
-  static std::uint64_t hash(std::uint64_t key) {
+  static std::uint64_t hash(const Key& k) {
+    std::uint64_t key = k.high ^ (static_cast<std::uint64_t>(k.low) * 0x9E3779B97F4A7C15ULL);
     key ^= key >> 31;
     key *= 0x7FB5D329728EA185ULL;
     key ^= key >> 27;
@@ -80,21 +85,21 @@ class CellHashMap {
     return capacity;
   }
   void rehash(std::size_t capacity) {
-    std::vector<std::uint64_t> old_keys(capacity, empty_key);
+    std::vector<Key> old_keys(capacity);
     std::vector<index_t> old_slots(capacity, -1);
     old_keys.swap(keys_);
     old_slots.swap(slots_);
     mask_ = capacity - 1;
     for (std::size_t i = 0; i < old_keys.size(); ++i) {
-      if (old_keys[i] == empty_key) continue;
+      if (old_slots[i] < 0) continue;
       std::size_t pos = hash(old_keys[i]) & mask_;
-      while (keys_[pos] != empty_key) pos = (pos + 1) & mask_;
+      while (slots_[pos] >= 0) pos = (pos + 1) & mask_;
       keys_[pos] = old_keys[i];
       slots_[pos] = old_slots[i];
     }
   }
 
-  std::vector<std::uint64_t> keys_;
+  std::vector<Key> keys_;
   std::vector<index_t> slots_;
   std::size_t mask_ = 0;
   index_t size_ = 0;

@@ -4,7 +4,7 @@
 /// resolution of a cell size.
 ///
 /// A point is near a boundary when its cell (cubes of `cell` metres aligned on the cloud's offset,
-/// as subsample() uses) or one of the 26 cells around it holds a point of another class. Whole
+/// the exact micrometre cells subsample() uses) or one of the 26 cells around it holds a point of another class. Whole
 /// cells are marked or not, so subsampling the marked points at the same cell keeps exactly the
 /// representatives a subsample of the whole cloud keeps in those cells. classify_cloud() uses it to
 /// classify again, at finer cells, only where a coarse pass changes class: inside a facade or a
@@ -33,6 +33,7 @@ DVS_INLINE std::vector<std::uint8_t> class_boundary_points(const PointCloud& clo
 DVS_INLINE std::vector<std::uint8_t> class_boundary_points(const PointCloud& cloud, std::span<const std::int32_t> classes,
                                                            double cell) {
   detail::check_cell_size(cell, "class_boundary_points");
+  const MicrometreGrid grid(cell, "class_boundary_points");
   if (static_cast<index_t>(classes.size()) != cloud.size())
     fail("class_boundary_points", std::to_string(classes.size()) + " classes for " + std::to_string(cloud.size()) + " points");
   constexpr std::int32_t mixed = -1;  // a cell holding two classes or more
@@ -42,9 +43,7 @@ DVS_INLINE std::vector<std::uint8_t> class_boundary_points(const PointCloud& clo
   std::vector<index_t> cell_of(classes.size());
   for (index_t i = 0; i < cloud.size(); ++i) {
     const auto k = static_cast<std::size_t>(i);
-    const std::array<std::int64_t, 3> c{detail::subsample_cell(cloud.x[k] - cloud.offset[0], cell, i),
-                                        detail::subsample_cell(cloud.y[k] - cloud.offset[1], cell, i),
-                                        detail::subsample_cell(cloud.z[k] - cloud.offset[2], cell, i)};
+    const std::array<std::int64_t, 3> c = detail::point_cell(cloud, i, grid, "class_boundary_points").cell;
     const index_t slot = cells.insert(c[0], c[1], c[2]);
     cell_of[k] = slot;
     if (slot == static_cast<index_t>(cell_class.size())) {
@@ -78,10 +77,13 @@ DVS_INLINE std::vector<std::uint8_t> class_boundary_points_ref(const PointCloud&
 #if DVS_BODIES
 DVS_INLINE std::vector<std::uint8_t> class_boundary_points_ref(const PointCloud& cloud, std::span<const std::int32_t> classes,
                                                                double cell) {
+  // The cells of subsample(): whole micrometres relative to the offset, here divided in double
+  // (exact enough: the quotient of integers below 2^52 never rounds onto the next integer).
+  const double cell_um = static_cast<double>(std::llround(cell * 1e6));
+  const auto axis_cell = [&](double v) { return static_cast<std::int64_t>(std::floor(static_cast<double>(std::llround(v * 1e6)) / cell_um)); };
   const auto cell_of = [&](std::size_t k) {
-    return std::array<std::int64_t, 3>{static_cast<std::int64_t>(std::floor((cloud.x[k] - cloud.offset[0]) / cell)),
-                                       static_cast<std::int64_t>(std::floor((cloud.y[k] - cloud.offset[1]) / cell)),
-                                       static_cast<std::int64_t>(std::floor((cloud.z[k] - cloud.offset[2]) / cell))};
+    return std::array<std::int64_t, 3>{axis_cell(cloud.x[k] - cloud.offset[0]), axis_cell(cloud.y[k] - cloud.offset[1]),
+                                       axis_cell(cloud.z[k] - cloud.offset[2])};
   };
   std::vector<std::uint8_t> out(classes.size(), 0);
   for (std::size_t i = 0; i < out.size(); ++i) {

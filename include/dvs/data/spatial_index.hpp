@@ -170,7 +170,7 @@ class SpatialIndex {
         const double c = std::floor(static_cast<double>(v) / static_cast<double>(cell_size_));
         if (!(std::abs(c) < static_cast<double>(cell_coordinate_limit - 1)))
           fail("SpatialIndex", "point " + std::to_string(i) +
-                                   " is not finite or lies more than 2^20 cells from the origin; "
+                                   " is not finite or lies more than 2^31 cells from the origin; "
                                    "index local coordinates or use larger cells");
         cc[a] = static_cast<std::int64_t>(c);
       }

@@ -3,10 +3,12 @@
 /// Voxel-grid subsampling: one point per occupied cell of size s, the point nearest the cell's
 /// centre (ties: the lowest index). Deterministic and O(N): cells are hashed, never sorted.
 ///
-/// Cell coordinates are floor((x - offset) / s) computed in double, so a cloud in UTM coordinates
-/// gets the same cells as the same cloud shifted to the origin (up to the offset's own rounding).
+/// Cells are computed exactly on a micrometre lattice relative to the cloud's offset
+/// (MicrometreGrid): a cloud in UTM coordinates gets the same cells, representatives and tie-breaks
+/// as the same cloud shifted to the origin by whole cells. The cell size is rounded to whole micrometres.
 /// `kept` lists the representatives in increasing point index; `representative[i]` is the position
 /// in `kept` of point i's representative, so `kept[representative[i]]` is a point of the same cell.
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -18,6 +20,7 @@
 #include "dvs/core/index.hpp"
 #include "dvs/core/linkage.hpp"
 #include "dvs/data/cell_hash_map.hpp"
+#include "dvs/data/micrometre_grid.hpp"
 #include "dvs/data/point_cloud.hpp"
 
 namespace dvs {
@@ -36,29 +39,23 @@ struct Subsample {
 
 namespace detail {
 
-/// Cell coordinate of one value; throws when it is not finite or beyond the hashable range.
-DVS_INLINE std::int64_t subsample_cell(double value, double cell_size, index_t point);
-#if DVS_BODIES
-DVS_INLINE std::int64_t subsample_cell(double value, double cell_size, index_t point) {
-  const double c = std::floor(value / cell_size);
-  if (!(c > -static_cast<double>(cell_coordinate_limit) && c < static_cast<double>(cell_coordinate_limit)))
-    fail("subsample", "point " + std::to_string(point) +
-                          " is not finite or lies more than 2^20 cells from the cloud's offset; "
-                          "call PointCloud::choose_offset() or use a larger cell");
-  return static_cast<std::int64_t>(c);
-}
-#endif  // DVS_BODIES
-
-/// Squared distance of a point (relative to the offset) to the centre of cell (ix, iy, iz).
-/// Written with explicit fma so that every build (with or without -march=native and its implicit
-/// contraction) rounds alike: exact ties are common in scans stored at centimetre resolution, and
-/// the tie-break must not depend on compiler flags.
-inline double distance2_to_centre(double px, double py, double pz, std::int64_t ix, std::int64_t iy, std::int64_t iz,
-                                  double cell_size) {
-  const double dx = std::fma(-(static_cast<double>(ix) + 0.5), cell_size, px);
-  const double dy = std::fma(-(static_cast<double>(iy) + 0.5), cell_size, py);
-  const double dz = std::fma(-(static_cast<double>(iz) + 0.5), cell_size, pz);
-  return std::fma(dx, dx, std::fma(dy, dy, dz * dz));
+/// The cell of point i of `cloud` on `grid`, and the point's squared offset from the cell's centre
+/// (in units of (micrometre / 2)^2, exact).
+struct PointCell {
+  std::array<std::int64_t, 3> cell;
+  std::int64_t distance2;
+};
+inline PointCell point_cell(const PointCloud& cloud, index_t i, const MicrometreGrid& grid, const char* where) {
+  const auto k = static_cast<std::size_t>(i);
+  const double relative[3] = {cloud.x[k] - cloud.offset[0], cloud.y[k] - cloud.offset[1], cloud.z[k] - cloud.offset[2]};
+  PointCell out{};
+  for (int a = 0; a < 3; ++a) {
+    const std::int64_t m = MicrometreGrid::micrometres(relative[a], i, where);
+    out.cell[static_cast<std::size_t>(a)] = grid.cell_of(m, i, where);
+    const std::int64_t d = grid.twice_from_centre(m, out.cell[static_cast<std::size_t>(a)]);
+    out.distance2 += d * d;
+  }
+  return out;
 }
 
 inline void check_cell_size(double cell_size, const char* where) {
@@ -74,22 +71,18 @@ DVS_INLINE Subsample subsample(const PointCloud& cloud, double cell_size);
 #if DVS_BODIES
 DVS_INLINE Subsample subsample(const PointCloud& cloud, double cell_size) {
   detail::check_cell_size(cell_size, "subsample");
+  const MicrometreGrid grid(cell_size, "subsample");
   cloud.check_consistent("subsample");
   const index_t n = cloud.size();
   CellHashMap cells(n / 8 + 16);
-  std::vector<index_t> best;          // per cell: current representative
-  std::vector<double> best_distance;  // per cell: its squared distance to the centre
+  std::vector<index_t> best;                // per cell: current representative
+  std::vector<std::int64_t> best_distance;  // per cell: its squared distance to the centre
   std::vector<index_t> cell_of(static_cast<std::size_t>(n));
   for (index_t i = 0; i < n; ++i) {
     const auto k = static_cast<std::size_t>(i);
-    const double px = cloud.x[k] - cloud.offset[0];
-    const double py = cloud.y[k] - cloud.offset[1];
-    const double pz = cloud.z[k] - cloud.offset[2];
-    const std::int64_t ix = detail::subsample_cell(px, cell_size, i);
-    const std::int64_t iy = detail::subsample_cell(py, cell_size, i);
-    const std::int64_t iz = detail::subsample_cell(pz, cell_size, i);
-    const double d2 = detail::distance2_to_centre(px, py, pz, ix, iy, iz, cell_size);
-    const index_t slot = cells.insert(ix, iy, iz);
+    const detail::PointCell pc = detail::point_cell(cloud, i, grid, "subsample");
+    const std::int64_t d2 = pc.distance2;
+    const index_t slot = cells.insert(pc.cell[0], pc.cell[1], pc.cell[2]);
     cell_of[k] = slot;
     if (slot == static_cast<index_t>(best.size())) {
       best.push_back(i);

@@ -24,6 +24,11 @@
 /// grids can see is whole in the region, has the same representative as in a single pass, and the
 /// labels equal those of an untiled run (tested). Memory per tile ~ the points in tile + margin,
 /// plus one batch of grids; the result vectors hold one class and one float per point.
+///
+/// Coordinates anywhere: cells are exact micrometres relative to the cloud's offset (subsample()),
+/// and each tile's float positions are taken in its own frame (TileFrame), so a scan gets the same
+/// labels wherever it lies: moved into UTM, repeated side by side, or hundreds of kilometres from
+/// the rest of the cloud (tested).
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -130,16 +135,53 @@ DVS_INLINE PointCloud coordinates_of(const PointCloud& cloud, std::span<const in
 }
 #endif  // DVS_BODIES
 
-DVS_INLINE std::vector<float> local_positions_of(const PointCloud& cloud, std::span<const index_t> points);
-#if DVS_BODIES
-DVS_INLINE std::vector<float> local_positions_of(const PointCloud& cloud, std::span<const index_t> points) {
-  std::vector<float> out;
-  out.reserve(3 * points.size());
-  for (const index_t i : points) {
-    const auto p = cloud.local(i);
-    out.insert(out.end(), p.begin(), p.end());
+/// The frame of one tile's float maths: an origin of whole metres at the low corner of the tile's
+/// region, and positions rounded to a lattice of 2^-16 m (15 um) while the region spans less than
+/// 256 m (a coarser power of two beyond). Lattice positions that close to the origin are floats
+/// exactly, and so are their differences: the voxelizer's p - c is then exact and the same in any
+/// frame whose origin is whole metres, so the voxel a point falls in depends on the scan alone, not
+/// on where it lies (local, UTM, or hundreds of kilometres from the cloud's offset) nor on how the
+/// tiles cut it. The rounding decides nothing for data of millimetre or centimetre resolution: no
+/// such value lies half-way between two lattice points.
+struct TileFrame {
+  std::array<double, 3> origin{0.0, 0.0, 0.0};
+  double per_metre = 65536.0;  ///< lattice points per metre
+
+  float round(double relative) const { return static_cast<float>(std::nearbyint(relative * per_metre) / per_metre); }
+  std::array<float, 3> local(const PointCloud& cloud, index_t i) const {
+    const auto k = static_cast<std::size_t>(i);
+    return {round(cloud.x[k] - origin[0]), round(cloud.y[k] - origin[1]), round(cloud.z[k] - origin[2])};
   }
-  return out;
+  std::vector<float> local_positions(const PointCloud& cloud, std::span<const index_t> points) const {
+    std::vector<float> out;
+    out.reserve(3 * points.size());
+    for (const index_t i : points) {
+      const auto p = local(cloud, i);
+      out.insert(out.end(), p.begin(), p.end());
+    }
+    return out;
+  }
+};
+
+/// The frame of a region (a non-empty list of points).
+DVS_INLINE TileFrame tile_frame(const PointCloud& cloud, std::span<const index_t> region);
+#if DVS_BODIES
+DVS_INLINE TileFrame tile_frame(const PointCloud& cloud, std::span<const index_t> region) {
+  const std::vector<double>* axes[3] = {&cloud.x, &cloud.y, &cloud.z};
+  TileFrame frame;
+  double extent = 0.0;
+  for (int a = 0; a < 3; ++a) {
+    const auto& v = *axes[a];
+    double low = v[static_cast<std::size_t>(region[0])], high = low;
+    for (const index_t i : region) {
+      low = std::min(low, v[static_cast<std::size_t>(i)]);
+      high = std::max(high, v[static_cast<std::size_t>(i)]);
+    }
+    frame.origin[static_cast<std::size_t>(a)] = std::floor(low);
+    extent = std::max(extent, high - std::floor(low));
+  }
+  for (double span = 256.0; extent >= span && frame.per_metre > 1e-300; span *= 2.0) frame.per_metre /= 2.0;
+  return frame;
 }
 #endif  // DVS_BODIES
 
@@ -237,7 +279,8 @@ CentreResults classify_centres(Network<Arch>& net, const PointCloud& cloud, cons
       input_points = std::move(region);
     }
     timer.emplace(timings.gathering);
-    const SpatialIndex index(local_positions_of(cloud, input_points),
+    const TileFrame frame = tile_frame(cloud, input_points);
+    const SpatialIndex index(frame.local_positions(cloud, input_points),
                              static_cast<float>(classify_margin(info.voxel_sizes, info.grid_size, 0.0) / 2.0));
     timer.reset();
     const Voxelizer voxelizer(index, vc);
@@ -245,7 +288,7 @@ CentreResults classify_centres(Network<Arch>& net, const PointCloud& cloud, cons
       const std::size_t e = std::min(members.size(), b + static_cast<std::size_t>(config.batch_size));
       batch_centres.clear();
       for (std::size_t m = b; m < e; ++m)
-        batch_centres.push_back(cloud.local(centre_points[static_cast<std::size_t>(members[m])]));
+        batch_centres.push_back(frame.local(cloud, centre_points[static_cast<std::size_t>(members[m])]));
       const auto batch = static_cast<index_t>(batch_centres.size());
       grids.resize(static_cast<std::size_t>(voxelizer.output_size(batch)));
       timer.emplace(timings.voxelization);
