@@ -26,16 +26,18 @@ class CellHashMap {
   /// Slot of the cell, inserting it (with the next slot number) when new.
   /// Coordinates must satisfy |c| < cell_coordinate_limit (callers check; see in_range()).
   index_t insert(std::int64_t ix, std::int64_t iy, std::int64_t iz) {
-    if (2 * (size_ + 1) > static_cast<index_t>(keys_.size())) rehash(2 * keys_.size());
-    const Key key = pack(ix, iy, iz);
+    if (2 * (size_ + 1) > static_cast<index_t>(entries_.size())) rehash(2 * entries_.size());
+    const Entry key = pack(ix, iy, iz);
     std::size_t pos = hash(key) & mask_;
     while (true) {
-      if (slots_[pos] < 0) {
-        keys_[pos] = key;
-        slots_[pos] = size_;
+      Entry& e = entries_[pos];
+      if (e.slot < 0) {
+        if (size_ >= max_cells) fail("CellHashMap", "more than 2^31 - 1 cells");
+        e = key;
+        e.slot = static_cast<std::int32_t>(size_);
         return size_++;
       }
-      if (keys_[pos] == key) return slots_[pos];
+      if (e.high == key.high && e.low == key.low) return e.slot;
       pos = (pos + 1) & mask_;
     }
   }
@@ -43,11 +45,12 @@ class CellHashMap {
   /// Slot of the cell, or -1 when it holds no point.
   index_t find(std::int64_t ix, std::int64_t iy, std::int64_t iz) const {
     if (!in_range(ix) || !in_range(iy) || !in_range(iz)) return -1;
-    const Key key = pack(ix, iy, iz);
+    const Entry key = pack(ix, iy, iz);
     std::size_t pos = hash(key) & mask_;
     while (true) {
-      if (slots_[pos] < 0) return -1;
-      if (keys_[pos] == key) return slots_[pos];
+      const Entry& e = entries_[pos];
+      if (e.slot < 0) return -1;
+      if (e.high == key.high && e.low == key.low) return e.slot;
       pos = (pos + 1) & mask_;
     }
   }
@@ -58,20 +61,23 @@ class CellHashMap {
   static bool in_range(std::int64_t c) { return c > -cell_coordinate_limit && c < cell_coordinate_limit; }
 
  private:
-  /// x and y in `high`, z in `low`, each biased to unsigned 32 bits.
-  struct Key {
+  static constexpr index_t max_cells = 0x7FFFFFFF;
+
+  /// One table entry, key and slot together (16 bytes: a probe touches one cache line): x and y
+  /// in `high`, z in `low`, each biased to unsigned 32 bits; slot -1 marks an empty entry.
+  struct Entry {
     std::uint64_t high = 0;
     std::uint32_t low = 0;
-    bool operator==(const Key&) const = default;
+    std::int32_t slot = -1;
   };
 
-  static Key pack(std::int64_t ix, std::int64_t iy, std::int64_t iz) {
+  static Entry pack(std::int64_t ix, std::int64_t iy, std::int64_t iz) {
     constexpr std::uint64_t bias = std::uint64_t{1} << 31;
     constexpr std::uint64_t bits = 0xFFFFFFFFu;
     return {((static_cast<std::uint64_t>(ix) + bias) & bits) << 32 | ((static_cast<std::uint64_t>(iy) + bias) & bits),
-            static_cast<std::uint32_t>((static_cast<std::uint64_t>(iz) + bias) & bits)};
+            static_cast<std::uint32_t>((static_cast<std::uint64_t>(iz) + bias) & bits), -1};
   }
-  static std::uint64_t hash(const Key& k) {
+  static std::uint64_t hash(const Entry& k) {
     std::uint64_t key = k.high ^ (static_cast<std::uint64_t>(k.low) * 0x9E3779B97F4A7C15ULL);
     key ^= key >> 31;
     key *= 0x7FB5D329728EA185ULL;
@@ -85,22 +91,18 @@ class CellHashMap {
     return capacity;
   }
   void rehash(std::size_t capacity) {
-    std::vector<Key> old_keys(capacity);
-    std::vector<index_t> old_slots(capacity, -1);
-    old_keys.swap(keys_);
-    old_slots.swap(slots_);
+    std::vector<Entry> old(capacity);
+    old.swap(entries_);
     mask_ = capacity - 1;
-    for (std::size_t i = 0; i < old_keys.size(); ++i) {
-      if (old_slots[i] < 0) continue;
-      std::size_t pos = hash(old_keys[i]) & mask_;
-      while (slots_[pos] >= 0) pos = (pos + 1) & mask_;
-      keys_[pos] = old_keys[i];
-      slots_[pos] = old_slots[i];
+    for (const Entry& e : old) {
+      if (e.slot < 0) continue;
+      std::size_t pos = hash(e) & mask_;
+      while (entries_[pos].slot >= 0) pos = (pos + 1) & mask_;
+      entries_[pos] = e;
     }
   }
 
-  std::vector<Key> keys_;
-  std::vector<index_t> slots_;
+  std::vector<Entry> entries_;
   std::size_t mask_ = 0;
   index_t size_ = 0;
 };

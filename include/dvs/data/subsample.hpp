@@ -50,7 +50,7 @@ inline PointCell point_cell(const PointCloud& cloud, index_t i, const Micrometre
   const double relative[3] = {cloud.x[k] - cloud.offset[0], cloud.y[k] - cloud.offset[1], cloud.z[k] - cloud.offset[2]};
   PointCell out{};
   for (int a = 0; a < 3; ++a) {
-    const std::int64_t m = MicrometreGrid::micrometres(relative[a], i, where);
+    const double m = MicrometreGrid::micrometres(relative[a], i, where);
     out.cell[static_cast<std::size_t>(a)] = grid.cell_of(m, i, where);
     const std::int64_t d = grid.twice_from_centre(m, out.cell[static_cast<std::size_t>(a)]);
     out.distance2 += d * d;

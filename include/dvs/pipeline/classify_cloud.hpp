@@ -147,10 +147,10 @@ struct TileFrame {
   std::array<double, 3> origin{0.0, 0.0, 0.0};
   double per_metre = 65536.0;  ///< lattice points per metre
 
-  float round(double relative) const { return static_cast<float>(std::nearbyint(relative * per_metre) / per_metre); }
+  float on_lattice(double relative) const { return static_cast<float>(std::nearbyint(relative * per_metre) / per_metre); }
   std::array<float, 3> local(const PointCloud& cloud, index_t i) const {
     const auto k = static_cast<std::size_t>(i);
-    return {round(cloud.x[k] - origin[0]), round(cloud.y[k] - origin[1]), round(cloud.z[k] - origin[2])};
+    return {on_lattice(cloud.x[k] - origin[0]), on_lattice(cloud.y[k] - origin[1]), on_lattice(cloud.z[k] - origin[2])};
   }
   std::vector<float> local_positions(const PointCloud& cloud, std::span<const index_t> points) const {
     std::vector<float> out;
@@ -163,7 +163,8 @@ struct TileFrame {
   }
 };
 
-/// The frame of a region (a non-empty list of points).
+/// The frame of a region (a non-empty list of points): its origin, the floor of its lowest
+/// coordinates, and the finest lattice that holds its extent.
 DVS_INLINE TileFrame tile_frame(const PointCloud& cloud, std::span<const index_t> region);
 #if DVS_BODIES
 DVS_INLINE TileFrame tile_frame(const PointCloud& cloud, std::span<const index_t> region) {
@@ -180,7 +181,8 @@ DVS_INLINE TileFrame tile_frame(const PointCloud& cloud, std::span<const index_t
     frame.origin[static_cast<std::size_t>(a)] = std::floor(low);
     extent = std::max(extent, high - std::floor(low));
   }
-  for (double span = 256.0; extent >= span && frame.per_metre > 1e-300; span *= 2.0) frame.per_metre /= 2.0;
+  // The coordinates are finite (the centres' subsample checked every point), so this ends.
+  for (double span = 256.0; extent >= span; span *= 2.0) frame.per_metre /= 2.0;
   return frame;
 }
 #endif  // DVS_BODIES
