@@ -9,6 +9,10 @@ option(DVS_BUILD_TESTS "Build the dvs tests" ${DVS_TOP_LEVEL})
 option(DVS_BUILD_EXAMPLES "Build the dvs example programs" ${DVS_TOP_LEVEL})
 option(DVS_BUILD_BENCH "Build the dvs benchmarks" ${DVS_TOP_LEVEL})
 option(DVS_NATIVE "Compile tests/examples/benches for this machine's CPU (-march=native)" ${DVS_TOP_LEVEL})
+# MPI (data-parallel training, dvs/mpi/): AUTO builds its tests where MPI is found, ON requires it
+# (CI), OFF never looks. The library itself never links MPI.
+set(DVS_WITH_MPI AUTO CACHE STRING "Build the MPI tests: AUTO, ON or OFF")
+set_property(CACHE DVS_WITH_MPI PROPERTY STRINGS AUTO ON OFF)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(xsimd REQUIRED)
@@ -19,6 +23,11 @@ if(NOT TARGET xtl)
 endif()
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(Threads REQUIRED)
+if(DVS_WITH_MPI STREQUAL "ON")
+  find_package(MPI REQUIRED COMPONENTS CXX)
+elseif(DVS_WITH_MPI STREQUAL "AUTO")
+  find_package(MPI COMPONENTS CXX)
+endif()
 
 add_library(dvs INTERFACE)
 add_library(dvs::dvs ALIAS dvs)

@@ -30,7 +30,8 @@ demo: configure
 # library's functions header-only here, as its users compile them (the Release build compiles
 # them once, in dvs_prebuilt): each run tests one of the two ways.
 asan: deps
-	@cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=None -DDVS_BUILD_BENCH=OFF -DDVS_PREBUILT_FUNCTIONS=OFF \
+	@# Open MPI's own allocations read as leaks to the sanitizer: the MPI tests run in the Release suite.
+	@cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=None -DDVS_BUILD_BENCH=OFF -DDVS_PREBUILT_FUNCTIONS=OFF -DDVS_WITH_MPI=OFF \
 	  -DCMAKE_CXX_FLAGS="-O1 -g1 -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all" > /dev/null
 	@cmake --build build-asan -j $(JOBS)
 	@# Compile-fail and install tests run no code of ours, and the MS3 training example is the

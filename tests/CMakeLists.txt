@@ -43,3 +43,8 @@ foreach(area core layers net io data eval synth pipeline cli compile_fail consum
   endif()
   add_subdirectory(${area})
 endforeach()
+if(MPI_CXX_FOUND)
+  add_subdirectory(mpi)
+else()
+  message(STATUS "dvs: MPI not found, the data-parallel training tests (tests/mpi) are not built")
+endif()

@@ -11,8 +11,12 @@
 /// Workspace: the mean and 1/sqrt(var + eps) used by the forward pass (2C floats).
 /// Cost: two passes forward (moments, affine), two backward; long sums end in double
 /// (kernels/voxel_ops.hpp).
+/// Synchronised over data-parallel workers (LayerContext::across): the moments, and backward's
+/// sums for the input gradient, are summed over the workers, so each normalises with the whole
+/// batch's statistics; the parameter gradients stay this worker's own (the trainer sums them).
 #include <algorithm>
 #include <cmath>
+#include <span>
 #include <string_view>
 #include <vector>
 
@@ -54,6 +58,13 @@ struct BatchNormLayer : LayerBase<In, In> {
       // not cancel when |mean| >> std (the shift is a sample of the data, within a few std).
       float shift_by[C];
       for (index_t c = 0; c < C; ++c) shift_by[c] = x[c];
+      if (ctx.across != nullptr) {
+        // Synchronised: every worker shifts by worker 0's first voxel (a sum with one term).
+        double first[C];
+        for (index_t c = 0; c < C; ++c) first[c] = ctx.across->rank() == 0 ? double{x[c]} : 0.0;
+        ctx.across->sum(std::span<double>(first, C));
+        for (index_t c = 0; c < C; ++c) shift_by[c] = static_cast<float>(first[c]);
+      }
       double sums[2 * C];
       if (ctx.in_mask != nullptr) {
         // Under a mask, the active voxels' sums plus each sample's background times its inactive count.
@@ -71,14 +82,16 @@ struct BatchNormLayer : LayerBase<In, In> {
       } else {
         kernels::moments<C>(x, count, shift_by, sums);
       }
+      if (ctx.across != nullptr) ctx.across->sum(std::span<double>(sums, 2 * C));
+      const index_t whole = (ctx.across != nullptr ? ctx.global_batch : ctx.batch) * In::voxels;
       for (index_t c = 0; c < C; ++c) {
-        const double n = static_cast<double>(count);
+        const double n = static_cast<double>(whole);
         const double shifted_mean = sums[c] / n;
         const double var = std::max(0.0, sums[C + c] / n - shifted_mean * shifted_mean);
         const double batch_mean = shift_by[c] + shifted_mean;
         mean[c] = static_cast<float>(batch_mean);
         inv_std[c] = static_cast<float>(1.0 / std::sqrt(var + eps));
-        const double unbiased = count > 1 ? var * n / (n - 1.0) : var;
+        const double unbiased = whole > 1 ? var * n / (n - 1.0) : var;
         state[c] = static_cast<float>((1.0 - momentum) * state[c] + momentum * batch_mean);
         state[C + c] = static_cast<float>((1.0 - momentum) * state[C + c] + momentum * unbiased);
       }
@@ -141,21 +154,30 @@ struct BatchNormLayer : LayerBase<In, In> {
     } else {
       kernels::dy_moments<C>(x, dy, count, mean, sums);
     }
+    // This worker's parameter gradients (the trainer sums them over the workers); the input
+    // gradient needs the sums over the whole batch.
+    for (index_t c = 0; c < C; ++c) {
+      dparams[c] = static_cast<float>(sums[C + c] * inv_std[c]);
+      dparams[C + c] = static_cast<float>(sums[c]);
+    }
+    if (dx == nullptr) return;
+    index_t whole = count;
+    if (ctx.across != nullptr && ctx.mode == Mode::train) {
+      ctx.across->sum(std::span<double>(sums, 2 * C));
+      whole = ctx.global_batch * In::voxels;
+    }
     double dgamma[C], dbeta[C];
     for (index_t c = 0; c < C; ++c) {
       dbeta[c] = sums[c];
       dgamma[c] = sums[C + c] * inv_std[c];
-      dparams[c] = static_cast<float>(dgamma[c]);
-      dparams[C + c] = static_cast<float>(dbeta[c]);
     }
-    if (dx == nullptr) return;
     const float* gamma = params;
     // train: dx += gamma * inv_std * (dy - mean(dy) - x_hat * mean(dy * x_hat)), which is
     // a[c] * dy + b[c] * x + d[c]; eval: dx += gamma * inv_std * dy.
     alignas(64) float a[C], b[C], d[C];
     for (index_t c = 0; c < C; ++c) {
       const double k = static_cast<double>(gamma[c]) * inv_std[c];
-      const double mean_dy = dbeta[c] / count, mean_dy_xhat = dgamma[c] / count;
+      const double mean_dy = dbeta[c] / static_cast<double>(whole), mean_dy_xhat = dgamma[c] / static_cast<double>(whole);
       const bool train = ctx.mode == Mode::train;
       a[c] = static_cast<float>(k);
       b[c] = train ? static_cast<float>(-k * mean_dy_xhat * inv_std[c]) : 0.0f;

@@ -40,6 +40,7 @@
 #include <string_view>
 #include <vector>
 
+#include "dvs/core/batch_reduction.hpp"
 #include "dvs/core/index.hpp"
 #include "dvs/core/random.hpp"
 #include "dvs/core/shape.hpp"
@@ -77,6 +78,11 @@ struct LayerContext {
   /// in, dx_inactive [batch][in channels] out. Null outside that pass.
   const double* dy_inactive = nullptr;
   double* dx_inactive = nullptr;
+  /// Data-parallel training: the workers sharing this step's batch (null: this process alone)
+  /// and the samples of the whole batch over all of them. BatchNorm sums its statistics over
+  /// the workers, so that they normalise as one process on the whole batch would.
+  const BatchReduction* across = nullptr;
+  index_t global_batch = 0;
 };
 
 /// One named tensor of a layer, as PyTorch sees it.

@@ -119,9 +119,19 @@ class Network {
   /// updates its running statistics.
   const float* forward(const float* grids, index_t batch, Mode mode) {
     if (batch < 1) fail("Network::forward", "batch size must be at least 1, got " + std::to_string(batch));
-    if (mode == Mode::train && batch < 2 && has_batch_norm())
+    // Data-parallel training: BatchNorm normalises over the whole batch of every worker.
+    const bool distributed = mode == Mode::train && across_ != nullptr;
+    index_t whole_batch = batch;
+    if (distributed) {
+      double b = static_cast<double>(batch);
+      across_->sum(std::span<double>(&b, 1));
+      whole_batch = static_cast<index_t>(b);
+    }
+    if (mode == Mode::train && whole_batch < 2 && has_batch_norm())
       fail("Network::forward", "training with BatchNorm needs a batch of at least 2 samples");
     reserve(arena_bytes(batch, mode));
+    run_.across = distributed ? across_ : nullptr;
+    run_.global_batch = whole_batch;
     run_.batch = batch;
     run_.classes = classes_;
     run_.mode = mode;
@@ -186,6 +196,13 @@ class Network {
 
   std::span<float> parameters() { return params_.span(); }
   std::span<const float> parameters() const { return params_.span(); }
+  /// Data-parallel training (core/batch_reduction.hpp): training passes sum BatchNorm's batch
+  /// statistics over these workers, each of which passes its share of the batch to forward().
+  /// The reduction must outlive its use; null (the default): this process alone. Trainer sums
+  /// the gradients and the loss's sample count over the same workers.
+  void set_batch_reduction(const BatchReduction* across) { across_ = across; }
+  const BatchReduction* batch_reduction() const { return across_; }
+
   /// The gradient buffer (num_params() floats, zero until a backward pass), allocated at the
   /// first call: a network that only classifies never holds it.
   std::span<float> gradients() {
@@ -280,6 +297,7 @@ class Network {
   AlignedBuffer<std::byte> arena_;
   CompactActivations compact_;
   Run run_;
+  const BatchReduction* across_ = nullptr;
   const float* last_input_ = nullptr;
 
   /// The batch that `floats` input values make; an error naming `where` unless whole and >= 1.

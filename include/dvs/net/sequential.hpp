@@ -105,6 +105,10 @@ struct Run {
   /// layer i stores under key compact_key + i (MultiScale moves the key per scale).
   CompactActivations* compact = nullptr;
   index_t compact_key = 0;
+  /// Data-parallel training (core/batch_reduction.hpp): the workers sharing the batch, and the
+  /// samples of the whole batch over them (LayerContext::across, global_batch).
+  const BatchReduction* across = nullptr;
+  index_t global_batch = 0;
 
   /// This pass runs in the evaluation plan (and no backward pass may follow it).
   bool evaluation_only() const { return evaluation_plan && mode == Mode::eval; }
@@ -680,6 +684,8 @@ class Sequential {
     if constexpr (partners[I] >= 1) ctx.partner_workspace = at(run, plan.workspace[partners[I] - 1]);
     ctx.seed = run.seed ^ (0xD6E8FEB86659FD93ULL * (I + 1));
     ctx.winograd = run.winograd;
+    ctx.across = run.across;
+    ctx.global_batch = run.across != nullptr ? run.global_batch : run.batch;
     if (run.sparse) {
       ctx.in_mask = mask_of<(I == 0 ? detail::input_mask : out_masks[I == 0 ? 0 : I - 1])>(plan, run);
       if constexpr (out_masks[I] == static_cast<index_t>(I)) ctx.out_mask = mask_of<static_cast<index_t>(I)>(plan, run);

@@ -2,6 +2,9 @@
 /// \file
 /// Trainer<Arch>: one optimisation step on a batch = forward (training mode) -> fused
 /// cross-entropy on the logits -> backward -> Adam. Deterministic for a fixed seed.
+/// Data-parallel when the network has a BatchReduction: each worker passes its share of the
+/// batch; the loss's divisor, the gradients and the reported loss and counts are summed over the
+/// workers before Adam, so every worker takes the step one process takes on the whole batch.
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -34,7 +37,17 @@ class Trainer {
     const float* logits = net_.forward(grids, batch, Mode::train);
     const index_t classes = net_.num_classes();
     dlogits_.resize(static_cast<std::size_t>(batch * classes));
-    const float loss = cross_entropy(logits, labels, batch, classes, dlogits_.data());
+    // Data-parallel (Network::set_batch_reduction): the loss is the mean over the whole batch,
+    // so each worker divides by the labelled samples of every worker.
+    const BatchReduction* across = net_.batch_reduction();
+    index_t whole_counted = 0;
+    if (across != nullptr) {
+      double counted = 0.0;
+      for (index_t n = 0; n < batch; ++n) counted += labels[n] != ignore_label ? 1.0 : 0.0;
+      across->sum(std::span<double>(&counted, 1));
+      whole_counted = static_cast<index_t>(counted);
+    }
+    float loss = cross_entropy(logits, labels, batch, classes, dlogits_.data(), ignore_label, whole_counted);
     last_correct_ = 0;
     last_counted_ = 0;
     for (index_t n = 0; n < batch; ++n) {
@@ -47,6 +60,14 @@ class Trainer {
       if (best == labels[n]) ++last_correct_;
     }
     net_.backward(dlogits_.data());
+    if (across != nullptr) {
+      across->sum(net_.gradients());
+      double totals[3] = {loss, static_cast<double>(last_correct_), static_cast<double>(last_counted_)};
+      across->sum(std::span<double>(totals, 3));
+      loss = static_cast<float>(totals[0]);
+      last_correct_ = static_cast<index_t>(totals[1]);
+      last_counted_ = static_cast<index_t>(totals[2]);
+    }
     adam_.step(net_.parameters(), net_.gradients());
     return loss;
   }

@@ -18,8 +18,10 @@ inline constexpr std::int32_t ignore_label = -1;
 /// Returns the mean loss and, when dlogits is not null, writes its gradient with respect to the
 /// logits ([batch x classes], zero rows for ignored samples). A batch with every sample ignored
 /// has loss 0 and zero gradients. Labels outside [0, classes) other than `ignore` are an error.
+/// `divide_by` > 0 replaces the count of non-ignored samples as the mean's divisor: data-parallel
+/// workers divide their share by the whole batch's count, and their losses then sum to its mean.
 inline float cross_entropy(const float* logits, const std::int32_t* labels, index_t batch, index_t classes,
-                           float* dlogits = nullptr, std::int32_t ignore = ignore_label) {
+                           float* dlogits = nullptr, std::int32_t ignore = ignore_label, index_t divide_by = 0) {
   index_t counted = 0;
   for (index_t n = 0; n < batch; ++n) {
     if (labels[n] == ignore) continue;
@@ -28,6 +30,7 @@ inline float cross_entropy(const float* logits, const std::int32_t* labels, inde
                                 " is outside [0, " + std::to_string(classes) + ")");
     ++counted;
   }
+  const double divisor = static_cast<double>(divide_by > 0 ? divide_by : counted);
   double total = 0.0;
   for (index_t n = 0; n < batch; ++n) {
     const float* z = logits + n * classes;
@@ -44,10 +47,10 @@ inline float cross_entropy(const float* logits, const std::int32_t* labels, inde
     if (dz != nullptr)
       for (index_t c = 0; c < classes; ++c) {
         const double p = std::exp(z[c] - log_sum);
-        dz[c] = static_cast<float>((p - (c == labels[n] ? 1.0 : 0.0)) / static_cast<double>(counted));
+        dz[c] = static_cast<float>((p - (c == labels[n] ? 1.0 : 0.0)) / divisor);
       }
   }
-  return counted > 0 ? static_cast<float>(total / static_cast<double>(counted)) : 0.0f;
+  return counted > 0 ? static_cast<float>(total / divisor) : 0.0f;
 }
 
 }  // namespace dvs
