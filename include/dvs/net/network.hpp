@@ -197,7 +197,8 @@ class Network {
   std::span<float> parameters() { return params_.span(); }
   std::span<const float> parameters() const { return params_.span(); }
   /// Data-parallel training (core/batch_reduction.hpp): training passes sum BatchNorm's batch
-  /// statistics over these workers, each of which passes its share of the batch to forward().
+  /// statistics over these workers, each of which passes its share of the batch to forward()
+  /// (at least one sample each: a worker that throws leaves the others waiting in a collective).
   /// The reduction must outlive its use; null (the default): this process alone. Trainer sums
   /// the gradients and the loss's sample count over the same workers.
   void set_batch_reduction(const BatchReduction* across) { across_ = across; }
