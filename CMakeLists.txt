@@ -9,9 +9,10 @@ option(DVS_BUILD_TESTS "Build the dvs tests" ${DVS_TOP_LEVEL})
 option(DVS_BUILD_EXAMPLES "Build the dvs example programs" ${DVS_TOP_LEVEL})
 option(DVS_BUILD_BENCH "Build the dvs benchmarks" ${DVS_TOP_LEVEL})
 option(DVS_NATIVE "Compile tests/examples/benches for this machine's CPU (-march=native)" ${DVS_TOP_LEVEL})
-# MPI (data-parallel training, dvs/mpi/): AUTO builds its tests where MPI is found, ON requires it
-# (CI), OFF never looks. The library itself never links MPI.
-set(DVS_WITH_MPI AUTO CACHE STRING "Build the MPI tests: AUTO, ON or OFF")
+# MPI (data-parallel training and classification, dvs/mpi/): AUTO links the `dvs` program with MPI
+# (so that `mpirun dvs train` and `mpirun dvs classify` spread their work) and builds the MPI tests
+# where MPI is found, ON requires it (CI), OFF never looks. The library itself never links MPI.
+set(DVS_WITH_MPI AUTO CACHE STRING "MPI for the dvs program and the MPI tests: AUTO, ON or OFF")
 set_property(CACHE DVS_WITH_MPI PROPERTY STRINGS AUTO ON OFF)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)

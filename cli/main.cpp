@@ -28,6 +28,7 @@
 #include "dvs/pipeline/raster_image.hpp"
 #include "dvs/synth/synthesize_street.hpp"
 #include "png_file.hpp"
+#include "ranks.hpp"
 
 namespace dvs_cli {
 namespace {
@@ -370,6 +371,12 @@ std::string one_line(std::string s) {
 
 int main(int argc, char** argv) {
   using namespace dvs_cli;
+  try {
+    Ranks::get().start(argc, argv);
+  } catch (const std::exception& ex) {
+    std::fprintf(stderr, "%s\n", one_line(ex.what()).c_str());
+    return 1;
+  }
   CLI::App app{"dvs: point-cloud semantic segmentation with the multi-scale voxel CNN MS3_DeepVoxScene"};
   app.require_subcommand(1);
   app.set_version_flag("--version", std::string("dvs ") + dvs::version_string);
@@ -394,6 +401,7 @@ int main(int argc, char** argv) {
                                "centres per class follow (class size)^B, same total (default 0: N per class; 1: natural frequencies)");
   auto* o_batch = t->add_option("--batch-size", tc.batch_size, "batch size (default 16)");
   auto* o_lr = t->add_option("--lr", tc.learning_rate, "Adam learning rate (default 1e-3)");
+  auto* o_eps = t->add_option("--adam-eps", tc.adam_epsilon, "Adam epsilon (default 1e-8)");
   auto* o_decay = t->add_option("--lr-decay", tc.lr_decay, "learning rate factor per epoch (default 1: none; with --resume: from now on)");
   auto* o_noaug = t->add_flag("--no-augment", no_augment, "switch the six augmentations off");
   bool keep_activations = false;
@@ -535,7 +543,7 @@ int main(int argc, char** argv) {
     if (t->parsed()) {
       if (!train.resume_dir.empty()) {
         // Any other setting would be ignored silently: refuse it, naming it.
-        for (const CLI::Option* o : {o_out, o_config, o_model, o_map, o_train, o_val, o_ppc, o_sexp, o_batch, o_lr, o_noaug, o_cell,
+        for (const CLI::Option* o : {o_out, o_config, o_model, o_map, o_train, o_val, o_ppc, o_sexp, o_batch, o_lr, o_eps, o_noaug, o_cell,
                                      o_vs, o_valcell, o_prior, o_pcell, o_seed, o_threads, o_field, o_cols})
           if (o->count() > 0)
             dvs::fail("dvs train", "--resume takes its settings from the run folder; give only --epochs and --lr-decay, not " +
@@ -568,6 +576,7 @@ int main(int argc, char** argv) {
         keep(o_sexp, tc.sampling_exponent, from_flags.sampling_exponent);
         keep(o_batch, tc.batch_size, from_flags.batch_size);
         keep(o_lr, tc.learning_rate, from_flags.learning_rate);
+        keep(o_eps, tc.adam_epsilon, from_flags.adam_epsilon);
         keep(o_decay, tc.lr_decay, from_flags.lr_decay);
         keep(o_cell, tc.subsample_cell, from_flags.subsample_cell);
         keep(o_valcell, tc.val_cell, from_flags.val_cell);
@@ -628,6 +637,7 @@ int main(int argc, char** argv) {
       }
       return run_classify(classify);
     }
+    if (!t->parsed() && !c->parsed()) Ranks::get().require_alone(name);
     if (e->parsed()) return run_eval(eval);
     if (sm->parsed()) return run_smooth(smooth);
     if (rw->parsed()) return run_reweight(reweight);
@@ -638,7 +648,12 @@ int main(int argc, char** argv) {
   } catch (const std::exception& ex) {
     std::fflush(stdout);
     if (::isatty(STDERR_FILENO) == 1) std::fputs("\n", stderr);  // end a progress bar's line
-    std::fprintf(stderr, "dvs %s: %s\n", name.c_str(), one_line(ex.what()).c_str());
+    Ranks& ranks = Ranks::get();
+    const std::string where =
+        ranks.size() > 1 ? " (rank " + std::to_string(ranks.rank()) + " of " + std::to_string(ranks.size()) + ")" : "";
+    std::fprintf(stderr, "dvs %s%s: %s\n", name.c_str(), where.c_str(), one_line(ex.what()).c_str());
+    std::fflush(stderr);
+    if (ranks.size() > 1) ranks.abort(1);  // the other ranks may be waiting for this one
     return 1;
   }
   return 0;

@@ -24,6 +24,7 @@
 #include "dvs/pipeline/train_network.hpp"
 #include "png_file.hpp"
 #include "progress_bar.hpp"
+#include "ranks.hpp"
 
 namespace dvs_cli {
 
@@ -51,11 +52,25 @@ std::string epoch_line(const dvs::EpochRecord& r, dvs::index_t epochs) {
 
 template <class Arch>
 int train(const TrainCommand& command, const dvs::TrainConfig& config) {
+  const Ranks& ranks = Ranks::get();
+  dvs::TrainHooks hooks;
+  if (command.stop_after > 0) hooks.stop_after_epoch = [&](dvs::index_t e) { return e >= command.stop_after; };
+  if (!ranks.leader()) {  // rank 0 reports for all
+    if (command.resume_dir.empty())
+      dvs::train_network<Arch>(config, command.out_dir, hooks, ranks.reduction());
+    else
+      dvs::resume_training<Arch>(command.resume_dir, hooks, command.resume_epochs, command.resume_lr_decay, ranks.reduction());
+    return 0;
+  }
+  if (ranks.size() > 1)
+    std::fprintf(stderr, "training over %d MPI ranks: each takes %lld or %lld samples of every batch of %lld\n", ranks.size(),
+                 static_cast<long long>(config.batch_size / ranks.size()),
+                 static_cast<long long>((config.batch_size + ranks.size() - 1) / ranks.size()),
+                 static_cast<long long>(config.batch_size));
   ProgressBar bar("epoch", "samples");
   dvs::index_t bar_epoch = 0;
   ProgressBar val_bar("  validation", "centres");
   dvs::index_t total_epochs = config.epochs;  // a resume with --epochs raises it: follow the trainer's
-  dvs::TrainHooks hooks;
   hooks.on_message = [](const std::string& m) { std::fprintf(stderr, "%s\n", m.c_str()); };
   hooks.on_batch = [&](const dvs::TrainProgress& p) {
     if (p.epoch != bar_epoch) {
@@ -74,11 +89,10 @@ int train(const TrainCommand& command, const dvs::TrainConfig& config) {
     if (done >= total) val_started = false;
   };
   hooks.on_epoch = [&](const dvs::EpochRecord& r) { std::printf("%s\n", epoch_line(r, total_epochs).c_str()), std::fflush(stdout); };
-  if (command.stop_after > 0) hooks.stop_after_epoch = [&](dvs::index_t e) { return e >= command.stop_after; };
   const dvs::TrainResult result = command.resume_dir.empty()
-                                      ? dvs::train_network<Arch>(config, command.out_dir, hooks)
+                                      ? dvs::train_network<Arch>(config, command.out_dir, hooks, ranks.reduction())
                                       : dvs::resume_training<Arch>(command.resume_dir, hooks, command.resume_epochs,
-                                                                                 command.resume_lr_decay);
+                                                                   command.resume_lr_decay, ranks.reduction());
   const std::string& run = command.resume_dir.empty() ? command.out_dir : command.resume_dir;
   std::printf("%s after %lld epoch(s); best epoch %lld; run folder %s\n", result.finished ? "done" : "stopped",
               static_cast<long long>(result.epochs_done), static_cast<long long>(result.best_epoch), run.c_str());
@@ -108,6 +122,7 @@ nlohmann::json classify_profile(const ClassifyCommand& command, const std::strin
           {"views", command.config.views},
           {"batch_size", command.config.batch_size},
           {"threads", dvs::ThreadPool::global().size()},
+          {"ranks", Ranks::get().size()},  // the seconds are rank 0's
           {"seconds", seconds},
           {"network_share", total > 0.0 ? t.network / total : 0.0},
           {"centres_per_second", rate(centres, total)},
@@ -138,11 +153,17 @@ void print_classify_profile(const nlohmann::json& profile) {
 template <class Arch>
 int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   const auto started = Clock::now();
+  // Over MPI ranks every rank reads the cloud and classifies its share of the tiles; rank 0
+  // reports and writes the result, which every rank then holds.
+  const Ranks& ranks = Ranks::get();
+  const auto report = [&](const char* format, auto... values) {
+    if (ranks.leader()) std::fprintf(stderr, format, values...);
+  };
   dvs::Network<Arch> net = dvs::load_network<Arch>(file);
   const dvs::index_t classes = net.num_classes();
   const auto colours = class_colours(net.info().class_names, classes, command.class_map);
 
-  std::fprintf(stderr, "reading %s\n", command.input.c_str());
+  report("reading %s\n", command.input.c_str());
   double reading = 0.0, writing = 0.0;
   std::optional<dvs::ScopedSeconds> timer(std::in_place, reading);
   dvs::PointCloud cloud = dvs::read_cloud(command.input, command.read);
@@ -150,9 +171,10 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   cloud.choose_offset();
   timer.reset();
   const dvs::index_t points = cloud.size();
-  ProgressBar bar("classifying", "centres");
+  ProgressBar bar(ranks.size() > 1 ? "classifying (rank 0's share)" : "classifying", "centres");
   dvs::ClassifyConfig config = command.config;
   config.keep_probabilities = command.probabilities;
+  config.across = ranks.reduction();
   if (config.class_weights.empty()) {
     const dvs::ModelInfo& info = net.info();
     if (command.prior_exponent > 0.0 && info.class_frequencies.empty())
@@ -161,17 +183,20 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
     config.class_weights = dvs::recorded_prior_weights(info, command.prior_exponent);
     const double a = command.prior_exponent >= 0.0 ? command.prior_exponent : info.prior_exponent;
     if (!config.class_weights.empty())
-      std::fprintf(stderr, "prior correction: class frequencies of the training files ^ %g%s\n", a,
-                   command.prior_exponent >= 0.0 ? "" : " (chosen when the model was trained; --prior-exponent 0: off)");
+      report("prior correction: class frequencies of the training files ^ %g%s\n", a,
+             command.prior_exponent >= 0.0 ? "" : " (chosen when the model was trained; --prior-exponent 0: off)");
     else if (command.prior_exponent == 0.0)
-      std::fprintf(stderr, "prior correction: off (--prior-exponent 0)\n");
+      report("%s", "prior correction: off (--prior-exponent 0)\n");
     else if (info.class_frequencies.empty() || info.prior_exponent < 0.0)
-      std::fprintf(stderr, "prior correction: none (the checkpoint records none; see --priors-from)\n");
+      report("%s", "prior correction: none (the checkpoint records none; see --priors-from)\n");
     else
-      std::fprintf(stderr, "prior correction: none (exponent 0 was chosen when the model was trained)\n");
+      report("%s", "prior correction: none (exponent 0 was chosen when the model was trained)\n");
   }
-  const dvs::Classification result =
-      dvs::classify_cloud(net, cloud, config, [&](dvs::index_t done, dvs::index_t total) { bar.update(done, total); });
+  if (ranks.size() > 1) report("classifying over %d MPI ranks, the tiles dealt out by their centres\n", ranks.size());
+  const dvs::Classification result = dvs::classify_cloud(net, cloud, config, [&](dvs::index_t done, dvs::index_t total) {
+    if (ranks.leader()) bar.update(done, total);
+  });
+  if (!ranks.leader()) return 0;
   std::fprintf(stderr, "classified %lld centres in %lld tile(s); labelled %lld points\n",
                static_cast<long long>(result.centres), static_cast<long long>(result.tiles),
                static_cast<long long>(cloud.size()));

@@ -12,25 +12,16 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
-#include <sys/wait.h>
 
+#include "support/program_run.hpp"
 #include "support/temp_dir.hpp"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-struct Result {
-  int status = -1;
-  std::string out, err;
-};
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using Result = dvs::test::ProgramResult;
+using dvs::test::slurp;
 
 /// This run's scratch folder, of a unique name (two runs on one machine must not share it).
 const std::string& folder() {
@@ -41,15 +32,7 @@ const std::string& folder() {
 std::string at(const std::string& name) { return folder() + "/" + name; }
 
 /// Runs `dvs ARGS` in the test folder, capturing stdout and stderr.
-Result run_dvs(const std::string& args) {
-  const std::string cmd = "cd '" + folder() + "' && '" DVS_CLI_PROGRAM "' " + args + " > cli.out 2> cli.err";
-  const int raw = std::system(cmd.c_str());
-  Result r;
-  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  r.out = slurp(at("cli.out"));
-  r.err = slurp(at("cli.err"));
-  return r;
-}
+Result run_dvs(const std::string& args) { return dvs::test::run_in_folder(folder(), "'" DVS_CLI_PROGRAM "' " + args); }
 
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 

@@ -10,3 +10,13 @@ foreach(ranks 1 2 3)
   set_tests_properties(test_mpi_training_${ranks} PROPERTIES
     ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_rmaps_base_oversubscribe=1;DVS_THREADS=1")
 endforeach()
+
+# mpirun dvs train / classify against the same commands alone (the dvs program links MPI here).
+if(TARGET dvs_cli)
+  dvs_add_test(test_mpi_cli test_mpi_cli.cpp)
+  target_compile_definitions(test_mpi_cli PRIVATE DVS_CLI_PROGRAM="$<TARGET_FILE:dvs_cli>"
+                                                  DVS_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+  add_dependencies(test_mpi_cli dvs_cli)
+  set_tests_properties(test_mpi_cli PROPERTIES
+    ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_rmaps_base_oversubscribe=1")
+endif()

@@ -14,29 +14,39 @@
 #include <mpi.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <exception>
 #include <span>
+#include <string_view>
 #include <vector>
 
 #include "dvs/core/random.hpp"
+#include "dvs/layers/dropout.hpp"
 #include "dvs/mpi/mpi_reduction.hpp"
 #include "dvs/net/trainer.hpp"
 #include "net/tiny_models.hpp"
 
 namespace {
 
-using Net = dvs::Network<dvs::test::TinyMS2>;
+/// A one-scale network with DropOut: its masks must follow each sample's place in the whole batch.
+struct TinyDropOutNet
+    : dvs::MultiScale<1, dvs::Sequential<dvs::Input<1, 8, 8, 8>, dvs::FC<24>, dvs::BatchNorm, dvs::ReLU, dvs::DropOut<0.5f>>,
+                      dvs::SequentialNames> {
+  static constexpr std::string_view model_type = "TinyDropOutNet";
+  static constexpr std::array<double, 1> default_voxel_sizes{0.10};
+};
+
 constexpr dvs::index_t classes = 4;
 constexpr dvs::index_t batch = 10;  // 5 + 5, 4 + 3 + 3, ...: uneven shares from 3 ranks on
 constexpr int steps = 3;
-constexpr dvs::index_t scales = Net::num_scales;
-constexpr dvs::index_t sample = Net::sample_size;
 
 /// Step s's whole batch: sparse occupancy grids (scale-major) and labels, one of them ignored.
+template <class Net>
 void make_batch(int s, std::vector<float>& grids, std::vector<std::int32_t>& labels) {
+  constexpr dvs::index_t scales = Net::num_scales, sample = Net::sample_size;
   dvs::Rng rng(1000 + static_cast<std::uint64_t>(s));
   grids.assign(static_cast<std::size_t>(scales * batch * sample), 0.0f);
   for (float& v : grids) v = rng.bernoulli(0.08) ? 1.0f : 0.0f;
@@ -62,18 +72,21 @@ struct Outcome {
 };
 
 /// Trains `steps` steps both ways; the differences are the maxima over the ranks.
+template <class Arch>
 Outcome train_both(const dvs::MpiReduction& mpi, const dvs::AdamConfig& adam) {
+  using Net = dvs::Network<Arch>;
+  constexpr dvs::index_t scales = Net::num_scales, sample = Net::sample_size;
   const int rank = mpi.rank(), ranks = mpi.workers();
   const dvs::index_t lo = batch * rank / ranks, hi = batch * (rank + 1) / ranks;
   Net alone(classes, 7), shared(classes, 7);
   const Net initial(classes, 7);
   shared.set_batch_reduction(&mpi);
-  dvs::Trainer<dvs::test::TinyMS2> reference(alone, adam), distributed(shared, adam);
+  dvs::Trainer<Arch> reference(alone, adam), distributed(shared, adam);
   std::vector<float> grids, share;
   std::vector<std::int32_t> labels;
   Outcome out;
   for (int s = 0; s < steps; ++s) {
-    make_batch(s, grids, labels);
+    make_batch<Net>(s, grids, labels);
     const float want = reference.train_step(grids, labels);
     share.clear();
     for (dvs::index_t k = 0; k < scales; ++k)
@@ -111,11 +124,11 @@ int run() {
   if (rank == 0)
     std::printf("%d rank(s), batch %td in shares of %td..%td, %d steps of a two-scale network (%td parameters)\n",
                 mpi.workers(), batch, batch / mpi.workers(), (batch + mpi.workers() - 1) / mpi.workers(), steps,
-                Net(classes, 7).num_params());
+                dvs::Network<dvs::test::TinyMS2>(classes, 7).num_params());
 
   dvs::AdamConfig linear;
   linear.eps = 1e-2;
-  const Outcome a = train_both(mpi, linear);
+  const Outcome a = train_both<dvs::test::TinyMS2>(mpi, linear);
   if (rank == 0) std::printf("Adam, eps 1e-2 (linear regime):\n");
   check(a.loss <= 1e-5, "  losses against one process on the whole batch, max relative difference", a.loss);
   check(a.gradients <= 1e-5, "  first step's summed gradients, max relative difference", a.gradients);
@@ -125,7 +138,7 @@ int run() {
   check(a.ranks_differing == 0, "  ranks whose weights differ from rank 0's in any bit", a.ranks_differing);
   check(a.moved > 1e-4, "  the steps moved the weights (relative change)", a.moved);
 
-  const Outcome b = train_both(mpi, dvs::AdamConfig{});
+  const Outcome b = train_both<dvs::test::TinyMS2>(mpi, dvs::AdamConfig{});
   if (rank == 0) std::printf("Adam, eps 1e-8 (training's):\n");
   check(b.loss <= 1e-5, "  losses, max relative difference", b.loss);
   check(b.gradients <= 1e-5, "  first step's summed gradients, max relative difference", b.gradients);
@@ -133,6 +146,15 @@ int run() {
   if (rank == 0)
     std::printf("       weights after the steps, max relative difference (not checked, see the file comment): %.3g\n",
                 b.weights);
+
+  // DropOut (p = 0.5 after a BatchNorm): a rank that numbered its samples from 0 would drop
+  // other units than one process does, and the weights would part at the first step.
+  const Outcome d = train_both<TinyDropOutNet>(mpi, linear);
+  if (rank == 0) std::printf("DropOut network, Adam eps 1e-2:\n");
+  check(d.loss <= 1e-5, "  losses, max relative difference", d.loss);
+  check(d.weights <= 1e-5, "  weights after the steps, max relative difference", d.weights);
+  check(d.ranks_differing == 0, "  ranks whose weights differ from rank 0's in any bit", d.ranks_differing);
+  check(d.moved > 1e-4, "  the steps moved the weights (relative change)", d.moved);
   return ok ? 0 : 1;
 }
 

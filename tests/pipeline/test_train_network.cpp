@@ -8,18 +8,14 @@
 
 #include "dvs/io/write_cloud.hpp"
 #include "dvs/pipeline/train_network.hpp"
+#include "support/program_run.hpp"
 #include "tiny_street.hpp"
 
 using dvs_test::TinyStreetNet;
 
 namespace {
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using dvs::test::slurp;
 
 /// Two tiny streets written once as PLY files, and a config with a tiny budget.
 dvs::TrainConfig tiny_config() {

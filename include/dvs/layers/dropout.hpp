@@ -4,7 +4,9 @@
 /// others are scaled by 1 / (1 - p); evaluation: identity.
 /// Requirements: 0 <= p < 1. Any shape, output shape = input shape, no parameters.
 /// Seeded: the mask of sample n depends only on (the step's seed, the layer's position, n), so a
-/// run is reproducible whatever the thread count. Workspace: the mask (one float per element).
+/// run is reproducible whatever the thread count; in data-parallel training n counts in the whole
+/// batch (LayerContext::first_sample), so the workers draw the masks one process
+/// would. Workspace: the mask (one float per element).
 #include <algorithm>
 #include <string_view>
 
@@ -30,7 +32,7 @@ struct DropOutLayer : LayerBase<In, In> {
     float* mask = reinterpret_cast<float*>(ctx.workspace);
     const float keep_scale = 1.0f / (1.0f - P);
     for (index_t n = 0; n < ctx.batch; ++n) {
-      Rng rng = Rng(ctx.seed ^ (0x9E3779B97F4A7C15ULL * static_cast<std::uint64_t>(n + 1)));
+      Rng rng = Rng(ctx.seed ^ (0x9E3779B97F4A7C15ULL * static_cast<std::uint64_t>(ctx.first_sample + n + 1)));
       for (index_t i = 0; i < In::size; ++i) {
         const index_t at = n * In::size + i;
         mask[at] = rng.uniform() < P ? 0.0f : keep_scale;

@@ -83,6 +83,7 @@ struct LayerContext {
   /// the workers, so that they normalise as one process on the whole batch would.
   const BatchReduction* across = nullptr;
   index_t global_batch = 0;
+  index_t first_sample = 0;  ///< this worker's first sample in the whole batch (DropOut's masks)
 };
 
 /// One named tensor of a layer, as PyTorch sees it.

@@ -121,17 +121,25 @@ class Network {
     if (batch < 1) fail("Network::forward", "batch size must be at least 1, got " + std::to_string(batch));
     // Data-parallel training: BatchNorm normalises over the whole batch of every worker.
     const bool distributed = mode == Mode::train && across_ != nullptr;
-    index_t whole_batch = batch;
+    index_t whole_batch = batch, first_sample = 0;
     if (distributed) {
-      double b = static_cast<double>(batch);
-      across_->sum(std::span<double>(&b, 1));
-      whole_batch = static_cast<index_t>(b);
+      // Every worker's share, so each knows the whole batch and where its own samples start in it
+      // (DropOut's masks follow the sample's place in the whole batch).
+      std::vector<double> shares(static_cast<std::size_t>(across_->workers()), 0.0);
+      shares[static_cast<std::size_t>(across_->rank())] = static_cast<double>(batch);
+      across_->sum(std::span<double>(shares));
+      whole_batch = 0;
+      for (int w = 0; w < across_->workers(); ++w) {
+        if (w == across_->rank()) first_sample = whole_batch;
+        whole_batch += static_cast<index_t>(shares[static_cast<std::size_t>(w)]);
+      }
     }
     if (mode == Mode::train && whole_batch < 2 && has_batch_norm())
       fail("Network::forward", "training with BatchNorm needs a batch of at least 2 samples");
     reserve(arena_bytes(batch, mode));
     run_.across = distributed ? across_ : nullptr;
     run_.global_batch = whole_batch;
+    run_.first_sample = first_sample;
     run_.batch = batch;
     run_.classes = classes_;
     run_.mode = mode;

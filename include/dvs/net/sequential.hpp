@@ -109,6 +109,7 @@ struct Run {
   /// samples of the whole batch over them (LayerContext::across, global_batch).
   const BatchReduction* across = nullptr;
   index_t global_batch = 0;
+  index_t first_sample = 0;  ///< of this worker's share, in the whole batch
 
   /// This pass runs in the evaluation plan (and no backward pass may follow it).
   bool evaluation_only() const { return evaluation_plan && mode == Mode::eval; }
@@ -686,6 +687,7 @@ class Sequential {
     ctx.winograd = run.winograd;
     ctx.across = run.across;
     ctx.global_batch = run.across != nullptr ? run.global_batch : run.batch;
+    ctx.first_sample = run.across != nullptr ? run.first_sample : 0;
     if (run.sparse) {
       ctx.in_mask = mask_of<(I == 0 ? detail::input_mask : out_masks[I == 0 ? 0 : I - 1])>(plan, run);
       if constexpr (out_masks[I] == static_cast<index_t>(I)) ctx.out_mask = mask_of<static_cast<index_t>(I)>(plan, run);

@@ -29,6 +29,12 @@
 /// and each tile's float positions are taken in its own frame (TileFrame), so a scan gets the same
 /// labels wherever it lies: moved into UTM, repeated side by side, or hundreds of kilometres from
 /// the rest of the cloud (tested).
+///
+/// Over several workers (`across`, e.g. MPI ranks through MpiReduction): every worker holds the
+/// cloud and makes the same call; each pass's tiles are dealt out by their centre counts, each
+/// worker classifies its own tiles, and one sum per pass gives every worker every centre's result.
+/// A tile's results do not depend on who classifies it, so the labels equal one process's bit for
+/// bit (tested under mpirun).
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -43,6 +49,7 @@
 #include <utility>
 #include <vector>
 
+#include "dvs/core/batch_reduction.hpp"
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
 #include "dvs/core/linkage.hpp"
@@ -81,6 +88,9 @@ struct ClassifyConfig {
   /// the points near a class boundary at each of these cells (class_boundary_points) are
   /// classified again from one centre per such cell.
   std::vector<double> refine_cells{0.5, 0.25};
+  /// The workers sharing the classification (see the file comment); null: this process alone.
+  /// Each makes the call with the same cloud and settings; the progress each reports is its own.
+  const BatchReduction* across = nullptr;
 };
 
 /// Where classify_cloud()'s wall time went, in seconds.
@@ -217,13 +227,59 @@ struct CentreResults {
   index_t tiles = 0;
 };
 
-/// Classifies the given centres tile by tile (see the file comment); `on_batch` gets the number
-/// of centres each batch classified; the time of each step is added to `timings`.
+/// The tiles worker `rank` of `workers` classifies, in key order: the tiles, largest first (by
+/// centres; ties in key order), go one by one to the worker with the fewest centres so far (the
+/// lowest rank on a tie). Every worker computes the same deal without talking.
+DVS_INLINE std::vector<TileKey> tiles_of_worker(const std::map<TileKey, std::vector<index_t>>& tile_centres, int rank,
+                                                int workers);
+#if DVS_BODIES
+DVS_INLINE std::vector<TileKey> tiles_of_worker(const std::map<TileKey, std::vector<index_t>>& tile_centres, int rank,
+                                                int workers) {
+  std::vector<std::pair<index_t, TileKey>> by_size;
+  for (const auto& [key, members] : tile_centres) by_size.emplace_back(static_cast<index_t>(members.size()), key);
+  std::stable_sort(by_size.begin(), by_size.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  std::vector<index_t> load(static_cast<std::size_t>(workers), 0);
+  std::vector<TileKey> mine;
+  for (const auto& [size, key] : by_size) {
+    const auto least = static_cast<int>(std::min_element(load.begin(), load.end()) - load.begin());
+    load[static_cast<std::size_t>(least)] += size;
+    if (least == rank) mine.push_back(key);
+  }
+  std::sort(mine.begin(), mine.end());
+  return mine;
+}
+#endif  // DVS_BODIES
+
+/// After each worker classified its tiles: every worker gets every centre's results. Each centre
+/// was classified by exactly one worker and is zero elsewhere, so the sum is exact (classes travel
+/// as floats, exact below 2^24); the tile count becomes the whole pass's.
+DVS_INLINE void share_results(CentreResults& out, const BatchReduction& across);
+#if DVS_BODIES
+DVS_INLINE void share_results(CentreResults& out, const BatchReduction& across) {
+  const std::size_t n = out.classes.size(), p = out.probabilities.size();
+  std::vector<float> packed;
+  packed.reserve(2 * n + p);
+  for (const std::int32_t c : out.classes) packed.push_back(static_cast<float>(c));
+  packed.insert(packed.end(), out.confidence.begin(), out.confidence.end());
+  packed.insert(packed.end(), out.probabilities.begin(), out.probabilities.end());
+  across.sum(std::span<float>(packed));
+  for (std::size_t i = 0; i < n; ++i) out.classes[i] = static_cast<std::int32_t>(packed[i]);
+  std::copy_n(packed.begin() + static_cast<std::ptrdiff_t>(n), n, out.confidence.begin());
+  std::copy_n(packed.begin() + static_cast<std::ptrdiff_t>(2 * n), p, out.probabilities.begin());
+  double tiles = static_cast<double>(out.tiles);
+  across.sum(std::span<double>(&tiles, 1));
+  out.tiles = static_cast<index_t>(tiles);
+}
+#endif  // DVS_BODIES
+
+/// Classifies the given centres tile by tile (see the file comment); `on_share` gets the number of
+/// centres this worker classifies, before the first batch; `on_batch` gets the number of centres
+/// each batch classified; the time of each step is added to `timings`.
 template <class Arch>
 CentreResults classify_centres(Network<Arch>& net, const PointCloud& cloud, const Tiling& tiling,
                                std::span<const index_t> centre_points, const ClassifyConfig& config,
-                               const std::vector<GridView>& views, const std::function<void(index_t)>& on_batch,
-                               ClassifyTimings& timings) {
+                               const std::vector<GridView>& views, const std::function<void(index_t)>& on_share,
+                               const std::function<void(index_t)>& on_batch, ClassifyTimings& timings) {
   const index_t num_classes = net.num_classes();
   const ModelInfo& info = net.info();
   const bool weighted = !config.class_weights.empty();
@@ -233,6 +289,16 @@ CentreResults classify_centres(Network<Arch>& net, const PointCloud& cloud, cons
   std::map<TileKey, std::vector<index_t>> tile_centres;  // positions in centre_points
   for (std::size_t j = 0; j < centre_points.size(); ++j)
     tile_centres[tiling.tile_of(cloud, centre_points[j])].push_back(static_cast<index_t>(j));
+  const BatchReduction* across = config.across != nullptr && config.across->workers() > 1 ? config.across : nullptr;
+  if (across != nullptr) {
+    const std::vector<TileKey> mine = tiles_of_worker(tile_centres, across->rank(), across->workers());
+    std::erase_if(tile_centres, [&](const auto& tile) { return !std::binary_search(mine.begin(), mine.end(), tile.first); });
+  }
+  if (on_share) {
+    index_t share = 0;
+    for (const auto& tile : tile_centres) share += static_cast<index_t>(tile.second.size());
+    on_share(share);
+  }
   const std::int64_t reach = tiled ? static_cast<std::int64_t>(std::ceil(margin / t)) : 0;
 
   VoxelizerConfig vc;
@@ -332,6 +398,7 @@ CentreResults classify_centres(Network<Arch>& net, const PointCloud& cloud, cons
     }
     ++out.tiles;
   }
+  if (across != nullptr) share_results(out, *across);
   return out;
 }
 
@@ -372,15 +439,16 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
   timer.emplace(timings.subsampling);
   const Subsample centres = subsample(cloud, cell);
   timer.reset();
-  index_t done = 0, total = centres.size();
+  index_t done = 0, total = 0;  // of this worker's share
+  const auto on_share = [&](index_t share) { total += share; };
   const auto on_batch = [&](index_t batch) {
     done += batch;
     if (progress) progress(done, total);
   };
   const detail::CentreResults coarse =
-      detail::classify_centres(net, cloud, tiling, centres.kept, config, views, on_batch, timings);
+      detail::classify_centres(net, cloud, tiling, centres.kept, config, views, on_share, on_batch, timings);
 
-  result.centres = total;
+  result.centres = centres.size();
   result.tiles = coarse.tiles;
   timer.emplace(timings.transfer);
   result.classes = transfer_labels(centres, coarse.classes);
@@ -406,9 +474,8 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
     std::vector<index_t> fine_points(fine.kept.size());
     for (std::size_t j = 0; j < fine.kept.size(); ++j)
       fine_points[j] = marked[static_cast<std::size_t>(fine.kept[j])];
-    total += fine.size();
     const detail::CentreResults refined =
-        detail::classify_centres(net, cloud, tiling, fine_points, config, views, on_batch, timings);
+        detail::classify_centres(net, cloud, tiling, fine_points, config, views, on_share, on_batch, timings);
     const ScopedSeconds transferring(timings.transfer);
     for (std::size_t q = 0; q < marked.size(); ++q) {
       const auto i = static_cast<std::size_t>(marked[q]);

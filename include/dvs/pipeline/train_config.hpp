@@ -44,6 +44,9 @@ struct TrainConfig {
   double sampling_exponent = 0.0;
   index_t batch_size = 16;
   double learning_rate = 1e-3;  ///< Adam
+  /// Adam's epsilon (the paper: 1e-8). A larger one (1e-2) makes each step about lr * g / eps,
+  /// linear in the gradient: how data-parallel runs are compared with one process to 1e-5.
+  double adam_epsilon = 1e-8;
   double lr_decay = 1.0;        ///< learning rate multiplied by this after each epoch (1: none)
   bool augment = true;          ///< the paper's six augmentations, as set in `augmentation`
   /// Keep every layer's output for the backward pass instead of recomputing the per-voxel ones
@@ -76,6 +79,7 @@ DVS_INLINE void TrainConfig::check() const {
   if (!(sampling_exponent >= 0.0 && sampling_exponent <= 1.0)) bad("sampling_exponent must lie in [0, 1]");
   if (batch_size < 2) bad("batch_size must be at least 2 (BatchNorm needs two samples)");
   if (!(learning_rate > 0.0)) bad("learning_rate must be positive");
+  if (!(adam_epsilon > 0.0) || std::isinf(adam_epsilon)) bad("adam_epsilon must be positive");
   if (!(lr_decay > 0.0 && lr_decay <= 1.0)) bad("lr_decay must lie in (0, 1]");
   if (!(subsample_cell >= 0.0)) bad("subsample_cell must be non-negative");
   if (!(val_cell >= 0.0)) bad("val_cell must be non-negative");
@@ -121,6 +125,7 @@ DVS_INLINE nlohmann::json to_json(const TrainConfig& c) {
           {"sampling_exponent", c.sampling_exponent},
           {"batch_size", c.batch_size},
           {"learning_rate", c.learning_rate},
+          {"adam_epsilon", c.adam_epsilon},
           {"lr_decay", c.lr_decay},
           {"augment", c.augment},
           {"keep_activations", c.keep_activations},
@@ -197,6 +202,7 @@ DVS_INLINE void update_from_json(TrainConfig& c, const nlohmann::json& j, const 
   detail::read_key(j, "sampling_exponent", c.sampling_exponent, source);
   detail::read_key(j, "batch_size", c.batch_size, source);
   detail::read_key(j, "learning_rate", c.learning_rate, source);
+  detail::read_key(j, "adam_epsilon", c.adam_epsilon, source);
   detail::read_key(j, "lr_decay", c.lr_decay, source);
   detail::read_key(j, "augment", c.augment, source);
   detail::read_key(j, "keep_activations", c.keep_activations, source);

@@ -21,6 +21,15 @@
 /// the same seed and thread count (resume granularity: one epoch; the partial epoch is redone).
 /// A kill between the checkpoint and state.json renames is detected (Adam's step count differs)
 /// and reported, never silently mixed.
+///
+/// Data-parallel (`across`, e.g. MPI ranks through MpiReduction): every worker makes the same call
+/// with the same config; worker r of R takes samples [B r / R, B (r + 1) / R) of each batch of B,
+/// with the augmentation streams those samples have in one process, and the Trainer sums what one
+/// process would compute (core/batch_reduction.hpp), so every worker holds the weights one process
+/// would. Validation and the prior tuning classify over the workers too (ClassifyConfig::across).
+/// Worker 0 alone writes the run folder (it must be one that every worker can read, to resume);
+/// a resume may use any number of workers. A last batch of fewer samples than workers is skipped
+/// (one process skips only a last batch of one).
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -175,10 +184,23 @@ struct ValidationCloud {
 };
 
 template <class Arch>
-TrainResult run_training(const TrainConfig& config, const std::string& run_dir, const TrainHooks& hooks, bool resume) {
+TrainResult run_training(const TrainConfig& config, const std::string& run_dir, const TrainHooks& hooks, bool resume,
+                         const BatchReduction* across) {
   namespace fs = std::filesystem;
   using Clock = std::chrono::steady_clock;
   config.check();
+  if (across != nullptr && across->workers() < 2) across = nullptr;
+  const bool writer = across == nullptr || across->rank() == 0;  // writes the run folder
+  const index_t workers = across != nullptr ? across->workers() : 1, rank = across != nullptr ? across->rank() : 0;
+  if (workers > config.batch_size)
+    fail("train_network", std::to_string(workers) + " workers for batches of " + std::to_string(config.batch_size) +
+                              " samples: every worker needs at least one sample of each batch");
+  // Worker 0 has written what the others read next (a collective is a barrier).
+  const auto written = [&] {
+    if (across == nullptr) return;
+    double token = 0.0;
+    across->sum(std::span<double>(&token, 1));
+  };
   const ClassMap map = resolve_class_map(config.class_map);
   Network<Arch> net = make_network<Arch>(map.num_classes(), config.seed);
   net.set_recompute(!config.keep_activations);
@@ -198,7 +220,9 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
   AdamConfig adam;
   adam.learning_rate = config.learning_rate;
   adam.decay = config.lr_decay;
+  adam.eps = config.adam_epsilon;
   Trainer<Arch> trainer(net, adam);
+  net.set_batch_reduction(across);
 
   const std::string state_path = run_dir + "/state.json";
   const std::string last_path = run_dir + "/last.safetensors", last_opt_path = run_dir + "/last.optimizer.safetensors";
@@ -225,7 +249,7 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
     } catch (const nlohmann::json::exception& e) {
       fail(state_path, std::string("malformed run state: ") + e.what());
     }
-  } else {
+  } else if (writer) {
     if (fs::exists(state_path))
       fail(run_dir, "already holds a training run; resume it or choose another folder");
     std::error_code ec;
@@ -285,8 +309,10 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
   cc.threads = config.threads;
   cc.batch_size = config.batch_size;
   cc.refine_cells.clear();
+  cc.across = across;
 
   const auto write_state = [&] {
+    if (!writer) return;
     nlohmann::json history = nlohmann::json::array();
     for (const auto& r : result.history) history.push_back(to_json(r));
     nlohmann::json state = {{"epochs_done", result.epochs_done},
@@ -314,13 +340,15 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
     index_t correct = 0, counted = 0;
     for (index_t b = 0; b < length; b += config.batch_size) {
       const index_t batch = std::min(config.batch_size, length - b);
-      if (batch < 2) break;  // BatchNorm needs two samples; the leftover one waits for the next epoch's draw
-      const std::span<const index_t> centres(ids.data() + b, static_cast<std::size_t>(batch));
-      grids.resize(static_cast<std::size_t>(voxelizer.output_size(batch)));
-      voxelizer.voxelize(centres, std::span<float>(grids), static_cast<std::uint64_t>(e * length + b));
-      labels.resize(static_cast<std::size_t>(batch));
-      for (index_t n = 0; n < batch; ++n) labels[static_cast<std::size_t>(n)] = set.classes[static_cast<std::size_t>(centres[n])];
-      const float loss = trainer.train_step(grids.data(), labels.data(), batch);
+      // BatchNorm needs two samples, and each worker one: a leftover waits for the next epoch's draw.
+      if (batch < std::max<index_t>(2, workers)) break;
+      const index_t first = b + batch * rank / workers, share = b + batch * (rank + 1) / workers - first;
+      const std::span<const index_t> centres(ids.data() + first, static_cast<std::size_t>(share));
+      grids.resize(static_cast<std::size_t>(voxelizer.output_size(share)));
+      voxelizer.voxelize(centres, std::span<float>(grids), static_cast<std::uint64_t>(e * length + first));
+      labels.resize(static_cast<std::size_t>(share));
+      for (index_t n = 0; n < share; ++n) labels[static_cast<std::size_t>(n)] = set.classes[static_cast<std::size_t>(centres[n])];
+      const float loss = trainer.train_step(grids.data(), labels.data(), share);
       loss_sum += static_cast<double>(loss) * static_cast<double>(trainer.last_counted());
       correct += trainer.last_correct();
       counted += trainer.last_counted();
@@ -354,17 +382,18 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
     result.epochs_done = e + 1;
 
     const double score = validation.empty() ? -record.loss : (std::isnan(record.val_miou) ? -1.0 : record.val_miou);
-    save_checkpoint(net, last_path);
-    save_optimizer(net, trainer.optimizer(), last_opt_path);
-    if (score > best_score) {
-      best_score = score;
-      result.best_epoch = e + 1;
-      save_checkpoint(net, best_path);
+    const bool better = score > best_score;
+    if (better) best_score = score, result.best_epoch = e + 1;
+    if (writer) {
+      save_checkpoint(net, last_path);
+      save_optimizer(net, trainer.optimizer(), last_opt_path);
+      if (better) save_checkpoint(net, best_path);
+      std::string csv = metrics_csv_header(map.names());
+      for (const auto& r : result.history) csv += metrics_csv_row(r);
+      write_text_atomically(run_dir + "/metrics.csv", csv);
     }
-    std::string csv = metrics_csv_header(map.names());
-    for (const auto& r : result.history) csv += metrics_csv_row(r);
-    write_text_atomically(run_dir + "/metrics.csv", csv);
     write_state();
+    written();
     if (hooks.on_epoch) hooks.on_epoch(record);
     if (e + 1 < config.epochs && hooks.stop_after_epoch && hooks.stop_after_epoch(e + 1)) return result;
   }
@@ -373,6 +402,7 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
   // stopped during this step has no prior_exponent in state.json and does it again on resume.
   if (result.prior_exponent < 0.0) {
     const auto record_prior = [&](const std::string& path, double exponent) {
+      if (!writer) return;
       Network<Arch> saved = make_network<Arch>(map.num_classes(), config.seed);
       load_checkpoint(saved, path);
       saved.info().class_frequencies = net.info().class_frequencies;
@@ -405,9 +435,11 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
 
 /// Trains a new Network<Arch> as `config` says, writing the run folder `run_dir` (created; it must
 /// not already hold a run). Returns when all epochs are done or stop_after_epoch says so.
+/// With `across`, every worker makes this call and they train as one process (see the file comment).
 template <class Arch>
-TrainResult train_network(const TrainConfig& config, const std::string& run_dir, const TrainHooks& hooks = {}) {
-  return detail::run_training<Arch>(config, run_dir, hooks, false);
+TrainResult train_network(const TrainConfig& config, const std::string& run_dir, const TrainHooks& hooks = {},
+                          const BatchReduction* across = nullptr) {
+  return detail::run_training<Arch>(config, run_dir, hooks, false, across);
 }
 
 /// The config a run folder recorded.
@@ -422,18 +454,25 @@ inline TrainConfig read_run_config(const std::string& run_dir) {
 /// new learning-rate factor per epoch from here on (the rate reached so far is kept; 0: keep the
 /// run's), e.g. to decay the later epochs of a run trained at a constant rate. Changes are written
 /// to config.json, and metrics.csv records every epoch's rate, so the run stays self-describing.
+/// With `across`, every worker makes this call (any number of workers, whatever trained before).
 template <class Arch>
 TrainResult resume_training(const std::string& run_dir, const TrainHooks& hooks = {}, index_t epochs = 0,
-                            double lr_decay = 0.0) {
+                            double lr_decay = 0.0, const BatchReduction* across = nullptr) {
   TrainConfig config = read_run_config(run_dir);
   const TrainConfig recorded = config;
   if (epochs > 0) config.epochs = epochs;
   if (lr_decay != 0.0) config.lr_decay = lr_decay;
+  // Every worker has read config.json before worker 0 writes it again.
+  if (across != nullptr && across->workers() > 1) {
+    double token = 0.0;
+    across->sum(std::span<double>(&token, 1));
+  }
+  const bool writer = across == nullptr || across->rank() == 0;
   if (config.epochs != recorded.epochs || config.lr_decay != recorded.lr_decay) {
     config.check();
-    detail::write_text_atomically(run_dir + "/config.json", to_json(config).dump(2) + "\n");
+    if (writer) detail::write_text_atomically(run_dir + "/config.json", to_json(config).dump(2) + "\n");
   }
-  return detail::run_training<Arch>(config, run_dir, hooks, true);
+  return detail::run_training<Arch>(config, run_dir, hooks, true, across);
 }
 
 }  // namespace dvs
