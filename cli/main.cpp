@@ -418,7 +418,7 @@ int main(int argc, char** argv) {
                                 "files when training ends) or a number >= 0 (0: none)");
   auto* o_pcell = t->add_option("--prior-cell", tc.prior_cell, "with tune: classify the training files at this cell (default 1 m)");
   auto* o_seed = t->add_option("--seed", tc.seed, "random seed (default 1)");
-  auto* o_threads = t->add_option("--threads", tc.threads, "voxelizer threads (default 0: all)");
+  auto* o_threads = t->add_option("--threads", tc.threads, "voxelizer threads (default 0: DVS_THREADS, else all; under mpirun a share of the node's cores)");
   auto* o_field = t->add_option("--label-field", tc.label_field, "label field of the input files");
   auto* o_cols = t->add_option("--columns", tc.columns, "column spec of text input files, e.g. x,y,z,label");
   t->add_option("--stop-after", train.stop_after, "stop after this epoch, resumable later (default: never)");
@@ -440,7 +440,7 @@ int main(int argc, char** argv) {
   c->add_option("--input-cell", classify.config.input_cell, "subsampling of the network's input, metres (default 0.02, as training)");
   c->add_option("--tile", classify.config.tile_size, "tile edge in metres; bounds memory (default 40; 0: one tile)");
   c->add_option("--batch-size", classify.config.batch_size, "centres per network call (default 16)");
-  c->add_option("--threads", classify.config.threads, "voxelizer threads (default 0: all)");
+  c->add_option("--threads", classify.config.threads, "voxelizer threads (default 0: DVS_THREADS, else all; under mpirun a share of the node's cores)");
   c->add_flag("--probabilities", classify.probabilities, "add the network's probability of every class (fields prob_<class>)");
   c->add_option("--class-weights", classify.config.class_weights,
                 "one weight per class multiplying its probability before the argmax (see dvs reweight)");

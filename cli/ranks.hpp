@@ -6,10 +6,14 @@
 // its warnings. Built without MPI (DVS_WITH_MPI=OFF, or no MPI found), a dvs that finds itself one
 // of several ranks stops before any work: each rank would otherwise do the whole job and write the
 // same files at once.
+#include <stdlib.h>
+
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
 #include <string>
+#include <thread>
 
 #include "dvs/core/batch_reduction.hpp"
 #include "dvs/core/error.hpp"
@@ -38,6 +42,7 @@ class Ranks {
     reduction_ = std::make_unique<dvs::MpiReduction>(MPI_COMM_WORLD);
     rank_ = reduction_->rank();
     size_ = reduction_->workers();
+    share_cores();
 #else
     (void)argc, (void)argv;
     if (launched > 1)
@@ -76,6 +81,25 @@ class Ranks {
 
  private:
   Ranks() = default;
+
+#if DVS_CLI_MPI
+  /// Ranks on one machine share its cores: unless DVS_THREADS says otherwise, each takes its share
+  /// (the thread pool and the voxelizer read DVS_THREADS), rather than every rank every core.
+  void share_cores() {
+    MPI_Comm node = MPI_COMM_NULL;
+    MPI_Comm_split_type(MPI_COMM_WORLD, MPI_COMM_TYPE_SHARED, rank_, MPI_INFO_NULL, &node);
+    int on_node = 1;
+    MPI_Comm_size(node, &on_node);
+    MPI_Comm_free(&node);
+    if (on_node < 2 || std::getenv("DVS_THREADS") != nullptr) return;
+    const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+    const int share = std::max(1, cores / on_node);
+    ::setenv("DVS_THREADS", std::to_string(share).c_str(), 1);
+    if (rank_ == 0)
+      std::fprintf(stderr, "%d ranks on this machine of %d cores: %d thread(s) each (DVS_THREADS sets another count)\n",
+                   on_node, cores, share);
+  }
+#endif
 
   /// The launcher's rank count, 0 when no launcher started this process.
   static int launched_ranks() {

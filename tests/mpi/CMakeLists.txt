@@ -17,6 +17,8 @@ if(TARGET dvs_cli)
   target_compile_definitions(test_mpi_cli PRIVATE DVS_CLI_PROGRAM="$<TARGET_FILE:dvs_cli>"
                                                   DVS_MPIEXEC="${MPIEXEC_EXECUTABLE}")
   add_dependencies(test_mpi_cli dvs_cli)
+  # One thread everywhere: the thread pool's sums are grouped by its thread count, and ranks on
+  # one machine would otherwise take fewer threads than the process alone (cli/ranks.hpp).
   set_tests_properties(test_mpi_cli PROPERTIES
-    ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_rmaps_base_oversubscribe=1")
+    ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_rmaps_base_oversubscribe=1;DVS_THREADS=1")
 endif()

@@ -121,10 +121,10 @@ TEST_CASE("mpirun dvs train on 2 and 3 ranks trains the weights of one process; 
     CHECK(std::count(r.out.begin(), r.out.end(), '\n') == std::count(alone.out.begin(), alone.out.end(), '\n'));
     CHECK(slurp(at(run + "/config.json")) == slurp(at("alone/config.json")));
     CHECK(relative_gap(metrics_column(at(run + "/metrics.csv"), 1), metrics_column(at("alone/metrics.csv"), 1)) < 1e-5);
-    // After one epoch (5 steps) to 1e-5. The second epoch's five steps let the rounding grow:
-    // a bias's gradient is a sum over every voxel of the batch whose terms cancel, the shares
-    // group it differently, and Adam at eps 1e-2 moves a weight by 0.1 g, so the rounding of g
-    // itself accumulates (3e-5 of the largest weight measured for 3 ranks; 1e-7 for 2).
+    // After one epoch (5 steps) to 1e-5. The second epoch's five steps may let the rounding
+    // grow: a bias's gradient is a sum over every voxel of the batch whose terms cancel, the
+    // shares group it differently, and Adam at eps 1e-2 moves a weight by 0.1 g, so the rounding
+    // of g itself accumulates (1.2e-7 measured for 3 ranks on one thread, 2.9e-5 with 2-thread pools).
     REQUIRE(run_dvs(ranks, train_args + " --out " + cut + " --stop-after 1").status == 0);
     const double first = weight_difference(at(cut + "/last.safetensors"), at("alone_cut/last.safetensors"));
     const double both = weight_difference(at(run + "/last.safetensors"), at("alone/last.safetensors"));

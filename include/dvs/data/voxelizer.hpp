@@ -32,6 +32,7 @@
 #include "dvs/core/index.hpp"
 #include "dvs/core/linkage.hpp"
 #include "dvs/core/random.hpp"
+#include "dvs/core/thread_pool.hpp"
 #include "dvs/data/augment.hpp"
 #include "dvs/data/spatial_index.hpp"
 
@@ -44,7 +45,7 @@ struct VoxelizerConfig {
   bool augment = false;                                 ///< apply `augmentation` per sample (training)
   AugmentConfig augmentation{};
   std::uint64_t seed = 0;
-  int threads = 0;  ///< worker threads; 0 = std::thread::hardware_concurrency()
+  int threads = 0;  ///< worker threads; 0: DVS_THREADS when set, else every hardware thread
 };
 
 /// Voxel coordinate of one relative coordinate r along one axis, or -1 when outside [0, n).
@@ -175,7 +176,7 @@ class Voxelizer {
   /// Calls work(b, scratch) for every sample b, spread over the worker threads.
   template <class Work>
   void run(index_t batch, Work&& work) const {
-    int threads = config_.threads > 0 ? config_.threads : static_cast<int>(std::thread::hardware_concurrency());
+    int threads = config_.threads > 0 ? config_.threads : ThreadPool::default_threads();
     threads = static_cast<int>(std::clamp<index_t>(threads, 1, std::max<index_t>(batch, 1)));
     if (threads == 1) {
       std::vector<float> scratch;

@@ -77,7 +77,7 @@ struct ClassifyConfig {
   /// Edge of the square xy tiles (metres); 0: the whole cloud in one tile.
   double tile_size = 40.0;
   index_t batch_size = 16;
-  int threads = 0;  ///< voxelizer worker threads; 0: all hardware threads
+  int threads = 0;  ///< voxelizer worker threads; 0: DVS_THREADS when set, else all hardware threads
   /// One weight per class multiplying the network's probabilities before the argmax (empty: none).
   std::vector<double> class_weights;
   /// Keep every point's probability row (the network's, before class_weights).

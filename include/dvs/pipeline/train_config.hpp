@@ -64,7 +64,7 @@ struct TrainConfig {
   /// The cell of the classification that chooses the exponent (metres; classify's default cell).
   double prior_cell = 1.0;
   std::uint64_t seed = 1;
-  int threads = 0;  ///< voxelizer worker threads; 0: all hardware threads
+  int threads = 0;  ///< voxelizer worker threads; 0: DVS_THREADS when set, else all hardware threads
 
   /// Throws dvs::error naming the first setting out of range.
   void check() const;
