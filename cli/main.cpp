@@ -294,7 +294,7 @@ int info_checkpoint(const std::string& path) {
 
 int run_info(const std::string& path, const dvs::ReadOptions& read) {
   if (ends_with(path, ".safetensors")) return info_checkpoint(path);
-  std::printf("%s", dvs::describe_cloud(dvs::read_cloud(path, read), path).c_str());
+  std::printf("%s", dvs::describe_cloud_file(path, read).c_str());
   return 0;
 }
 

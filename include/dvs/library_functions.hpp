@@ -25,6 +25,7 @@
 #include "dvs/io/label_field.hpp"
 #include "dvs/io/las.hpp"
 #include "dvs/io/las_copy.hpp"
+#include "dvs/io/las_point_reader.hpp"
 #include "dvs/io/las_vlr.hpp"
 #include "dvs/io/mapped_file.hpp"
 #include "dvs/io/npy.hpp"

@@ -1,5 +1,6 @@
 #include <doctest/doctest.h>
 
+#include <cstdio>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -7,6 +8,8 @@
 #include "cloud_test_util.hpp"
 #include "dvs/io/byte_order.hpp"
 #include "dvs/io/las.hpp"
+#include "dvs/io/las_point_reader.hpp"
+#include "dvs/pipeline/cloud_summary.hpp"
 #include "io_test_util.hpp"
 
 using dvs::test::bytes_of;
@@ -173,4 +176,66 @@ TEST_CASE("las: bad files are errors naming the file and the byte") {
   std::string version = good;
   version[25] = 9;
   CHECK(error_message([&] { (void)dvs::parse_las(bytes_of(version), "t.las"); }).find("unsupported LAS version 1.9") != std::string::npos);
+}
+
+TEST_CASE("las: LasPointReader gives read_las's points in chunks of any size; dvs info reads a LAS in chunks") {
+  dvs::test::TempDir dir;
+  dvs::PointCloud cloud = dvs::test::mm_grid_cloud(2500, 9, true);
+  std::vector<float> reflect(cloud.x.size()), tag(cloud.x.size());
+  for (std::size_t i = 0; i < reflect.size(); ++i) reflect[i] = 0.25f * static_cast<float>(i % 17), tag[i] = static_cast<float>(i % 5);
+  cloud.set_attribute("reflectance", reflect);
+  cloud.set_attribute("tag", tag);
+  dvs::write_las(dir.file("c.las"), cloud);
+  for (const std::string field : {"", "tag"}) {
+    CAPTURE(field);
+    const dvs::PointCloud whole = dvs::read_las(dir.file("c.las"), field);
+    REQUIRE(whole.size() == 2500);
+    for (const dvs::index_t chunk_points : {1, 7, 1000, 2500, 9999}) {
+      CAPTURE(chunk_points);
+      dvs::LasPointReader reader = dvs::LasPointReader::open(dir.file("c.las"), field);
+      CHECK(reader.size() == 2500);
+      dvs::PointCloud joined, chunk;
+      joined.attributes = whole.attributes;
+      for (auto& a : joined.attributes) a.values.clear();
+      while (reader.read(chunk, chunk_points) > 0) {
+        CHECK(chunk.size() <= chunk_points);
+        joined.x.insert(joined.x.end(), chunk.x.begin(), chunk.x.end());
+        joined.y.insert(joined.y.end(), chunk.y.begin(), chunk.y.end());
+        joined.z.insert(joined.z.end(), chunk.z.begin(), chunk.z.end());
+        joined.labels.insert(joined.labels.end(), chunk.labels.begin(), chunk.labels.end());
+        REQUIRE(chunk.attributes.size() == whole.attributes.size());
+        for (std::size_t k = 0; k < chunk.attributes.size(); ++k) {
+          CHECK(chunk.attributes[k].name == whole.attributes[k].name);
+          auto& into = joined.attributes[k].values;
+          into.insert(into.end(), chunk.attributes[k].values.begin(), chunk.attributes[k].values.end());
+        }
+      }
+      CHECK(reader.position() == 2500);
+      CHECK(joined.x == whole.x);
+      CHECK(joined.y == whole.y);
+      CHECK(joined.z == whole.z);
+      CHECK(joined.labels == whole.labels);
+      for (std::size_t k = 0; k < whole.attributes.size(); ++k) CHECK(joined.attributes[k].values == whole.attributes[k].values);
+    }
+    // The labels came from the extra-bytes dimension where one was named.
+    if (!field.empty()) CHECK(whole.labels[7] == 2);
+  }
+  // dvs info's description, read in chunks, is the one of the whole cloud; an empty file too.
+  for (const dvs::index_t chunk_points : {1, 7, 1 << 20})
+    CHECK(dvs::describe_cloud_file(dir.file("c.las"), {}, chunk_points) ==
+          dvs::describe_cloud(dvs::read_las(dir.file("c.las")), dir.file("c.las")));
+  dvs::write_las(dir.file("e.las"), dvs::PointCloud{});
+  CHECK(dvs::describe_cloud_file(dir.file("e.las")) == dvs::describe_cloud(dvs::read_las(dir.file("e.las")), dir.file("e.las")));
+  CHECK(dvs::describe_cloud_file(dir.file("c.las")).find("points:     2500\n") != std::string::npos);
+  // A truncated file fails when the reader is made, with read_las's message.
+  const std::string raw = dvs::test::read_bytes(dir.file("c.las"));
+  {
+    std::FILE* f = std::fopen(dir.file("cut.las").c_str(), "wb");
+    std::fwrite(raw.data(), 1, raw.size() - 10, f);
+    std::fclose(f);
+  }
+  const std::string whole_error = error_message([&] { (void)dvs::read_las(dir.file("cut.las")); });
+  CHECK_FALSE(whole_error.empty());
+  CHECK(error_message([&] { (void)dvs::LasPointReader::open(dir.file("cut.las")); }) == whole_error);
+  CHECK(error_message([&] { (void)dvs::describe_cloud_file(dir.file("cut.las")); }) == whole_error);
 }

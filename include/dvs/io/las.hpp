@@ -177,86 +177,6 @@ DVS_INLINE std::vector<LasExtraDim> las_extra_dims(std::span<const std::byte> da
 }
 #endif  // DVS_BODIES
 
-/// Decodes a LAS image held in memory; `name` labels the errors (a file name). `label_field`
-/// names an extra-bytes dimension to take the labels from instead of the classification
-/// ("class" also finds dvs's `dvs_class`); empty, or a name the file lacks: the classification.
-DVS_INLINE PointCloud parse_las(std::span<const std::byte> data, std::string_view name, std::string_view label_field = {});
-#if DVS_BODIES
-DVS_INLINE PointCloud parse_las(std::span<const std::byte> data, std::string_view name, std::string_view label_field) {
-  const LasHeader h = parse_las_header(data, name);
-  const auto n = static_cast<std::size_t>(h.point_count);
-  const bool extended = h.point_format >= 6;
-  const int rgb = detail::las_rgb_offset(h.point_format);
-  const bool nir = h.point_format == 8 || h.point_format == 10;
-
-  PointCloud cloud;
-  cloud.x.resize(n);
-  cloud.y.resize(n);
-  cloud.z.resize(n);
-  cloud.labels.resize(n);
-  std::vector<float> intensity(n), return_number(n), number_of_returns(n);
-  std::vector<float> red(rgb >= 0 ? n : 0), green(rgb >= 0 ? n : 0), blue(rgb >= 0 ? n : 0), infrared(nir ? n : 0);
-  const std::size_t stride = h.record_length;
-  const std::byte* p = data.data() + h.point_offset;
-  const std::size_t class_at = extended ? 16 : 15;
-  const int class_mask = extended ? 0xFF : 0x1F;
-  const int return_mask = extended ? 0x0F : 0x07;
-  const int returns_shift = extended ? 4 : 3;
-  for (std::size_t i = 0; i < n; ++i, p += stride) {
-    cloud.x[i] = static_cast<double>(load_le<std::int32_t>(p)) * h.scale[0] + h.offset[0];
-    cloud.y[i] = static_cast<double>(load_le<std::int32_t>(p + 4)) * h.scale[1] + h.offset[1];
-    cloud.z[i] = static_cast<double>(load_le<std::int32_t>(p + 8)) * h.scale[2] + h.offset[2];
-    intensity[i] = load_le<std::uint16_t>(p + 12);
-    const int returns = static_cast<int>(p[14]);
-    return_number[i] = static_cast<float>(returns & return_mask);
-    number_of_returns[i] = static_cast<float>((returns >> returns_shift) & return_mask);
-    cloud.labels[i] = static_cast<int>(p[class_at]) & class_mask;
-    if (rgb >= 0) {
-      red[i] = load_le<std::uint16_t>(p + rgb);
-      green[i] = load_le<std::uint16_t>(p + rgb + 2);
-      blue[i] = load_le<std::uint16_t>(p + rgb + 4);
-    }
-    if (nir) infrared[i] = load_le<std::uint16_t>(p + 36);
-  }
-  cloud.attributes.push_back({"intensity", std::move(intensity)});
-  cloud.attributes.push_back({"return_number", std::move(return_number)});
-  cloud.attributes.push_back({"number_of_returns", std::move(number_of_returns)});
-  if (rgb >= 0) {
-    cloud.attributes.push_back({"red", std::move(red)});
-    cloud.attributes.push_back({"green", std::move(green)});
-    cloud.attributes.push_back({"blue", std::move(blue)});
-  }
-  if (nir) cloud.attributes.push_back({"nir", std::move(infrared)});
-
-  // Described extra bytes become attributes under their names; a dimension named as the label
-  // field becomes the labels.
-  const LasExtraDim* label_dim = nullptr;
-  const auto dims = las_extra_dims(data, h, name, false);
-  for (const auto& d : dims)
-    if (d.scalar() && !label_field.empty() && (d.name == label_field || (label_field == "class" && d.name == "dvs_class"))) {
-      if (label_dim == nullptr || d.name == label_field) label_dim = &d;
-    }
-  const std::byte* records = data.data() + h.point_offset;
-  for (const auto& d : dims) {
-    if (!d.scalar() || d.name.empty()) continue;
-    if (&d == label_dim) {
-      for (std::size_t i = 0; i < n; ++i) cloud.labels[i] = static_cast<std::int32_t>(read_extra_value(records + i * stride, d));
-      continue;
-    }
-    std::vector<float> values(n);
-    for (std::size_t i = 0; i < n; ++i) values[i] = static_cast<float>(read_extra_value(records + i * stride, d));
-    cloud.set_attribute(cloud.find_attribute(d.name) != nullptr ? "extra_" + d.name : d.name, std::move(values));
-  }
-  return cloud;
-}
-#endif  // DVS_BODIES
-
-/// Reads a LAS file (a `.laz` file gets the decompress-first error); see parse_las.
-inline PointCloud read_las(const std::string& path, std::string_view label_field = {}) {
-  MappedFile file(path);
-  return parse_las(file.bytes(), path, label_field);
-}
-
 /// Writes `cloud` as LAS 1.4 point format 6 or 7 with its other attributes as extra bytes (see
 /// the file comment), atomically.
 DVS_INLINE void write_las(const std::string& path, const PointCloud& cloud, const LasWriteOptions& options = {});
@@ -403,3 +323,6 @@ DVS_INLINE void write_las(const std::string& path, const PointCloud& cloud, cons
 #endif  // DVS_BODIES
 
 }  // namespace dvs
+
+// parse_las and read_las decode through LasPointReader (the chunked reader).
+#include "dvs/io/las_point_reader.hpp"

@@ -9,6 +9,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstddef>
 #include <cstring>
@@ -32,6 +33,13 @@ class MappedFile {
   }
 
   std::span<const std::byte> bytes() const { return {data_, size_}; }
+  /// Gives the pages wholly inside bytes [0, end) from `begin`'s page on back to the kernel (a
+  /// reader that has passed them; reading them again pages them in again).
+  void release(std::size_t begin, std::size_t end) const {
+    const auto page = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+    const std::size_t from = begin / page * page, to = std::min(end, size_) / page * page;
+    if (data_ != nullptr && to > from) ::madvise(const_cast<std::byte*>(data_) + from, to - from, MADV_DONTNEED);
+  }
   std::size_t size() const { return size_; }
   const std::string& path() const { return path_; }
 

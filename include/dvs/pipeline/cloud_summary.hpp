@@ -1,28 +1,27 @@
 #pragma once
 /// \file
-/// describe_cloud(): what a point file holds, as text (format, points, bounding box in the file's
-/// own coordinates, attributes with their ranges, label histogram). `dvs info` prints it.
+/// CloudSummary: what a point file holds, as text (format, points, bounding box in the file's own
+/// coordinates, attributes with their ranges, label histogram); `dvs info` prints it. It is
+/// accumulated chunk by chunk, so describe_cloud_file() reads a LAS file of any size in chunks
+/// (LasPointReader) with about one chunk in memory; other formats are read whole.
 #include <algorithm>
+#include <array>
 #include <cstdint>
 #include <cstdio>
+#include <limits>
 #include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "dvs/core/linkage.hpp"
 #include "dvs/data/point_cloud.hpp"
+#include "dvs/io/las_point_reader.hpp"
 #include "dvs/io/read_cloud.hpp"
 
 namespace dvs {
 
 namespace detail {
-
-template <class T>
-std::pair<T, T> range_of(const std::vector<T>& v) {
-  if (v.empty()) return {T{}, T{}};
-  const auto [lo, hi] = std::minmax_element(v.begin(), v.end());
-  return {*lo, *hi};
-}
 
 template <class... A>
 std::string format_text(const char* format, A... args) {
@@ -33,37 +32,99 @@ std::string format_text(const char* format, A... args) {
 
 }  // namespace detail
 
-/// The description of `cloud`, read from `path` (whose extension names the format).
-DVS_INLINE std::string describe_cloud(const PointCloud& cloud, const std::string& path);
+class CloudSummary {
+ public:
+  /// Adds a chunk of the file's points (every chunk with the same attributes, as a reader gives them).
+  DVS_INLINE void add(const PointCloud& chunk);
+  /// The description of the points added so far, read from `path` (whose extension names the format).
+  DVS_INLINE std::string describe(const std::string& path) const;
+
+ private:
+  struct Range {
+    std::string name;
+    float low = std::numeric_limits<float>::infinity(), high = -std::numeric_limits<float>::infinity();
+  };
+  std::int64_t points_ = 0;
+  std::array<double, 3> low_{}, high_{};
+  std::vector<Range> attributes_;
+  bool labelled_ = false;
+  std::map<std::int32_t, std::int64_t> histogram_;
+};
+
 #if DVS_BODIES
-DVS_INLINE std::string describe_cloud(const PointCloud& cloud, const std::string& path) {
+DVS_INLINE void CloudSummary::add(const PointCloud& chunk) {
+  if (attributes_.empty())
+    for (const auto& a : chunk.attributes) attributes_.push_back({a.name});
+  labelled_ = labelled_ || chunk.has_labels();
+  const std::vector<double>* axes[3] = {&chunk.x, &chunk.y, &chunk.z};
+  for (std::size_t a = 0; a < 3; ++a) {
+    if (axes[a]->empty()) continue;
+    const auto [lo, hi] = std::minmax_element(axes[a]->begin(), axes[a]->end());
+    low_[a] = points_ == 0 ? *lo : std::min(low_[a], *lo);
+    high_[a] = points_ == 0 ? *hi : std::max(high_[a], *hi);
+  }
+  for (std::size_t k = 0; k < chunk.attributes.size() && k < attributes_.size(); ++k) {
+    const auto& v = chunk.attributes[k].values;
+    if (v.empty()) continue;
+    const auto [lo, hi] = std::minmax_element(v.begin(), v.end());
+    attributes_[k].low = std::min(attributes_[k].low, *lo);
+    attributes_[k].high = std::max(attributes_[k].high, *hi);
+  }
+  for (const auto l : chunk.labels) ++histogram_[l];
+  points_ += chunk.size();
+}
+
+DVS_INLINE std::string CloudSummary::describe(const std::string& path) const {
   using detail::format_text;
   std::string out;
   out += format_text("file:       %s\n", path.c_str());
   out += format_text("format:     %s\n", std::string(cloud_format_name(cloud_format_of(path))).c_str());
-  out += format_text("points:     %lld\n", static_cast<long long>(cloud.size()));
-  if (!cloud.empty()) {
-    const auto x = detail::range_of(cloud.x), y = detail::range_of(cloud.y), z = detail::range_of(cloud.z);
-    out += format_text("bbox x:     %.6f .. %.6f\n", x.first, x.second);
-    out += format_text("bbox y:     %.6f .. %.6f\n", y.first, y.second);
-    out += format_text("bbox z:     %.6f .. %.6f\n", z.first, z.second);
+  out += format_text("points:     %lld\n", static_cast<long long>(points_));
+  if (points_ > 0) {
+    out += format_text("bbox x:     %.6f .. %.6f\n", low_[0], high_[0]);
+    out += format_text("bbox y:     %.6f .. %.6f\n", low_[1], high_[1]);
+    out += format_text("bbox z:     %.6f .. %.6f\n", low_[2], high_[2]);
   }
-  out += format_text("attributes: %zu\n", cloud.attributes.size());
-  for (const auto& a : cloud.attributes) {
-    const auto r = detail::range_of(a.values);
-    out += format_text("  %-20s %g .. %g\n", a.name.c_str(), static_cast<double>(r.first), static_cast<double>(r.second));
+  out += format_text("attributes: %zu\n", attributes_.size());
+  for (const auto& a : attributes_) {
+    const bool seen = a.low <= a.high;
+    out += format_text("  %-20s %g .. %g\n", a.name.c_str(), seen ? static_cast<double>(a.low) : 0.0,
+                       seen ? static_cast<double>(a.high) : 0.0);
   }
-  if (!cloud.has_labels()) {
+  if (!labelled_) {
     out += "labels:     none\n";
   } else {
-    std::map<std::int32_t, std::int64_t> histogram;
-    for (auto l : cloud.labels) ++histogram[l];
-    out += format_text("labels:     %zu distinct\n", histogram.size());
-    for (const auto& [label, count] : histogram)
+    out += format_text("labels:     %zu distinct\n", histogram_.size());
+    for (const auto& [label, count] : histogram_)
       out += format_text("  %11d %12lld  %6.2f%%\n", label, static_cast<long long>(count),
-                         100.0 * static_cast<double>(count) / static_cast<double>(cloud.size()));
+                         100.0 * static_cast<double>(count) / static_cast<double>(points_));
   }
   return out;
+}
+#endif  // DVS_BODIES
+
+/// The description of `cloud`, read from `path` (whose extension names the format).
+inline std::string describe_cloud(const PointCloud& cloud, const std::string& path) {
+  CloudSummary summary;
+  summary.add(cloud);
+  return summary.describe(path);
+}
+
+/// The description of the file at `path`: a LAS file is read in chunks of `chunk_points` (about
+/// one chunk in memory, whatever its size), other formats whole (read_cloud).
+DVS_INLINE std::string describe_cloud_file(const std::string& path, const ReadOptions& options = {},
+                                           index_t chunk_points = 1 << 20);
+#if DVS_BODIES
+DVS_INLINE std::string describe_cloud_file(const std::string& path, const ReadOptions& options, index_t chunk_points) {
+  if (cloud_format_of(path) != CloudFormat::las) return describe_cloud(read_cloud(path, options), path);
+  LasPointReader reader = LasPointReader::open(path, options.label_field);
+  CloudSummary summary;
+  PointCloud chunk;
+  do {  // at least once: an empty file still lists its fields
+    reader.read(chunk, std::max<index_t>(chunk_points, 1));
+    summary.add(chunk);
+  } while (reader.position() < reader.size());
+  return summary.describe(path);
 }
 #endif  // DVS_BODIES
 
