@@ -32,6 +32,7 @@
 #include "dvs/io/npy_cloud.hpp"
 #include "dvs/io/number_text.hpp"
 #include "dvs/io/ply.hpp"
+#include "dvs/io/ply_point_reader.hpp"
 #include "dvs/io/read_cloud.hpp"
 #include "dvs/io/safetensors.hpp"
 #include "dvs/io/semantic3d.hpp"

@@ -33,6 +33,34 @@ inline void check_same_cloud(const PointCloud& a, const PointCloud& b) {
   }
 }
 
+/// Every point a chunked reader (LasPointReader, PlyPointReader) gives, in chunks of `chunk_points`,
+/// joined; each chunk must have at most that many points and the first chunk's fields.
+template <class Reader>
+PointCloud read_in_chunks(Reader reader, index_t chunk_points) {
+  PointCloud joined, chunk;
+  bool first = true;
+  while (reader.read(chunk, chunk_points) > 0) {
+    CHECK(chunk.size() <= chunk_points);
+    if (first) {
+      joined.attributes = chunk.attributes;
+      for (auto& a : joined.attributes) a.values.clear();
+      first = false;
+    }
+    joined.x.insert(joined.x.end(), chunk.x.begin(), chunk.x.end());
+    joined.y.insert(joined.y.end(), chunk.y.begin(), chunk.y.end());
+    joined.z.insert(joined.z.end(), chunk.z.begin(), chunk.z.end());
+    joined.labels.insert(joined.labels.end(), chunk.labels.begin(), chunk.labels.end());
+    REQUIRE(chunk.attributes.size() == joined.attributes.size());
+    for (std::size_t k = 0; k < chunk.attributes.size(); ++k) {
+      CHECK(chunk.attributes[k].name == joined.attributes[k].name);
+      auto& into = joined.attributes[k].values;
+      into.insert(into.end(), chunk.attributes[k].values.begin(), chunk.attributes[k].values.end());
+    }
+  }
+  CHECK(reader.position() == reader.size());
+  return joined;
+}
+
 /// Random points at UTM magnitudes (x around 512345.678) with arbitrary doubles, two float
 /// attributes and labels in -3..300; nothing here survives a trip through float.
 inline PointCloud utm_cloud(std::size_t n, std::uint64_t seed) {

@@ -194,28 +194,7 @@ TEST_CASE("las: LasPointReader gives read_las's points in chunks of any size; dv
       CAPTURE(chunk_points);
       dvs::LasPointReader reader = dvs::LasPointReader::open(dir.file("c.las"), field);
       CHECK(reader.size() == 2500);
-      dvs::PointCloud joined, chunk;
-      joined.attributes = whole.attributes;
-      for (auto& a : joined.attributes) a.values.clear();
-      while (reader.read(chunk, chunk_points) > 0) {
-        CHECK(chunk.size() <= chunk_points);
-        joined.x.insert(joined.x.end(), chunk.x.begin(), chunk.x.end());
-        joined.y.insert(joined.y.end(), chunk.y.begin(), chunk.y.end());
-        joined.z.insert(joined.z.end(), chunk.z.begin(), chunk.z.end());
-        joined.labels.insert(joined.labels.end(), chunk.labels.begin(), chunk.labels.end());
-        REQUIRE(chunk.attributes.size() == whole.attributes.size());
-        for (std::size_t k = 0; k < chunk.attributes.size(); ++k) {
-          CHECK(chunk.attributes[k].name == whole.attributes[k].name);
-          auto& into = joined.attributes[k].values;
-          into.insert(into.end(), chunk.attributes[k].values.begin(), chunk.attributes[k].values.end());
-        }
-      }
-      CHECK(reader.position() == 2500);
-      CHECK(joined.x == whole.x);
-      CHECK(joined.y == whole.y);
-      CHECK(joined.z == whole.z);
-      CHECK(joined.labels == whole.labels);
-      for (std::size_t k = 0; k < whole.attributes.size(); ++k) CHECK(joined.attributes[k].values == whole.attributes[k].values);
+      dvs::test::check_same_cloud(dvs::test::read_in_chunks(std::move(reader), chunk_points), whole);
     }
     // The labels came from the extra-bytes dimension where one was named.
     if (!field.empty()) CHECK(whole.labels[7] == 2);

@@ -7,6 +7,8 @@
 #include "cloud_test_util.hpp"
 #include "dvs/io/byte_order.hpp"
 #include "dvs/io/ply.hpp"
+#include "dvs/io/ply_point_reader.hpp"
+#include "dvs/pipeline/cloud_summary.hpp"
 #include "io_test_util.hpp"
 
 using dvs::test::bytes_of;
@@ -367,4 +369,57 @@ TEST_CASE("ply: scalar_prefix names the label and attributes the CloudCompare wa
   const auto back = dvs::read_ply(dir.file("p.ply"));  // scalar_class is one of the default label names
   CHECK(back.labels == std::vector<std::int32_t>{2});
   REQUIRE(back.find_attribute("scalar_confidence") != nullptr);
+}
+
+TEST_CASE("ply: PlyPointReader gives read_ply's points in chunks; dvs info reads binary PLY in chunks") {
+  dvs::test::TempDir dir;
+  const auto cloud = dvs::test::utm_cloud(3000, 4);
+  for (auto enc : {dvs::PlyEncoding::binary_little_endian, dvs::PlyEncoding::binary_big_endian}) {
+    CAPTURE(static_cast<int>(enc));
+    dvs::PlyWriteOptions o;
+    o.encoding = enc;
+    dvs::write_ply(dir.file("c.ply"), cloud, o);
+    const auto whole = dvs::read_ply(dir.file("c.ply"));
+    CHECK(dvs::PlyPointReader::supports(dvs::MappedFile(dir.file("c.ply")).bytes()));
+    for (const dvs::index_t chunk_points : {1, 7, 1000, 3000, 5000}) {
+      CAPTURE(chunk_points);
+      dvs::test::check_same_cloud(dvs::test::read_in_chunks(dvs::PlyPointReader::open(dir.file("c.ply")), chunk_points), whole);
+    }
+    for (const dvs::index_t chunk_points : {7, 1 << 20})
+      CHECK(dvs::describe_cloud_file(dir.file("c.ply"), {}, chunk_points) == dvs::describe_cloud(whole, dir.file("c.ply")));
+  }
+  // A label field chosen by name; an element before the points and faces after them.
+  std::string image = "ply\nformat binary_little_endian 1.0\nelement camera 1\nproperty float f\n"
+                      "element vertex 3\nproperty float x\nproperty float y\nproperty float z\nproperty uchar tag\n"
+                      "element face 1\nproperty list uchar int vertex_indices\nend_header\n";
+  append_value(image, 0.5f, false);
+  for (int p = 0; p < 3; ++p) {
+    for (int a = 0; a < 3; ++a) append_value(image, static_cast<float>(10 * p + a), false);
+    image += static_cast<char>(p + 4);
+  }
+  image += '\3';
+  for (int k = 0; k < 3; ++k) append_value(image, std::int32_t{k}, false);
+  dvs::PlyReadOptions by_tag;
+  by_tag.label_field = "tag";
+  REQUIRE(dvs::PlyPointReader::supports(bytes_of(image)));
+  const auto joined = dvs::test::read_in_chunks(dvs::PlyPointReader(bytes_of(image), "t.ply", by_tag), 2);
+  dvs::test::check_same_cloud(joined, dvs::parse_ply(bytes_of(image), "t.ply", by_tag));
+  CHECK(joined.labels == std::vector<std::int32_t>{4, 5, 6});
+  CHECK(joined.x == std::vector<double>{0, 10, 20});
+  // Read whole, not in chunks: ascii, and a list among the point properties.
+  dvs::PlyWriteOptions ascii;
+  ascii.encoding = dvs::PlyEncoding::ascii;
+  dvs::write_ply(dir.file("a.ply"), cloud, ascii);
+  CHECK_FALSE(dvs::PlyPointReader::supports(dvs::MappedFile(dir.file("a.ply")).bytes()));
+  CHECK(dvs::describe_cloud_file(dir.file("a.ply")) == dvs::describe_cloud(dvs::read_ply(dir.file("a.ply")), dir.file("a.ply")));
+  const std::string listed = "ply\nformat binary_little_endian 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+                             "property float z\nproperty list uchar float n\nend_header\n";
+  CHECK_FALSE(dvs::PlyPointReader::supports(bytes_of(listed)));
+  CHECK(error_message([&] { (void)dvs::PlyPointReader(bytes_of(listed), "l.ply"); }).find("read whole") != std::string::npos);
+  // Truncated points: read_ply's error when the reader is made.
+  const std::string raw = dvs::test::read_bytes(dir.file("c.ply"));
+  const std::string cut = raw.substr(0, raw.size() - 5);
+  const std::string want = error_message([&] { (void)dvs::parse_ply(bytes_of(cut), "cut.ply"); });
+  CHECK(want.find("claims 3000 records") != std::string::npos);
+  CHECK(error_message([&] { (void)dvs::PlyPointReader(bytes_of(cut), "cut.ply"); }) == want);
 }

@@ -293,14 +293,15 @@ inline bool store_ply_value(const PlyTarget& t, T v, std::size_t i, PlySink& sin
 }
 
 /// Decodes one scalar column of fixed-size binary records, in blocks (the records stay in cache).
+/// Record i goes to row i - first_row of the sink.
 template <class T>
 void decode_ply_column(const std::byte* base, std::size_t stride, std::size_t begin, std::size_t end, bool little,
                        const PlyTarget& t, PlySink& sink, std::string_view name, std::size_t data_offset,
-                       std::size_t column_offset, const std::string& property) {
+                       std::size_t column_offset, const std::string& property, std::size_t first_row) {
   const std::byte* p = base + begin * stride;
   for (std::size_t i = begin; i < end; ++i, p += stride) {
     const T v = load<T>(p, little);
-    if (!store_ply_value(t, v, i, sink))
+    if (!store_ply_value(t, v, i - first_row, sink))
       ply_bad_value(name, static_cast<std::int64_t>(data_offset + i * stride + column_offset), false, t, property);
   }
 }
@@ -338,23 +339,41 @@ inline int find_ply_property(const PlyElement& e, std::string_view wanted) {
   return -1;
 }
 
-}  // namespace detail
+/// Fails unless `element`'s records (at least min_record_size() bytes each) fit in the bytes of
+/// the file after `pos`.
+inline void check_ply_element_fits(const PlyElement& element, std::size_t pos, std::size_t size, std::string_view name) {
+  const std::size_t record = element.min_record_size(), left = size - pos;
+  if (record > 0 && element.count > left / record)
+    fail_at_byte(name, static_cast<std::int64_t>(pos),
+                 "element '" + element.name + "' claims " + std::to_string(element.count) + " records of at least " +
+                     std::to_string(record) + " bytes, only " + std::to_string(left) + " bytes follow");
+}
 
-/// Decodes a PLY image held in memory; `name` labels the errors (a file name).
-DVS_INLINE PointCloud parse_ply(std::span<const std::byte> data, std::string_view name, const PlyReadOptions& options = {});
+/// How a PLY image's points are laid out: its header, the point element (`vertex`, else the
+/// first with x, y and z), and where each of its properties goes.
+struct PlyPointLayout {
+  PlyHeader header;
+  int point_element = -1;
+  std::vector<PlyTarget> targets;  ///< per property of the point element
+  int label = -1;                  ///< the label property, -1: none
+  std::vector<std::string> attribute_names;
+  std::vector<PlyType> attribute_types;
+  const PlyElement& points() const { return header.elements[static_cast<std::size_t>(point_element)]; }
+};
+
+/// The layout of the PLY image `text` (errors as parse_ply's: the header, no point element, a
+/// label field it lacks).
+DVS_INLINE PlyPointLayout ply_point_layout(std::string_view text, std::string_view name, const PlyReadOptions& options);
 #if DVS_BODIES
-DVS_INLINE PointCloud parse_ply(std::span<const std::byte> data, std::string_view name, const PlyReadOptions& options) {
-  using detail::PlyTarget;
-  const std::string_view text(reinterpret_cast<const char*>(data.data()), data.size());
-  const detail::PlyHeader header = detail::parse_ply_header(text, name);
-  const bool ascii = header.encoding == PlyEncoding::ascii;
-  const bool little = header.encoding == PlyEncoding::binary_little_endian;
+DVS_INLINE PlyPointLayout ply_point_layout(std::string_view text, std::string_view name, const PlyReadOptions& options) {
+  PlyPointLayout layout;
+  layout.header = parse_ply_header(text, name);
+  const PlyHeader& header = layout.header;
 
   // The point element: `vertex`, else the first with x, y and z.
-  int point_element = -1;
-  auto has_xyz = [](const detail::PlyElement& e) {
-    return detail::find_ply_property(e, "x") >= 0 && detail::find_ply_property(e, "y") >= 0 &&
-           detail::find_ply_property(e, "z") >= 0;
+  int& point_element = layout.point_element;
+  auto has_xyz = [](const PlyElement& e) {
+    return find_ply_property(e, "x") >= 0 && find_ply_property(e, "y") >= 0 && find_ply_property(e, "z") >= 0;
   };
   for (std::size_t i = 0; i < header.elements.size() && point_element < 0; ++i)
     if (header.elements[i].name == "vertex") point_element = static_cast<int>(i);
@@ -367,15 +386,16 @@ DVS_INLINE PointCloud parse_ply(std::span<const std::byte> data, std::string_vie
   const auto& points = header.elements[static_cast<std::size_t>(point_element)];
 
   // Roles of the point properties.
-  std::vector<PlyTarget> targets(points.properties.size());
+  std::vector<PlyTarget>& targets = layout.targets;
+  targets.assign(points.properties.size(), PlyTarget{});
   std::vector<std::string> scalar_names;
   for (const auto& p : points.properties)
     scalar_names.push_back(p.is_list ? std::string() : p.name);
-  const int label = find_label_field(scalar_names, options.label_field);
+  const int label = layout.label = find_label_field(scalar_names, options.label_field);
   if (label < 0 && !options.label_field.empty())
     fail_at_line(name, header.lines, "no vertex property named '" + options.label_field + "' for the labels");
-  std::vector<std::string> attribute_names;
-  std::vector<PlyType> attribute_types;
+  std::vector<std::string>& attribute_names = layout.attribute_names;
+  std::vector<PlyType>& attribute_types = layout.attribute_types;
   for (std::size_t i = 0; i < points.properties.size(); ++i) {
     const auto& p = points.properties[i];
     if (p.is_list) continue;
@@ -389,56 +409,94 @@ DVS_INLINE PointCloud parse_ply(std::span<const std::byte> data, std::string_vie
       attribute_types.push_back(p.type);
     }
   }
+  return layout;
+}
+#endif  // DVS_BODIES
+
+/// Makes `cloud` n points with the layout's fields (zero), and a sink writing into them.
+DVS_INLINE PlySink allocate_ply_points(const PlyPointLayout& layout, std::size_t n, PointCloud& cloud);
+#if DVS_BODIES
+DVS_INLINE PlySink allocate_ply_points(const PlyPointLayout& layout, std::size_t n, PointCloud& cloud) {
+  cloud = PointCloud{};
+  PlySink sink;
+  cloud.x.resize(n);
+  cloud.y.resize(n);
+  cloud.z.resize(n);
+  sink.xyz = {cloud.x.data(), cloud.y.data(), cloud.z.data()};
+  if (layout.label >= 0) {
+    cloud.labels.resize(n);
+    sink.labels = cloud.labels.data();
+  }
+  for (std::size_t a = 0; a < layout.attribute_names.size(); ++a)
+    cloud.attributes.push_back({layout.attribute_names[a], std::vector<float>(n), layout.attribute_types[a]});
+  for (auto& a : cloud.attributes) sink.attributes.push_back(a.values.data());
+  return sink;
+}
+#endif  // DVS_BODIES
+
+/// Decodes binary point records [begin, end) of a point element without lists, whose first record
+/// is at `records` (file byte `pos`), into sink rows from `begin - first_row` on; in blocks, so
+/// the records stay in cache while each column is decoded.
+DVS_INLINE void decode_ply_records(const PlyPointLayout& layout, const std::byte* records, std::size_t pos, std::size_t begin,
+                                   std::size_t end, std::size_t first_row, PlySink& sink, std::string_view name);
+#if DVS_BODIES
+DVS_INLINE void decode_ply_records(const PlyPointLayout& layout, const std::byte* records, std::size_t pos, std::size_t begin,
+                                   std::size_t end, std::size_t first_row, PlySink& sink, std::string_view name) {
+  const PlyElement& element = layout.points();
+  const std::size_t record = element.min_record_size();
+  const bool little = layout.header.encoding == PlyEncoding::binary_little_endian;
+  constexpr std::size_t block = 4096;
+  for (std::size_t from = begin; from < end; from += block) {
+    const std::size_t to = std::min(end, from + block);
+    std::size_t offset = 0;
+    for (std::size_t k = 0; k < element.properties.size(); ++k) {
+      const auto& prop = element.properties[k];
+      if (layout.targets[k].kind != PlyTarget::none) {
+        visit_ply_type(prop.type, [&](auto tag) {
+          using T = decltype(tag);
+          decode_ply_column<T>(records + offset, record, from, to, little, layout.targets[k], sink, name, pos, offset, prop.name,
+                               first_row);
+        });
+      }
+      offset += ply_type_size(prop.type);
+    }
+  }
+}
+#endif  // DVS_BODIES
+
+}  // namespace detail
+
+/// Decodes a PLY image held in memory; `name` labels the errors (a file name).
+DVS_INLINE PointCloud parse_ply(std::span<const std::byte> data, std::string_view name, const PlyReadOptions& options = {});
+#if DVS_BODIES
+DVS_INLINE PointCloud parse_ply(std::span<const std::byte> data, std::string_view name, const PlyReadOptions& options) {
+  using detail::PlyTarget;
+  const std::string_view text(reinterpret_cast<const char*>(data.data()), data.size());
+  const detail::PlyPointLayout layout = detail::ply_point_layout(text, name, options);
+  const detail::PlyHeader& header = layout.header;
+  const bool ascii = header.encoding == PlyEncoding::ascii;
+  const bool little = header.encoding == PlyEncoding::binary_little_endian;
+  const int point_element = layout.point_element;
+  const std::vector<PlyTarget>& targets = layout.targets;
 
   // Every element's records must fit in what is left of the file before anything is allocated.
   std::size_t pos = header.data_offset;
   PointCloud cloud;
   detail::PlySink sink;
-  auto allocate = [&](std::size_t n) {
-    cloud.x.resize(n);
-    cloud.y.resize(n);
-    cloud.z.resize(n);
-    sink.xyz = {cloud.x.data(), cloud.y.data(), cloud.z.data()};
-    if (label >= 0) {
-      cloud.labels.resize(n);
-      sink.labels = cloud.labels.data();
-    }
-    for (std::size_t a = 0; a < attribute_names.size(); ++a)
-      cloud.attributes.push_back({attribute_names[a], std::vector<float>(n), attribute_types[a]});
-    for (auto& a : cloud.attributes) sink.attributes.push_back(a.values.data());
-  };
+  auto allocate = [&](std::size_t n) { sink = detail::allocate_ply_points(layout, n, cloud); };
 
   if (!ascii) {
     for (std::size_t e = 0; e < header.elements.size(); ++e) {
       const auto& element = header.elements[e];
       const std::size_t record = element.min_record_size();
-      const std::size_t left = data.size() - pos;
       if (record == 0) continue;  // no properties: no bytes, whatever the count
-      if (element.count > left / record)
-        fail_at_byte(name, static_cast<std::int64_t>(pos),
-                     "element '" + element.name + "' claims " + std::to_string(element.count) + " records of at least " +
-                         std::to_string(record) + " bytes, only " + std::to_string(left) + " bytes follow");
+      detail::check_ply_element_fits(element, pos, data.size(), name);
       const auto count = static_cast<std::size_t>(element.count);
       const bool is_points = static_cast<int>(e) == point_element;
       if (is_points) allocate(count);
       if (!element.has_list()) {
         if (is_points) {
-          constexpr std::size_t block = 4096;
-          for (std::size_t begin = 0; begin < count; begin += block) {
-            const std::size_t end = std::min(count, begin + block);
-            std::size_t offset = 0;
-            for (std::size_t k = 0; k < element.properties.size(); ++k) {
-              const auto& prop = element.properties[k];
-              if (targets[k].kind != PlyTarget::none) {
-                detail::visit_ply_type(prop.type, [&](auto tag) {
-                  using T = decltype(tag);
-                  detail::decode_ply_column<T>(data.data() + pos + offset, record, begin, end, little, targets[k], sink,
-                                               name, pos, offset, prop.name);
-                });
-              }
-              offset += ply_type_size(prop.type);
-            }
-          }
+          detail::decode_ply_records(layout, data.data() + pos, pos, 0, count, 0, sink, name);
         }
         pos += count * record;
         continue;

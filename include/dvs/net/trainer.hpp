@@ -37,17 +37,6 @@ class Trainer {
     const float* logits = net_.forward(grids, batch, Mode::train);
     const index_t classes = net_.num_classes();
     dlogits_.resize(static_cast<std::size_t>(batch * classes));
-    // Data-parallel (Network::set_batch_reduction): the loss is the mean over the whole batch,
-    // so each worker divides by the labelled samples of every worker.
-    const BatchReduction* across = net_.batch_reduction();
-    index_t whole_counted = 0;
-    if (across != nullptr) {
-      double counted = 0.0;
-      for (index_t n = 0; n < batch; ++n) counted += labels[n] != ignore_label ? 1.0 : 0.0;
-      across->sum(std::span<double>(&counted, 1));
-      whole_counted = static_cast<index_t>(counted);
-    }
-    float loss = cross_entropy(logits, labels, batch, classes, dlogits_.data(), ignore_label, whole_counted);
     last_correct_ = 0;
     last_counted_ = 0;
     for (index_t n = 0; n < batch; ++n) {
@@ -59,6 +48,16 @@ class Trainer {
         if (z[c] > z[best]) best = c;
       if (best == labels[n]) ++last_correct_;
     }
+    // Data-parallel (Network::set_batch_reduction): the loss is the mean over the whole batch,
+    // so each worker divides by the labelled samples of every worker.
+    const BatchReduction* across = net_.batch_reduction();
+    index_t whole_counted = 0;
+    if (across != nullptr) {
+      double counted = static_cast<double>(last_counted_);
+      across->sum(std::span<double>(&counted, 1));
+      whole_counted = static_cast<index_t>(counted);
+    }
+    float loss = cross_entropy(logits, labels, batch, classes, dlogits_.data(), ignore_label, whole_counted);
     net_.backward(dlogits_.data());
     if (across != nullptr) {
       across->sum(net_.gradients());

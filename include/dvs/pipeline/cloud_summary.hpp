@@ -2,8 +2,9 @@
 /// \file
 /// CloudSummary: what a point file holds, as text (format, points, bounding box in the file's own
 /// coordinates, attributes with their ranges, label histogram); `dvs info` prints it. It is
-/// accumulated chunk by chunk, so describe_cloud_file() reads a LAS file of any size in chunks
-/// (LasPointReader) with about one chunk in memory; other formats are read whole.
+/// accumulated chunk by chunk, so describe_cloud_file() reads a LAS or binary PLY file of any size
+/// in chunks (LasPointReader, PlyPointReader) with about one chunk in memory; other files are read
+/// whole.
 #include <algorithm>
 #include <array>
 #include <cstdint>
@@ -17,6 +18,8 @@
 #include "dvs/core/linkage.hpp"
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/io/las_point_reader.hpp"
+#include "dvs/io/mapped_file.hpp"
+#include "dvs/io/ply_point_reader.hpp"
 #include "dvs/io/read_cloud.hpp"
 
 namespace dvs {
@@ -110,21 +113,30 @@ inline std::string describe_cloud(const PointCloud& cloud, const std::string& pa
   return summary.describe(path);
 }
 
-/// The description of the file at `path`: a LAS file is read in chunks of `chunk_points` (about
-/// one chunk in memory, whatever its size), other formats whole (read_cloud).
+/// The description of the file at `path`: a LAS file, or a binary PLY file PlyPointReader
+/// supports, is read in chunks of `chunk_points` (about one chunk in memory, whatever its size),
+/// other files whole (read_cloud).
 DVS_INLINE std::string describe_cloud_file(const std::string& path, const ReadOptions& options = {},
                                            index_t chunk_points = 1 << 20);
 #if DVS_BODIES
 DVS_INLINE std::string describe_cloud_file(const std::string& path, const ReadOptions& options, index_t chunk_points) {
-  if (cloud_format_of(path) != CloudFormat::las) return describe_cloud(read_cloud(path, options), path);
-  LasPointReader reader = LasPointReader::open(path, options.label_field);
-  CloudSummary summary;
-  PointCloud chunk;
-  do {  // at least once: an empty file still lists its fields
-    reader.read(chunk, std::max<index_t>(chunk_points, 1));
-    summary.add(chunk);
-  } while (reader.position() < reader.size());
-  return summary.describe(path);
+  const auto summarise = [&](auto reader) {
+    CloudSummary summary;
+    PointCloud chunk;
+    do {  // at least once: an empty file still lists its fields
+      reader.read(chunk, std::max<index_t>(chunk_points, 1));
+      summary.add(chunk);
+    } while (reader.position() < reader.size());
+    return summary.describe(path);
+  };
+  const CloudFormat format = cloud_format_of(path);
+  if (format == CloudFormat::las) return summarise(LasPointReader::open(path, options.label_field));
+  if (format == CloudFormat::ply && PlyPointReader::supports(MappedFile(path).bytes())) {
+    PlyReadOptions o;
+    o.label_field = options.label_field;
+    return summarise(PlyPointReader::open(path, o));
+  }
+  return describe_cloud(read_cloud(path, options), path);
 }
 #endif  // DVS_BODIES
 
