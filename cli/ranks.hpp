@@ -2,10 +2,10 @@
 // Ranks: the MPI ranks this `dvs` runs among (`mpirun -np R dvs train ...`), or this process alone.
 //
 // MPI is initialised only when a launcher started the process (Open MPI's mpirun sets
-// OMPI_COMM_WORLD_SIZE, MPICH's PMI_SIZE, PMIx launchers PMIX_RANK), so a plain `dvs` never pays for it nor prints
-// its warnings. Built without MPI (DVS_WITH_MPI=OFF, or no MPI found), a dvs that finds itself one
-// of several ranks stops before any work: each rank would otherwise do the whole job and write the
-// same files at once.
+// OMPI_COMM_WORLD_SIZE, MPICH's PMI_SIZE, PMIx launchers PMIX_RANK), so a plain `dvs` never pays
+// for it nor prints its warnings. Built without MPI (DVS_WITH_MPI=OFF, or no MPI found), a dvs
+// that finds itself one of several ranks stops before any work: each rank would otherwise do the
+// whole job and write the same files at once.
 #include <stdlib.h>
 
 #include <algorithm>
