@@ -33,6 +33,11 @@ struct ClassifyCommand {
   std::string class_map;  ///< colours (and a check of the class names); empty: from the checkpoint's classes
   dvs::ClassifyConfig config;
   dvs::ReadOptions read;
+  /// Out of core (classify_out_of_core): forced, or chosen when the in-memory path would need
+  /// more than memory_limit bytes (0: half of the machine's memory).
+  bool out_of_core = false;
+  double memory_limit = 0.0;
+  std::string work_dir;  ///< empty: OUTPUT.dvs-work beside the output
 };
 
 /// dvs forward: a checkpoint's logits for given occupancy grids (how a port is checked against

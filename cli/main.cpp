@@ -463,6 +463,12 @@ int main(int argc, char** argv) {
   c->add_option("--prior-exponent", classify_exponent,
                 "weights f^A of the class frequencies f (0: no correction, 1: full prior); f from --priors-from, "
                 "else those the checkpoint recorded (default: the exponent chosen when it was trained)");
+  c->add_flag("--out-of-core", classify.out_of_core,
+              "classify through tiles spilled to disk, memory bounded (default: when the in-memory path would exceed --memory-limit)");
+  c->add_option("--memory-limit", classify.memory_limit,
+                "bytes the in-memory path may take before out of core is chosen; also sizes the spill buffer (default: half the RAM)")
+      ->transform(CLI::AsSizeValue(false));
+  c->add_option("--work-dir", classify.work_dir, "out of core: the work folder (default OUTPUT.dvs-work; kept to resume a killed run)");
   c->add_option("--label-field", classify.read.label_field, "label field of the input");
   c->add_option("--columns", classify.read.columns, "column spec of a text input");
 

@@ -9,6 +9,8 @@
 #include <optional>
 #include <string>
 
+#include <unistd.h>
+
 #include <nlohmann/json.hpp>
 
 #include "class_colours.hpp"
@@ -17,9 +19,11 @@
 #include "dvs/core/thread_pool.hpp"
 #include "dvs/io/atomic_file.hpp"
 #include "dvs/io/npy.hpp"
+#include "dvs/io/ply_copy.hpp"
 #include "dvs/io/write_cloud.hpp"
 #include "dvs/net/checkpoint.hpp"
 #include "dvs/pipeline/model_dispatch.hpp"
+#include "dvs/pipeline/out_of_core.hpp"
 #include "dvs/pipeline/prior_tuning.hpp"
 #include "dvs/pipeline/train_network.hpp"
 #include "png_file.hpp"
@@ -150,6 +154,147 @@ void print_classify_profile(const nlohmann::json& profile) {
                number(profile["network_centres_per_second"]));
 }
 
+/// Bytes per point the in-memory path of dvs classify needs at its peak (the cloud, its index
+/// and the per-point results; measured: docs/scale.md), to decide when a file is too large.
+constexpr double in_memory_bytes_per_point = 150.0;
+
+/// Half of the machine's physical memory.
+inline double default_memory_limit() {
+  return 0.5 * static_cast<double>(::sysconf(_SC_PHYS_PAGES)) * static_cast<double>(::sysconf(_SC_PAGESIZE));
+}
+
+/// Why dvs classify takes the out-of-core path (empty: it does not).
+std::string out_of_core_reason(const ClassifyCommand& command) {
+  if (command.out_of_core) return "--out-of-core";
+  if (!dvs::CloudChunkReader::supports(command.input)) return {};
+  const double limit = command.memory_limit > 0.0 ? command.memory_limit : default_memory_limit();
+  const double need = in_memory_bytes_per_point * static_cast<double>(dvs::CloudChunkReader::open(command.input, command.read).size());
+  if (need <= limit) return {};
+  char why[160];
+  std::snprintf(why, sizeof why, "in memory it would take about %.1f GB, above the memory limit of %.1f GB", need / 1e9, limit / 1e9);
+  return why;
+}
+
+/// dvs classify on a file larger than memory: classify_out_of_core() through a work folder, then
+/// the output streamed from the input and the results on disk.
+template <class Arch>
+int classify_out_of_core_command(const ClassifyCommand& command, dvs::Network<Arch>& net, const dvs::ClassifyConfig& config,
+                                 const std::vector<std::uint8_t>& codes, const std::string& why) {
+  namespace fs = std::filesystem;
+  const auto started = Clock::now();
+  const Ranks& ranks = Ranks::get();
+  const bool leader = ranks.leader();
+  using dvs::CloudFormat;
+  if (command.probabilities) dvs::fail("--probabilities", "is not available out of core (" + why + ")");
+  if (!command.png.empty()) dvs::fail("--png", "is not available out of core (" + why + "); render the classified file instead");
+  if (command.colour) dvs::fail("--colour", "is not available out of core (" + why + ")");
+  const CloudFormat format = dvs::cloud_format_of(command.input);
+  if (dvs::cloud_format_of(command.output) != format || (format != CloudFormat::las && format != CloudFormat::ply))
+    dvs::fail(command.output, "out of core (" + why + "), dvs classify writes a LAS input's classification as LAS and a "
+                              "binary PLY input's as PLY only; give the input's format, or classify in memory");
+  dvs::OutOfCoreConfig ooc;
+  ooc.work_dir = command.work_dir.empty() ? command.output + ".dvs-work" : command.work_dir;
+  ooc.read = command.read;
+  const double limit = command.memory_limit > 0.0 ? command.memory_limit : default_memory_limit();
+  ooc.spill_buffer_bytes = static_cast<std::size_t>(std::clamp(limit / 8.0, 1e6, 1e9));
+  std::error_code ec;
+  ooc.job_key = fs::absolute(command.checkpoint).string() + " " + std::to_string(fs::file_size(command.checkpoint, ec)) + " " +
+                std::to_string(fs::last_write_time(command.checkpoint, ec).time_since_epoch().count());
+  if (leader)
+    std::fprintf(stderr, "classifying %s out of core (%s); work folder %s\n", command.input.c_str(), why.c_str(),
+                 ooc.work_dir.c_str());
+  ProgressBar bar("summary", "points");
+  std::string stage;
+  const auto progress = [&](const std::string& s, dvs::index_t done, dvs::index_t total) {
+    if (!leader) return;
+    if (s != stage) bar.restart(stage = s);
+    bar.update(done, total, s.starts_with("pass") ? " (tiles)" : "");
+  };
+  const dvs::OutOfCoreResult r = dvs::classify_out_of_core(net, command.input, config, ooc, progress);
+  if (!leader) return 0;
+  if (ranks.size() > 1)
+    std::fprintf(stderr, "rank 0 ran %lld of the %lld tile passes over %d ranks\n", static_cast<long long>(r.tile_passes),
+                 static_cast<long long>(r.tiles * static_cast<dvs::index_t>(1 + config.refine_cells.size())), ranks.size());
+  if (r.resumed > 0)
+    std::fprintf(stderr, "resumed: %lld tile pass(es) were done in %s before\n", static_cast<long long>(r.resumed), ooc.work_dir.c_str());
+  std::fprintf(stderr, "classified %lld centres (%lld of them refining %lld point labels) in %lld tiles of %g m; labelled %lld points\n",
+               static_cast<long long>(r.centres), static_cast<long long>(r.refined_centres), static_cast<long long>(r.refined_points),
+               static_cast<long long>(r.tiles), r.tile_size, static_cast<long long>(r.points));
+
+  const dvs::index_t classes = net.num_classes();
+  dvs::OutOfCoreResults results(r.results_path);
+  std::vector<long long> histogram(static_cast<std::size_t>(classes), 0);
+  double writing = 0.0;
+  std::optional<dvs::ScopedSeconds> timer(std::in_place, writing);
+  ProgressBar write_bar("writing", "points");
+  const auto report_written = [&](std::size_t begin, std::size_t end) {
+    if (begin % (std::size_t{1} << 20) < end - begin || end == static_cast<std::size_t>(r.points))
+      write_bar.update(static_cast<long long>(end), static_cast<long long>(r.points));
+  };
+  if (format == CloudFormat::ply) {
+    dvs::write_classified_ply(command.input, command.output, classes,
+                              [&](std::size_t begin, std::size_t end, std::span<std::int32_t> block, std::span<float> confidence) {
+                                results.read(static_cast<dvs::index_t>(begin), block, confidence);
+                                for (const std::int32_t c : block)
+                                  if (c >= 0 && c < classes) ++histogram[static_cast<std::size_t>(c)];
+                                report_written(begin, end);
+                              });
+  } else {
+    // The fields of the in-memory path's LAS copy: dvs_class, the input labels, confidence.
+    dvs::LasPointReader labels = dvs::LasPointReader::open(command.input, command.read.label_field);
+    dvs::PointCloud chunk;
+    labels.read(chunk, 1);
+    const std::string label_name = chunk.find_attribute("label") != nullptr ? "input_label" : "label";
+    labels = dvs::LasPointReader::open(command.input, command.read.label_field);
+    std::vector<std::string> names{"dvs_class"};
+    std::vector<dvs::LasExtraColumn> columns{
+        {"dvs_class", codes.size() <= 256 ? dvs::LasType::uint8 : dvs::LasType::uint16, "dvs class index", {}}};
+    for (const std::string& field : {label_name, std::string("confidence")}) {
+      names.push_back(dvs::las_dimension_name(field, names));
+      columns.push_back({names.back(), dvs::LasType::float32, "", {}});
+    }
+    std::vector<std::int32_t> block_classes;
+    std::vector<float> block_confidence;
+    dvs::write_classified_las(command.input, command.output, columns,
+                              [&](std::size_t begin, std::size_t end, std::span<std::uint8_t> block, std::vector<std::vector<float>>& values) {
+                                const std::size_t n = end - begin;
+                                block_classes.resize(n);
+                                block_confidence.resize(n);
+                                results.read(static_cast<dvs::index_t>(begin), block_classes, block_confidence);
+                                labels.read(chunk, static_cast<dvs::index_t>(n));
+                                for (std::size_t i = 0; i < n; ++i) {
+                                  const std::int32_t c = block_classes[i];
+                                  if (c < 0 || c >= static_cast<std::int32_t>(codes.size()))
+                                    dvs::fail(r.results_path, "holds class " + std::to_string(c) + " for point " + std::to_string(begin + i));
+                                  block[i] = codes[static_cast<std::size_t>(c)];
+                                  values[0][i] = static_cast<float>(c);
+                                  values[1][i] = static_cast<float>(chunk.labels[i]);
+                                  values[2][i] = block_confidence[i];
+                                  ++histogram[static_cast<std::size_t>(c)];
+                                }
+                                report_written(begin, end);
+                              });
+  }
+  timer.reset();
+  std::fprintf(stderr, "wrote %s\n", command.output.c_str());
+  dvs::remove_out_of_core_work(ooc.work_dir);
+  const dvs::OutOfCoreTimings& t = r.timings;
+  const double total = std::chrono::duration<double>(Clock::now() - started).count();
+  const double passes = t.total - t.reading - t.spilling - t.merging;
+  std::fprintf(stderr,
+               "time: reading %.1f s, spilling %.1f s, classifying %.1f s (loading tiles %.1f s, network %.1f s), merging %.1f s, "
+               "writing %.1f s; total %.1f s, %.0f points/s\n",
+               t.reading, t.spilling, passes, t.loading, t.classify.network, t.merging, writing, total,
+               total > 0.0 ? static_cast<double>(r.points) / total : 0.0);
+  for (dvs::index_t c = 0; c < classes; ++c) {
+    const auto& names_of = net.info().class_names;
+    const std::string name = c < static_cast<dvs::index_t>(names_of.size()) ? names_of[static_cast<std::size_t>(c)] : "class_" + std::to_string(c);
+    std::printf("  %-20s %12lld  %6.2f%%\n", name.c_str(), histogram[static_cast<std::size_t>(c)],
+                100.0 * static_cast<double>(histogram[static_cast<std::size_t>(c)]) / static_cast<double>(r.points));
+  }
+  return 0;
+}
+
 template <class Arch>
 int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   const auto started = Clock::now();
@@ -163,15 +308,6 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   const dvs::index_t classes = net.num_classes();
   const auto colours = class_colours(net.info().class_names, classes, command.class_map);
 
-  report("reading %s\n", command.input.c_str());
-  double reading = 0.0, writing = 0.0;
-  std::optional<dvs::ScopedSeconds> timer(std::in_place, reading);
-  dvs::PointCloud cloud = dvs::read_cloud(command.input, command.read);
-  if (cloud.empty()) dvs::fail(command.input, "has no point");
-  cloud.choose_offset();
-  timer.reset();
-  const dvs::index_t points = cloud.size();
-  ProgressBar bar(ranks.size() > 1 ? "classifying (rank 0's share)" : "classifying", "centres");
   dvs::ClassifyConfig config = command.config;
   config.keep_probabilities = command.probabilities;
   config.across = ranks.reduction();
@@ -192,6 +328,20 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
     else
       report("%s", "prior correction: none (exponent 0 was chosen when the model was trained)\n");
   }
+  const auto map = command.class_map.empty() ? nullptr : std::make_unique<dvs::ClassMap>(dvs::resolve_class_map(command.class_map));
+  const auto codes = dvs::model_asprs_codes(net.info().asprs_codes, net.info().class_names, classes, map.get());
+  if (const std::string why = out_of_core_reason(command); !why.empty())
+    return classify_out_of_core_command(command, net, config, codes, why);
+
+  report("reading %s\n", command.input.c_str());
+  double reading = 0.0, writing = 0.0;
+  std::optional<dvs::ScopedSeconds> timer(std::in_place, reading);
+  dvs::PointCloud cloud = dvs::read_cloud(command.input, command.read);
+  if (cloud.empty()) dvs::fail(command.input, "has no point");
+  cloud.choose_offset();
+  timer.reset();
+  const dvs::index_t points = cloud.size();
+  ProgressBar bar(ranks.size() > 1 ? "classifying (rank 0's share)" : "classifying", "centres");
   if (ranks.size() > 1) report("classifying over %d MPI ranks, the tiles dealt out by their centres\n", ranks.size());
   const dvs::Classification result = dvs::classify_cloud(net, cloud, config, [&](dvs::index_t done, dvs::index_t total) {
     if (ranks.leader()) bar.update(done, total);
@@ -231,8 +381,6 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   if (command.colour) set_class_colours(out, colours);
   dvs::WriteOptions options;
   options.label_field = "class";
-  const auto map = command.class_map.empty() ? nullptr : std::make_unique<dvs::ClassMap>(dvs::resolve_class_map(command.class_map));
-  const auto codes = dvs::model_asprs_codes(net.info().asprs_codes, net.info().class_names, classes, map.get());
   timer.emplace(writing);
   dvs::write_classified_cloud(command.input, command.output, out, codes, new_fields, options);
   std::fprintf(stderr, "wrote %s\n", command.output.c_str());

@@ -13,6 +13,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "dvs/io/ply.hpp"
 #include "support/program_run.hpp"
 #include "support/temp_dir.hpp"
 
@@ -603,4 +604,51 @@ TEST_CASE("dvs classify to LAS: ASPRS codes, dvs_class and confidence by name; a
   const Result e2 = run_dvs("eval --pred c2.las --truth val.ply --class-map synthetic_street");
   CHECK_MESSAGE(e2.status == 0, e2.err);
   CHECK(contains(e2.out, "mIoU"));
+}
+
+TEST_CASE("dvs classify --out-of-core writes the in-memory path's LAS; a low --memory-limit chooses it") {
+  prepare();
+  REQUIRE(run_dvs("classify --model run/best.safetensors val.ply -o ooc_in.las --cell 1 --no-refine").status == 0);
+  const Result memory = run_dvs("classify --model run/best.safetensors ooc_in.las -o ooc_memory.las --cell 1 --refine 0.5 --tile 3");
+  REQUIRE_MESSAGE(memory.status == 0, memory.err);
+  CHECK_FALSE(contains(memory.err, "out of core"));
+  const Result forced =
+      run_dvs("classify --model run/best.safetensors ooc_in.las -o ooc_forced.las --cell 1 --refine 0.5 --tile 3 --out-of-core");
+  REQUIRE_MESSAGE(forced.status == 0, forced.err);
+  CHECK(contains(forced.err, "out of core (--out-of-core); work folder ooc_forced.las.dvs-work"));
+  CHECK(contains(forced.err, "time: reading "));
+  CHECK(contains(forced.err, "points/s"));
+  CHECK_FALSE(fs::exists(at("ooc_forced.las.dvs-work")));  // removed once the output is written
+  // Same records, fields and header: the copy of the same input with the same classes and confidences.
+  CHECK(slurp(at("ooc_forced.las")) == slurp(at("ooc_memory.las")));
+  CHECK(forced.out == memory.out);  // the class histogram
+
+  const Result chosen = run_dvs(
+      "classify --model run/best.safetensors ooc_in.las -o ooc_chosen.las --cell 1 --refine 0.5 --tile 3 --memory-limit 1KB "
+      "--work-dir chosen_work");
+  REQUIRE_MESSAGE(chosen.status == 0, chosen.err);
+  CHECK(contains(chosen.err, "out of core (in memory it would take about"));
+  CHECK(slurp(at("ooc_chosen.las")) == slurp(at("ooc_memory.las")));
+  CHECK_FALSE(fs::exists(at("chosen_work")));
+
+  check_one_line_failure(run_dvs("classify --model run/best.safetensors ooc_in.las -o ooc.ply --out-of-core"),
+                         "writes a LAS input's classification as LAS and a binary PLY input's as PLY only");
+  CHECK_FALSE(fs::exists(at("ooc.ply")));
+  check_one_line_failure(run_dvs("classify --model run/best.safetensors val.ply -o ooc2.las --out-of-core --probabilities"),
+                         "--probabilities: is not available out of core");
+
+  // A binary PLY input: its copy with class and confidence appended, the in-memory labels.
+  const Result ply_memory = run_dvs("classify --model run/best.safetensors val.ply -o ooc_memory.ply --cell 1 --refine 0.5 --tile 3");
+  REQUIRE_MESSAGE(ply_memory.status == 0, ply_memory.err);
+  const Result ply_forced =
+      run_dvs("classify --model run/best.safetensors val.ply -o ooc_forced.ply --cell 1 --refine 0.5 --tile 3 --out-of-core");
+  REQUIRE_MESSAGE(ply_forced.status == 0, ply_forced.err);
+  CHECK(ply_forced.out == ply_memory.out);
+  const dvs::PointCloud memory_ply = dvs::read_ply(at("ooc_memory.ply")), forced_ply = dvs::read_ply(at("ooc_forced.ply"));
+  const dvs::PointCloud input = dvs::read_ply(at("val.ply"));
+  REQUIRE(forced_ply.size() == input.size());
+  CHECK(forced_ply.labels == memory_ply.labels);
+  CHECK(forced_ply.find_attribute("confidence")->values == memory_ply.find_attribute("confidence")->values);
+  CHECK(forced_ply.find_attribute("label")->values == std::vector<float>(input.labels.begin(), input.labels.end()));
+  CHECK(forced_ply.x == input.x);
 }

@@ -1,4 +1,4 @@
-dvs_add_test(test_io test_npy.cpp test_ply.cpp test_las.cpp test_las_copy.cpp test_text.cpp test_formats.cpp test_real_data.cpp
+dvs_add_test(test_io test_npy.cpp test_ply.cpp test_las.cpp test_las_copy.cpp test_ply_copy.cpp test_text.cpp test_formats.cpp test_real_data.cpp
              SUITES real_data pdal)
 
 # The viewers users open our PLY files with (CloudCompare, Open3D), run as programs; one ctest per

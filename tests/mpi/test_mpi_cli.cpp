@@ -10,6 +10,8 @@
 // (never a hang) with one line naming the rank.
 #include <doctest/doctest.h>
 
+#include <cstdio>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -163,6 +165,33 @@ TEST_CASE("mpirun dvs classify on 2 and 3 ranks writes the one process's file, b
     CHECK(contains(slurp(at("ranks.json")), "\"ranks\": " + std::to_string(ranks)));
   }
   CHECK(contains(slurp(at("alone.json")), "\"ranks\": 1"));
+}
+
+TEST_CASE("mpirun dvs classify --out-of-core on 2 and 3 ranks writes the one process's file, byte for byte") {
+  prepare();
+  if (!fs::exists(at("alone/best.safetensors")))
+    REQUIRE(run_dvs(0, train_args + " --out alone").status == 0);
+  // The ranks share the work folder: rank 0 spills, each pass's tiles are dealt out, rank 0 writes.
+  const std::string args = "classify --model alone/best.safetensors val.ply --tile 3 --threads 1 --out-of-core -o ";
+  const Result alone = run_dvs(0, args + "ooc_alone.ply");
+  REQUIRE_MESSAGE(alone.status == 0, alone.err);
+  for (const int ranks : {2, 3}) {
+    CAPTURE(ranks);
+    const std::string out = "ooc_ranks" + std::to_string(ranks) + ".ply";
+    const Result r = run_dvs(ranks, args + out);
+    REQUIRE_MESSAGE(r.status == 0, r.err);
+    CHECK(contains(r.err, "out of core"));
+    // Rank 0 ran only its share of the tiles.
+    const std::size_t at_share = r.err.find("rank 0 ran ");
+    REQUIRE_MESSAGE(at_share != std::string::npos, r.err);
+    long long share = 0, all = 0;
+    REQUIRE(std::sscanf(r.err.c_str() + at_share, "rank 0 ran %lld of the %lld", &share, &all) == 2);
+    CHECK(share > 0);
+    CHECK(share * ranks <= all + all / 4);
+    CHECK(slurp(at(out)) == slurp(at("ooc_alone.ply")));
+    CHECK(r.out == alone.out);
+    CHECK_FALSE(fs::exists(at(out + ".dvs-work")));
+  }
 }
 
 TEST_CASE("under mpirun, other subcommands refuse several ranks, and one rank's failure ends the job") {

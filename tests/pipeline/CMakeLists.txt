@@ -3,7 +3,8 @@ dvs_add_test(test_pipeline
   test_classify_cloud.cpp
   test_train_network.cpp
   test_raster_image.cpp
-  test_prior_tuning.cpp)
+  test_prior_tuning.cpp
+  test_out_of_core.cpp)
 
 # examples/train_ms3.cpp on two small streets (one epoch of MS3_DVS, a minute on two cores).
 if(TARGET dvs-train-ms3-example)

@@ -29,6 +29,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <functional>
 #include <span>
 #include <string>
 #include <vector>
@@ -48,25 +49,49 @@ constexpr std::uint8_t las_class_code_for_format(int format, std::uint8_t code) 
   return format >= 6 || code < 32 ? code : std::uint8_t{1};
 }
 
+/// Gives the classification codes and the columns' values of records [begin, end): codes[i - begin]
+/// and values[k][i - begin] for column k (both sized end - begin by the caller).
+using LasBlockFill = std::function<void(std::size_t begin, std::size_t end, std::span<std::uint8_t> codes,
+                                        std::vector<std::vector<float>>& values)>;
+
 /// Copies the LAS file `input` to `output` with the classification codes `codes` (one per point)
 /// and the extra-bytes `columns` (see the file comment). Throws dvs::error naming the file.
 DVS_INLINE void write_classified_las(const std::string& input, const std::string& output, std::span<const std::uint8_t> codes,
                                      std::span<const LasExtraColumn> columns);
+/// The same copy with the codes and values given a block of records at a time by `fill` (a
+/// classification held on disk); the columns' `values` are not read. The input's pages are given
+/// back behind the copy, so memory stays a few megabytes for any file.
+DVS_INLINE void write_classified_las(const std::string& input, const std::string& output, std::span<const LasExtraColumn> columns,
+                                     const LasBlockFill& fill);
 #if DVS_BODIES
 DVS_INLINE void write_classified_las(const std::string& input, const std::string& output, std::span<const std::uint8_t> codes,
                                      std::span<const LasExtraColumn> columns) {
+  constexpr const char* where = "write_classified_las";
+  const std::size_t n = codes.size();
+  const auto points = static_cast<std::size_t>(parse_las_header(MappedFile(input).bytes(), input).point_count);
+  if (n != points) fail(where, input + ": " + std::to_string(n) + " class codes for " + std::to_string(points) + " points");
+  for (const auto& c : columns)
+    if (c.values.size() != n)
+      fail(where, "column '" + c.name + "' has " + std::to_string(c.values.size()) + " values for " + std::to_string(n) + " codes");
+  write_classified_las(input, output, columns,
+                       [&](std::size_t begin, std::size_t end, std::span<std::uint8_t> block, std::vector<std::vector<float>>& values) {
+                         std::copy(codes.begin() + static_cast<std::ptrdiff_t>(begin), codes.begin() + static_cast<std::ptrdiff_t>(end), block.begin());
+                         for (std::size_t k = 0; k < columns.size(); ++k)
+                           std::copy(columns[k].values.begin() + static_cast<std::ptrdiff_t>(begin),
+                                     columns[k].values.begin() + static_cast<std::ptrdiff_t>(end), values[k].begin());
+                       });
+}
+
+DVS_INLINE void write_classified_las(const std::string& input, const std::string& output, std::span<const LasExtraColumn> columns,
+                                     const LasBlockFill& fill) {
   constexpr const char* where = "write_classified_las";
   const MappedFile in(input);
   const auto data = in.bytes();
   const LasHeader h = parse_las_header(data, input);
   const auto n = static_cast<std::size_t>(h.point_count);
-  if (codes.size() != n)
-    fail(where, input + ": " + std::to_string(codes.size()) + " class codes for " + std::to_string(n) + " points");
   for (std::size_t k = 0; k < columns.size(); ++k) {
     const auto& c = columns[k];
     if (c.name.empty() || c.name.size() > 32) fail(where, "extra-bytes name '" + c.name + "' must have 1 to 32 characters");
-    if (c.values.size() != n)
-      fail(where, "column '" + c.name + "' has " + std::to_string(c.values.size()) + " values for " + std::to_string(n) + " points");
     for (std::size_t j = 0; j < k; ++j)
       if (columns[j].name == c.name) fail(where, "column '" + c.name + "' is given twice");
   }
@@ -168,18 +193,23 @@ DVS_INLINE void write_classified_las(const std::string& input, const std::string
   const bool legacy = h.point_format < 6;
   constexpr std::size_t block = 4096;
   std::vector<std::byte> buffer(std::min(n, block) * record);
+  std::vector<std::uint8_t> codes(std::min(n, block));
+  std::vector<std::vector<float>> values(columns.size(), std::vector<float>(std::min(n, block)));
   const std::byte* src = data.data() + h.point_offset;
   for (std::size_t begin = 0; begin < n; begin += block) {
     const std::size_t end = std::min(n, begin + block);
+    for (auto& v : values) v.resize(end - begin);
+    fill(begin, end, std::span<std::uint8_t>(codes.data(), end - begin), values);
     std::byte* p = buffer.data();
     for (std::size_t i = begin; i < end; ++i, p += record, src += h.record_length) {
       std::memcpy(p, src, h.record_length);
-      const std::uint8_t code = las_class_code_for_format(h.point_format, codes[i]);
+      const std::uint8_t code = las_class_code_for_format(h.point_format, codes[i - begin]);
       if (legacy) p[15] = static_cast<std::byte>((static_cast<unsigned>(p[15]) & 0xE0u) | code);
       else p[16] = static_cast<std::byte>(code);
-      for (std::size_t k = 0; k < columns.size(); ++k) store_extra_value(p + column_at[k], columns[k].type, columns[k].values[i]);
+      for (std::size_t k = 0; k < columns.size(); ++k) store_extra_value(p + column_at[k], columns[k].type, values[k][i - begin]);
     }
     out.write(buffer.data(), (end - begin) * record);
+    if ((begin / block) % 64 == 63) in.release(h.point_offset, h.point_offset + end * h.record_length);
   }
 
   // Everything after the points (waveform data, EVLRs), with the Extra Bytes EVLR grown.

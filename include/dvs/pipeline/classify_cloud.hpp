@@ -130,6 +130,11 @@ inline double classify_margin(const std::vector<double>& voxel_sizes, index_t gr
 
 namespace detail {
 
+/// The cell of the first pass: config.cell, or the finest voxel size when it is 0.
+inline double centre_cell(const ModelInfo& info, const ClassifyConfig& config) {
+  return config.cell > 0.0 ? config.cell : *std::min_element(info.voxel_sizes.begin(), info.voxel_sizes.end());
+}
+
 /// A PointCloud of only the given points' coordinates (same offset, so the same subsample cells).
 DVS_INLINE PointCloud coordinates_of(const PointCloud& cloud, std::span<const index_t> points);
 #if DVS_BODIES
@@ -208,6 +213,7 @@ struct Tiling {
   double size = 0.0;
   std::map<TileKey, std::vector<index_t>> points;
 
+  Tiling() = default;  ///< one tile: the whole cloud it is used with
   Tiling(const PointCloud& cloud, double tile_size) : size(tile_size) {
     for (index_t i = 0; i < cloud.size(); ++i) points[tile_of(cloud, i)].push_back(i);
   }
@@ -228,16 +234,12 @@ struct CentreResults {
 };
 
 /// The tiles worker `rank` of `workers` classifies, in key order: the tiles, largest first (by
-/// centres; ties in key order), go one by one to the worker with the fewest centres so far (the
-/// lowest rank on a tie). Every worker computes the same deal without talking.
-DVS_INLINE std::vector<TileKey> tiles_of_worker(const std::map<TileKey, std::vector<index_t>>& tile_centres, int rank,
-                                                int workers);
+/// their sizes; ties in key order), go one by one to the worker with the least so far (the lowest
+/// rank on a tie). Every worker computes the same deal without talking.
+DVS_INLINE std::vector<TileKey> deal_tiles(std::vector<std::pair<index_t, TileKey>> by_size, int rank, int workers);
 #if DVS_BODIES
-DVS_INLINE std::vector<TileKey> tiles_of_worker(const std::map<TileKey, std::vector<index_t>>& tile_centres, int rank,
-                                                int workers) {
-  std::vector<std::pair<index_t, TileKey>> by_size;
-  for (const auto& [key, members] : tile_centres) by_size.emplace_back(static_cast<index_t>(members.size()), key);
-  std::stable_sort(by_size.begin(), by_size.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+DVS_INLINE std::vector<TileKey> deal_tiles(std::vector<std::pair<index_t, TileKey>> by_size, int rank, int workers) {
+  std::sort(by_size.begin(), by_size.end(), [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
   std::vector<index_t> load(static_cast<std::size_t>(workers), 0);
   std::vector<TileKey> mine;
   for (const auto& [size, key] : by_size) {
@@ -249,6 +251,13 @@ DVS_INLINE std::vector<TileKey> tiles_of_worker(const std::map<TileKey, std::vec
   return mine;
 }
 #endif  // DVS_BODIES
+
+/// deal_tiles() by each tile's number of centres.
+inline std::vector<TileKey> tiles_of_worker(const std::map<TileKey, std::vector<index_t>>& tile_centres, int rank, int workers) {
+  std::vector<std::pair<index_t, TileKey>> by_size;
+  for (const auto& [key, members] : tile_centres) by_size.emplace_back(static_cast<index_t>(members.size()), key);
+  return deal_tiles(std::move(by_size), rank, workers);
+}
 
 /// After each worker classified its tiles: every worker gets every centre's results. Each centre
 /// was classified by exactly one worker and is zero elsewhere, so the sum is exact (classes travel
@@ -271,6 +280,28 @@ DVS_INLINE void share_results(CentreResults& out, const BatchReduction& across) 
   out.tiles = static_cast<index_t>(tiles);
 }
 #endif  // DVS_BODIES
+
+/// The views of config.views, after every check classify_cloud() makes of the network and the
+/// settings (dvs::error naming what is wrong).
+template <class Arch>
+std::vector<GridView> check_classify_config(const Network<Arch>& net, const ClassifyConfig& config) {
+  const ModelInfo& info = net.info();
+  if (static_cast<index_t>(info.voxel_sizes.size()) != Network<Arch>::num_scales)
+    fail("classify_cloud", "the network lists " + std::to_string(info.voxel_sizes.size()) + " voxel sizes for " +
+                               std::to_string(Network<Arch>::num_scales) + " scales");
+  if (config.batch_size < 1) fail("classify_cloud", "batch_size must be at least 1");
+  if (!(config.cell >= 0.0) || !(config.input_cell >= 0.0) || !(config.tile_size >= 0.0))
+    fail("classify_cloud", "cell, input_cell and tile_size must be non-negative");
+  if (!config.class_weights.empty()) check_class_weights(config.class_weights, net.num_classes());
+  double coarser = centre_cell(info, config);
+  for (const double r : config.refine_cells) {
+    if (!(r > 0.0) || !(r < coarser))
+      fail("classify_cloud", "each refine cell must be positive and finer than the cell before it: " +
+                                 std::to_string(r) + " m after " + std::to_string(coarser) + " m");
+    coarser = r;
+  }
+  return test_time_views(config.views);
+}
 
 /// Classifies the given centres tile by tile (see the file comment); `on_share` gets the number of
 /// centres this worker classifies, before the first batch; `on_batch` gets the number of centres
@@ -413,25 +444,9 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
   Classification result;
   ClassifyTimings& timings = result.timings;
   const index_t num_classes = net.num_classes();
-  const ModelInfo& info = net.info();
-  if (static_cast<index_t>(info.voxel_sizes.size()) != Network<Arch>::num_scales)
-    fail("classify_cloud", "the network lists " + std::to_string(info.voxel_sizes.size()) + " voxel sizes for " +
-                               std::to_string(Network<Arch>::num_scales) + " scales");
   if (cloud.empty()) fail("classify_cloud", "the cloud has no point");
-  if (config.batch_size < 1) fail("classify_cloud", "batch_size must be at least 1");
-  if (!(config.cell >= 0.0) || !(config.input_cell >= 0.0) || !(config.tile_size >= 0.0))
-    fail("classify_cloud", "cell, input_cell and tile_size must be non-negative");
-  if (!config.class_weights.empty()) check_class_weights(config.class_weights, num_classes);
-  const std::vector<GridView> views = test_time_views(config.views);
-  const double cell =
-      config.cell > 0.0 ? config.cell : *std::min_element(info.voxel_sizes.begin(), info.voxel_sizes.end());
-  double coarser = cell;
-  for (const double r : config.refine_cells) {
-    if (!(r > 0.0) || !(r < coarser))
-      fail("classify_cloud", "each refine cell must be positive and finer than the cell before it: " +
-                                 std::to_string(r) + " m after " + std::to_string(coarser) + " m");
-    coarser = r;
-  }
+  const std::vector<GridView> views = detail::check_classify_config(net, config);
+  const double cell = detail::centre_cell(net.info(), config);
   std::optional<ScopedSeconds> timer(std::in_place, timings.gathering);
   const detail::Tiling tiling(cloud, config.tile_size);
   const auto c = static_cast<std::size_t>(num_classes);

@@ -17,9 +17,7 @@
 
 #include "dvs/core/linkage.hpp"
 #include "dvs/data/point_cloud.hpp"
-#include "dvs/io/las_point_reader.hpp"
-#include "dvs/io/mapped_file.hpp"
-#include "dvs/io/ply_point_reader.hpp"
+#include "dvs/io/cloud_chunk_reader.hpp"
 #include "dvs/io/read_cloud.hpp"
 
 namespace dvs {
@@ -129,13 +127,7 @@ DVS_INLINE std::string describe_cloud_file(const std::string& path, const ReadOp
     } while (reader.position() < reader.size());
     return summary.describe(path);
   };
-  const CloudFormat format = cloud_format_of(path);
-  if (format == CloudFormat::las) return summarise(LasPointReader::open(path, options.label_field));
-  if (format == CloudFormat::ply && PlyPointReader::supports(MappedFile(path).bytes())) {
-    PlyReadOptions o;
-    o.label_field = options.label_field;
-    return summarise(PlyPointReader::open(path, o));
-  }
+  if (CloudChunkReader::supports(path)) return summarise(CloudChunkReader::open(path, options));
   return describe_cloud(read_cloud(path, options), path);
 }
 #endif  // DVS_BODIES

@@ -1,0 +1,199 @@
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "dvs/io/las.hpp"
+#include "dvs/io/ply.hpp"
+#include "dvs/io/read_cloud.hpp"
+#include "dvs/io/write_cloud.hpp"
+#include "dvs/pipeline/classify_cloud.hpp"
+#include "dvs/pipeline/out_of_core.hpp"
+#include "tiny_street.hpp"
+
+using dvs_test::TinyStreetNet;
+
+namespace {
+
+dvs::Network<TinyStreetNet> sharp_network() {
+  dvs::Network<TinyStreetNet> net(9, 7);
+  net.info().voxel_sizes = {0.1, 0.25};  // reach 8 * 0.25 = 2 m
+  for (float& w : net.parameters()) w *= 3.0f;  // several classes from an untrained network
+  return net;
+}
+
+/// A 1 m pass refined at 0.5 m over a 5 cm input, as dvs classify runs (coarser).
+dvs::ClassifyConfig refined_config() {
+  dvs::ClassifyConfig config;
+  config.cell = 1.0;
+  config.refine_cells = {0.5};
+  config.input_cell = 0.05;
+  return config;
+}
+
+/// Copies of the tiny street at millimetres in UTM-like coordinates, each 250 m from the last.
+dvs::PointCloud streets(int copies) {
+  const dvs::PointCloud street = dvs_test::tiny_street(3, 10.0);
+  dvs::PointCloud out;
+  for (int copy = 0; copy < copies; ++copy)
+    for (std::size_t i = 0; i < street.x.size(); ++i) {
+      out.push_back(std::round((street.x[i] + 651234.0 + 250.0 * copy) * 1000.0) / 1000.0,
+                    std::round((street.y[i] + 5412345.0 + 3.0 * copy) * 1000.0) / 1000.0,
+                    std::round((street.z[i] + 40.0) * 1000.0) / 1000.0);
+      out.labels.push_back(street.labels[i]);
+    }
+  return out;
+}
+
+struct Labels {
+  std::vector<std::int32_t> classes;
+  std::vector<float> confidence;
+};
+
+Labels read_results(const dvs::OutOfCoreResult& r) {
+  Labels out;
+  out.classes.resize(static_cast<std::size_t>(r.points));
+  out.confidence.resize(out.classes.size());
+  dvs::OutOfCoreResults results(r.results_path);
+  results.read(0, out.classes, out.confidence);
+  return out;
+}
+
+/// Small chunks and a small spill buffer: many appends to every tile file.
+dvs::OutOfCoreConfig spilling_config(const std::string& work) {
+  dvs::OutOfCoreConfig ooc;
+  ooc.work_dir = work;
+  ooc.chunk_points = 1000;
+  ooc.spill_buffer_bytes = 20000;
+  return ooc;
+}
+
+void check_equal_to_in_memory(const std::string& path) {
+  auto net = sharp_network();
+  dvs::PointCloud cloud = dvs::read_cloud(path);
+  cloud.choose_offset();
+  dvs::ClassifyConfig config = refined_config();
+  const dvs::Classification memory = dvs::classify_cloud(net, cloud, config);
+  REQUIRE(memory.refined_points > 0);
+
+  config.tile_size = 1.4;  // rounded up to 2 m, a multiple of both cells: as small as the reach, so
+                           // every grid crosses tile borders
+  const std::string work = dvs_test::fresh_folder("ooc_" + std::filesystem::path(path).filename().string());
+  std::vector<std::string> stages;
+  const dvs::OutOfCoreResult r =
+      dvs::classify_out_of_core(net, path, config, spilling_config(work), [&](const std::string& s, dvs::index_t, dvs::index_t) {
+        if (stages.empty() || stages.back() != s) stages.push_back(s);
+      });
+  CHECK(r.tile_size == doctest::Approx(2.0));
+  CHECK(r.points == cloud.size());
+  CHECK(r.offset == cloud.offset);
+  CHECK(r.tiles > 20);
+  CHECK(r.tile_passes == 2 * r.tiles);
+  CHECK(r.resumed == 0);
+  CHECK(r.centres == memory.centres);
+  CHECK(r.refined_centres == memory.refined_centres);
+  CHECK(r.refined_points == memory.refined_points);
+  CHECK(stages == std::vector<std::string>{"summary", "spill", "pass 1 of 2", "pass 2 of 2", "merge"});
+  const Labels labels = read_results(r);
+  CHECK(labels.classes == memory.classes);
+  float worst = 0.0f;
+  for (std::size_t i = 0; i < labels.confidence.size(); ++i)
+    worst = std::max(worst, std::abs(labels.confidence[i] - memory.confidence[i]));
+  CHECK(worst <= 1e-5f);
+  std::set<std::int32_t> distinct(labels.classes.begin(), labels.classes.end());
+  CHECK(distinct.size() > 1);  // so equal labels say something
+  dvs::remove_out_of_core_work(work);
+  CHECK(!std::filesystem::exists(work));
+}
+
+}  // namespace
+
+TEST_CASE("classify_out_of_core gives the in-memory labels point for point (LAS and binary PLY)") {
+  const dvs::PointCloud two = streets(2);
+  const std::string folder = dvs_test::fresh_folder("ooc_inputs");
+  SUBCASE("LAS") {
+    const std::string las = folder + "/streets.las";
+    dvs::write_las(las, two);
+    check_equal_to_in_memory(las);
+  }
+  SUBCASE("binary PLY") {
+    const std::string ply = folder + "/streets.ply";
+    dvs::write_ply(ply, two);
+    check_equal_to_in_memory(ply);
+  }
+}
+
+TEST_CASE("classify_out_of_core resumes a killed run without classifying done tiles again") {
+  const std::string folder = dvs_test::fresh_folder("ooc_resume");
+  const std::string las = folder + "/streets.las";
+  dvs::write_las(las, streets(1));
+  auto net = sharp_network();
+  dvs::ClassifyConfig config = refined_config();
+  config.tile_size = 2.0;
+  const std::string work = folder + "/work";
+  const dvs::OutOfCoreConfig ooc = spilling_config(work);
+  const dvs::OutOfCoreResult whole = dvs::classify_out_of_core(net, las, config, ooc);
+  const Labels expected = read_results(whole);
+  dvs::remove_out_of_core_work(work);
+
+  // Killed in the middle of the second pass.
+  struct Killed {};
+  dvs::index_t seen = 0;
+  CHECK_THROWS_AS(dvs::classify_out_of_core(net, las, config, ooc,
+                                            [&](const std::string& stage, dvs::index_t done, dvs::index_t total) {
+                                              if (stage == "pass 2 of 2" && done == total / 2) {
+                                                seen = done;
+                                                throw Killed{};
+                                              }
+                                            }),
+                  Killed);
+  REQUIRE(seen > 0);
+  CHECK(!std::filesystem::exists(work + "/results.bin"));
+  const dvs::OutOfCoreResult resumed = dvs::classify_out_of_core(net, las, config, ooc);
+  CHECK(resumed.resumed == whole.tiles + seen);
+  CHECK(resumed.tile_passes == whole.tiles - seen);
+  CHECK(read_results(resumed).classes == expected.classes);
+
+  // A run with other settings does not take the folder's tiles.
+  config.refine_cells = {};
+  const dvs::OutOfCoreResult other = dvs::classify_out_of_core(net, las, config, ooc);
+  CHECK(other.resumed == 0);
+  CHECK(other.tile_passes == other.tiles);
+  dvs::remove_out_of_core_work(work);
+}
+
+TEST_CASE("classify_out_of_core refuses what it cannot do, naming it") {
+  const std::string folder = dvs_test::fresh_folder("ooc_errors");
+  auto net = sharp_network();
+  const dvs::ClassifyConfig config = refined_config();
+  dvs::OutOfCoreConfig ooc = spilling_config(folder + "/work");
+  const std::string csv = folder + "/streets.csv";
+  dvs::write_cloud(csv, streets(1));
+  CHECK_THROWS_WITH_AS(dvs::classify_out_of_core(net, csv, config, ooc),
+                       doctest::Contains("cannot be classified out of core: not a LAS or binary PLY file"), dvs::error);
+  const std::string las = folder + "/streets.las";
+  dvs::write_las(las, streets(1));
+  dvs::ClassifyConfig keep = config;
+  keep.keep_probabilities = true;
+  CHECK_THROWS_WITH_AS(dvs::classify_out_of_core(net, las, keep, ooc), doctest::Contains("keep_probabilities"), dvs::error);
+  // A folder of the user's is never cleared.
+  const std::string mine = folder + "/mine";
+  std::filesystem::create_directories(mine);
+  std::ofstream(mine + "/notes.txt") << "mine\n";
+  ooc.work_dir = mine;
+  CHECK_THROWS_WITH_AS(dvs::classify_out_of_core(net, las, config, ooc), doctest::Contains("is not an out-of-core work folder"),
+                       dvs::error);
+  CHECK_THROWS_WITH_AS(dvs::remove_out_of_core_work(mine), doctest::Contains("not removed"), dvs::error);
+  CHECK(std::filesystem::exists(mine + "/notes.txt"));
+  dvs::ClassifyConfig odd = config;
+  odd.cell = 0.3;
+  odd.refine_cells = {0.123457};
+  ooc.work_dir = folder + "/work";
+  CHECK_THROWS_WITH_AS(dvs::classify_out_of_core(net, las, odd, ooc), doctest::Contains("no tile edge up to 1000 m"), dvs::error);
+}
