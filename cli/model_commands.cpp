@@ -154,6 +154,23 @@ void print_classify_profile(const nlohmann::json& profile) {
                number(profile["network_centres_per_second"]));
 }
 
+/// Turns the points of an input (all of them, or a chunk) into the classified output: input labels
+/// become the attribute `label` (`input_label` when a `label` exists), an input `class` attribute
+/// is dropped, the classes become the labels (written as `class`), `confidence` is added. Returns
+/// the new fields (what a LAS output adds as extra bytes).
+std::vector<std::string> make_classified(dvs::PointCloud& out, std::vector<std::int32_t> classes, std::vector<float> confidence) {
+  std::vector<std::string> new_fields{"confidence"};
+  if (out.has_labels()) {
+    std::vector<float> truth(out.labels.begin(), out.labels.end());
+    new_fields.insert(new_fields.begin(), out.find_attribute("label") ? "input_label" : "label");
+    out.set_attribute(new_fields.front(), std::move(truth));
+  }
+  std::erase_if(out.attributes, [](const dvs::Attribute& a) { return a.name == "class"; });
+  out.labels = std::move(classes);
+  out.set_attribute("confidence", std::move(confidence));
+  return new_fields;
+}
+
 /// Bytes per point the in-memory path of dvs classify needs at its peak (the cloud, its index
 /// and the per-point results; measured: docs/scale.md), to decide when a file is too large.
 constexpr double in_memory_bytes_per_point = 150.0;
@@ -166,9 +183,18 @@ inline double default_memory_limit() {
 /// Why dvs classify takes the out-of-core path (empty: it does not).
 std::string out_of_core_reason(const ClassifyCommand& command) {
   if (command.out_of_core) return "--out-of-core";
-  if (!dvs::CloudChunkReader::supports(command.input)) return {};
+  if (!dvs::CloudChunkReader::supports(command.input, nullptr, command.read)) return {};
   const double limit = command.memory_limit > 0.0 ? command.memory_limit : default_memory_limit();
-  const double need = in_memory_bytes_per_point * static_cast<double>(dvs::CloudChunkReader::open(command.input, command.read).size());
+  // Points: from the header of a LAS or PLY file; a text file's, at least its size / 30 bytes a line.
+  const dvs::CloudFormat format = dvs::cloud_format_of(command.input);
+  double points = 0.0;
+  if (format == dvs::CloudFormat::las)
+    points = static_cast<double>(dvs::LasPointReader::open(command.input, command.read.label_field).size());
+  else if (format == dvs::CloudFormat::ply)
+    points = static_cast<double>(dvs::PlyPointReader::open(command.input).size());
+  else
+    points = static_cast<double>(std::filesystem::file_size(command.input)) / 30.0;
+  const double need = in_memory_bytes_per_point * points;
   if (need <= limit) return {};
   char why[160];
   std::snprintf(why, sizeof why, "in memory it would take about %.1f GB, above the memory limit of %.1f GB", need / 1e9, limit / 1e9);
@@ -188,10 +214,12 @@ int classify_out_of_core_command(const ClassifyCommand& command, dvs::Network<Ar
   if (command.probabilities) dvs::fail("--probabilities", "is not available out of core (" + why + ")");
   if (!command.png.empty()) dvs::fail("--png", "is not available out of core (" + why + "); render the classified file instead");
   if (command.colour) dvs::fail("--colour", "is not available out of core (" + why + ")");
-  const CloudFormat format = dvs::cloud_format_of(command.input);
-  if (dvs::cloud_format_of(command.output) != format || (format != CloudFormat::las && format != CloudFormat::ply))
-    dvs::fail(command.output, "out of core (" + why + "), dvs classify writes a LAS input's classification as LAS and a "
-                              "binary PLY input's as PLY only; give the input's format, or classify in memory");
+  const CloudFormat format = dvs::cloud_format_of(command.input) == CloudFormat::oakland ? CloudFormat::text
+                                                                                         : dvs::cloud_format_of(command.input);
+  if (dvs::cloud_format_of(command.output) != format ||
+      (format != CloudFormat::las && format != CloudFormat::ply && format != CloudFormat::text))
+    dvs::fail(command.output, "out of core (" + why + "), dvs classify writes a LAS input's classification as LAS, a "
+                              "binary PLY input's as PLY and a text input's as text only; give such an output, or classify in memory");
   dvs::OutOfCoreConfig ooc;
   ooc.work_dir = command.work_dir.empty() ? command.output + ".dvs-work" : command.work_dir;
   ooc.read = command.read;
@@ -203,15 +231,20 @@ int classify_out_of_core_command(const ClassifyCommand& command, dvs::Network<Ar
   if (leader)
     std::fprintf(stderr, "classifying %s out of core (%s); work folder %s\n", command.input.c_str(), why.c_str(),
                  ooc.work_dir.c_str());
-  ProgressBar bar("summary", "points");
+  std::optional<ProgressBar> bar;
   std::string stage;
   const auto progress = [&](const std::string& s, dvs::index_t done, dvs::index_t total) {
     if (!leader) return;
-    if (s != stage) bar.restart(stage = s);
-    bar.update(done, total, s.starts_with("pass") ? " (tiles)" : "");
+    if (s != stage) bar.emplace(stage = s, s.starts_with("pass") ? "tiles" : s == "merge" ? "points" : "bytes");
+    bar->update(done, total);
   };
   const dvs::OutOfCoreResult r = dvs::classify_out_of_core(net, command.input, config, ooc, progress);
   if (!leader) return 0;
+  // A tile and its margin are classified in memory: say so when one is too large for the limit.
+  const double tile_need = in_memory_bytes_per_point * 2.0 * static_cast<double>(r.largest_tile);
+  if (tile_need > limit)
+    std::fprintf(stderr, "warning: the fullest tile holds %lld points, about %.1f GB in memory with its margin, above the "
+                 "memory limit; a smaller --tile bounds memory further\n", static_cast<long long>(r.largest_tile), tile_need / 1e9);
   if (ranks.size() > 1)
     std::fprintf(stderr, "rank 0 ran %lld of the %lld tile passes over %d ranks\n", static_cast<long long>(r.tile_passes),
                  static_cast<long long>(r.tiles * static_cast<dvs::index_t>(1 + config.refine_cells.size())), ranks.size());
@@ -231,7 +264,33 @@ int classify_out_of_core_command(const ClassifyCommand& command, dvs::Network<Ar
     if (begin % (std::size_t{1} << 20) < end - begin || end == static_cast<std::size_t>(r.points))
       write_bar.update(static_cast<long long>(end), static_cast<long long>(r.points));
   };
-  if (format == CloudFormat::ply) {
+  if (format == CloudFormat::text) {
+    // The in-memory path's lines (write_cloud's text writer), from the input read again in chunks.
+    dvs::CsvWriteOptions options;
+    options.delimiter = dvs::detail::lower_extension(command.output) == ".csv" ? ',' : ' ';
+    options.label_field = "class";
+    dvs::CsvPointWriter writer(command.output, options);
+    dvs::CloudChunkReader input = dvs::CloudChunkReader::open(command.input, command.read);
+    dvs::PointCloud chunk;
+    std::vector<std::int32_t> block_classes;
+    std::vector<float> block_confidence;
+    std::size_t begin = 0;
+    while (const dvs::index_t n = input.read(chunk, dvs::index_t{1} << 16)) {
+      block_classes.resize(static_cast<std::size_t>(n));
+      block_confidence.resize(static_cast<std::size_t>(n));
+      results.read(static_cast<dvs::index_t>(begin), block_classes, block_confidence);
+      for (const std::int32_t c : block_classes)
+        if (c >= 0 && c < classes) ++histogram[static_cast<std::size_t>(c)];
+      make_classified(chunk, block_classes, block_confidence);
+      writer.write(chunk);
+      report_written(begin, begin + static_cast<std::size_t>(n));
+      begin += static_cast<std::size_t>(n);
+    }
+    if (begin != static_cast<std::size_t>(r.points))
+      dvs::fail(command.input, "changed while it was classified (" + std::to_string(begin) + " points now, " +
+                                   std::to_string(r.points) + " before)");
+    writer.commit();
+  } else if (format == CloudFormat::ply) {
     dvs::write_classified_ply(command.input, command.output, classes,
                               [&](std::size_t begin, std::size_t end, std::span<std::int32_t> block, std::span<float> confidence) {
                                 results.read(static_cast<dvs::index_t>(begin), block, confidence);
@@ -357,15 +416,7 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   // The output keeps every input attribute; input labels become the attribute `label` (or
   // `input_label`), the prediction is the integer field `class`.
   dvs::PointCloud out = std::move(cloud);
-  std::vector<std::string> new_fields{"confidence"};  // what a LAS output adds as extra bytes
-  if (out.has_labels()) {
-    std::vector<float> truth(out.labels.begin(), out.labels.end());
-    new_fields.insert(new_fields.begin(), out.find_attribute("label") ? "input_label" : "label");
-    out.set_attribute(new_fields.front(), std::move(truth));
-  }
-  std::erase_if(out.attributes, [](const dvs::Attribute& a) { return a.name == "class"; });
-  out.labels = result.classes;
-  out.set_attribute("confidence", result.confidence);
+  std::vector<std::string> new_fields = make_classified(out, result.classes, result.confidence);
   const auto class_name = [&](dvs::index_t c) {
     return c < static_cast<dvs::index_t>(net.info().class_names.size()) ? net.info().class_names[static_cast<std::size_t>(c)]
                                                                           : "class_" + std::to_string(c);

@@ -22,6 +22,7 @@
 #include "dvs/io/atomic_file.hpp"
 #include "dvs/io/cloud_chunk_reader.hpp"
 #include "dvs/io/csv.hpp"
+#include "dvs/io/csv_point_reader.hpp"
 #include "dvs/io/kitti.hpp"
 #include "dvs/io/label_field.hpp"
 #include "dvs/io/las.hpp"

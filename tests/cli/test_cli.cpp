@@ -632,7 +632,7 @@ TEST_CASE("dvs classify --out-of-core writes the in-memory path's LAS; a low --m
   CHECK_FALSE(fs::exists(at("chosen_work")));
 
   check_one_line_failure(run_dvs("classify --model run/best.safetensors ooc_in.las -o ooc.ply --out-of-core"),
-                         "writes a LAS input's classification as LAS and a binary PLY input's as PLY only");
+                         "writes a LAS input's classification as LAS, a binary PLY input's as PLY and a text input's as text only");
   CHECK_FALSE(fs::exists(at("ooc.ply")));
   check_one_line_failure(run_dvs("classify --model run/best.safetensors val.ply -o ooc2.las --out-of-core --probabilities"),
                          "--probabilities: is not available out of core");
@@ -651,4 +651,14 @@ TEST_CASE("dvs classify --out-of-core writes the in-memory path's LAS; a low --m
   CHECK(forced_ply.find_attribute("confidence")->values == memory_ply.find_attribute("confidence")->values);
   CHECK(forced_ply.find_attribute("label")->values == std::vector<float>(input.labels.begin(), input.labels.end()));
   CHECK(forced_ply.x == input.x);
+
+  // Text in, text out: the in-memory path's lines, from the input read again in chunks.
+  REQUIRE(run_dvs("classify --model run/best.safetensors val.ply -o ooc_in.csv --cell 1 --no-refine").status == 0);
+  const Result csv_memory = run_dvs("classify --model run/best.safetensors ooc_in.csv -o ooc_memory.csv --cell 1 --refine 0.5 --tile 3");
+  REQUIRE_MESSAGE(csv_memory.status == 0, csv_memory.err);
+  const Result csv_forced =
+      run_dvs("classify --model run/best.safetensors ooc_in.csv -o ooc_forced.csv --cell 1 --refine 0.5 --tile 3 --out-of-core");
+  REQUIRE_MESSAGE(csv_forced.status == 0, csv_forced.err);
+  CHECK(csv_forced.out == csv_memory.out);
+  CHECK(slurp(at("ooc_forced.csv")) == slurp(at("ooc_memory.csv")));
 }

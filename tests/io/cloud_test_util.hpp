@@ -57,7 +57,10 @@ PointCloud read_in_chunks(Reader reader, index_t chunk_points) {
       into.insert(into.end(), chunk.attributes[k].values.begin(), chunk.attributes[k].values.end());
     }
   }
-  CHECK(reader.position() == reader.size());
+  if constexpr (requires { reader.size(); })
+    CHECK(reader.position() == reader.size());
+  else
+    CHECK(reader.done());  // text: the count is known at the end
   return joined;
 }
 

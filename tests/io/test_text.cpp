@@ -4,7 +4,9 @@
 #include <vector>
 
 #include "cloud_test_util.hpp"
+#include "dvs/io/cloud_chunk_reader.hpp"
 #include "dvs/io/csv.hpp"
+#include "dvs/io/csv_point_reader.hpp"
 #include "dvs/io/read_cloud.hpp"
 #include "dvs/io/semantic3d.hpp"
 #include "dvs/io/write_cloud.hpp"
@@ -135,4 +137,58 @@ TEST_CASE("read_cloud: the Oakland extension reads x y z label conf with the lab
   CHECK(c.labels == std::vector<std::int32_t>{1400, 1203});
   CHECK(c.attributes.empty());
   CHECK(error_message([&] { (void)dvs::read_cloud(dir.file("o.unknown")); }).find("unknown point file extension") != std::string::npos);
+}
+
+TEST_CASE("CsvPointReader: chunks of any size give read_csv's points and errors; CloudChunkReader reads text") {
+  dvs::test::TempDir dir;
+  const std::string path = dir.file("c.csv");
+  std::string text = "# a comment\n//X,Y,Z,intensity,class\n";
+  for (int i = 0; i < 2500; ++i) {
+    text += std::to_string(512345.678 + i) + "," + std::to_string(5403210.5 - 0.25 * i) + ",250.125," + std::to_string(i % 700) +
+            "," + std::to_string(i % 9) + (i % 3 == 0 ? "\r\n" : "\n");
+    if (i % 500 == 7) text += "\n# between\n";
+  }
+  dvs::test::write_bytes(path, text);
+  const dvs::PointCloud whole = dvs::read_csv(path);
+  REQUIRE(whole.size() == 2500);
+  for (const dvs::index_t chunk_points : {1, 7, 1000, 2500, 5000}) {
+    CAPTURE(chunk_points);
+    dvs::test::check_same_cloud(dvs::test::read_in_chunks(dvs::CsvPointReader::open(path), chunk_points), whole);
+  }
+  // Through CloudChunkReader, as read_cloud reads the format (Oakland's columns by default).
+  dvs::PointCloud chunk;
+  dvs::CloudChunkReader any = dvs::CloudChunkReader::open(path);
+  CHECK(any.read(chunk, 10) == 10);
+  CHECK(any.bytes() == text.size());
+  CHECK(any.bytes_read() > 0);
+  CHECK(any.bytes_read() < any.bytes());
+  const std::string oakland = dir.file("o.xyz_label_conf");
+  dvs::test::write_bytes(oakland, "1.5 2.5 3.5 1004 0.9\n4 5 6 1200 0.1\n");
+  dvs::CloudChunkReader o = dvs::CloudChunkReader::open(oakland);
+  REQUIRE(o.read(chunk, 5) == 2);
+  CHECK(chunk.labels == std::vector<std::int32_t>{1004, 1200});
+  CHECK(chunk.attributes.empty());
+  CHECK(o.read(chunk, 5) == 0);
+  CHECK(o.position() == 2);
+
+  // A bad line deep in the file: the same error as read_csv, when its chunk is read.
+  std::string bad = text;
+  bad.replace(bad.rfind("250.125"), 7, "2x0.125");
+  const std::string bad_path = dir.file("bad.csv");
+  dvs::test::write_bytes(bad_path, bad);
+  const std::string expected = error_message([&] { dvs::read_csv(bad_path); });
+  CHECK(expected.find("bad.csv:") != std::string::npos);
+  CHECK(expected.find("is not a number; expected coordinate Z") != std::string::npos);
+  dvs::CsvPointReader reader = dvs::CsvPointReader::open(bad_path);
+  CHECK(reader.read(chunk, 2000) == 2000);
+  CHECK(error_message([&] { reader.read(chunk, 1000); }) == expected);
+  // Files chunks cannot serve.
+  std::string why;
+  dvs::test::write_bytes(dir.file("s.txt"), "1 2 3\n");
+  dvs::test::write_bytes(dir.file("s.labels"), "1\n");
+  CHECK_FALSE(dvs::CloudChunkReader::supports(dir.file("s.txt"), &why));
+  CHECK(why.find("Semantic3D") != std::string::npos);
+  dvs::ReadOptions no_labels;
+  no_labels.find_labels = false;
+  CHECK(dvs::CloudChunkReader::supports(dir.file("s.txt"), nullptr, no_labels));
 }

@@ -114,7 +114,7 @@ void check_equal_to_in_memory(const std::string& path) {
 
 }  // namespace
 
-TEST_CASE("classify_out_of_core gives the in-memory labels point for point (LAS and binary PLY)") {
+TEST_CASE("classify_out_of_core gives the in-memory labels point for point (LAS, binary PLY, CSV)") {
   const dvs::PointCloud two = streets(2);
   const std::string folder = dvs_test::fresh_folder("ooc_inputs");
   SUBCASE("LAS") {
@@ -126,6 +126,11 @@ TEST_CASE("classify_out_of_core gives the in-memory labels point for point (LAS 
     const std::string ply = folder + "/streets.ply";
     dvs::write_ply(ply, two);
     check_equal_to_in_memory(ply);
+  }
+  SUBCASE("CSV") {
+    const std::string csv = folder + "/streets.csv";
+    dvs::write_cloud(csv, two);
+    check_equal_to_in_memory(csv);
   }
 }
 
@@ -173,10 +178,12 @@ TEST_CASE("classify_out_of_core refuses what it cannot do, naming it") {
   auto net = sharp_network();
   const dvs::ClassifyConfig config = refined_config();
   dvs::OutOfCoreConfig ooc = spilling_config(folder + "/work");
-  const std::string csv = folder + "/streets.csv";
-  dvs::write_cloud(csv, streets(1));
-  CHECK_THROWS_WITH_AS(dvs::classify_out_of_core(net, csv, config, ooc),
-                       doctest::Contains("cannot be classified out of core: not a LAS or binary PLY file"), dvs::error);
+  const std::string ascii = folder + "/streets.ply";
+  dvs::PlyWriteOptions as_text;
+  as_text.encoding = dvs::PlyEncoding::ascii;
+  dvs::write_ply(ascii, streets(1), as_text);
+  CHECK_THROWS_WITH_AS(dvs::classify_out_of_core(net, ascii, config, ooc),
+                       doctest::Contains("cannot be classified out of core: an ascii PLY file"), dvs::error);
   const std::string las = folder + "/streets.las";
   dvs::write_las(las, streets(1));
   dvs::ClassifyConfig keep = config;

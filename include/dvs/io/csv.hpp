@@ -23,6 +23,7 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "dvs/core/error.hpp"
@@ -116,6 +117,8 @@ class LineReader {
     return true;
   }
   std::int64_t line_number() const { return number_; }
+  /// Bytes of the text passed so far.
+  std::size_t offset() const { return std::min(pos_, text_.size()); }
 
  private:
   std::string_view text_;
@@ -206,38 +209,56 @@ DVS_INLINE std::vector<std::string> parse_column_spec(std::string_view spec, std
 
 }  // namespace detail
 
-/// Parses delimited text held in memory; `name` labels the errors (a file name).
-DVS_INLINE PointCloud parse_csv(std::string_view text, std::string_view name, const CsvOptions& options = {});
-#if DVS_BODIES
-DVS_INLINE PointCloud parse_csv(std::string_view text, std::string_view name, const CsvOptions& options) {
-  using detail::ColumnRole;
-  const std::string where(name);
-  detail::LineReader lines(text);
-  std::string_view line;
+namespace detail {
 
+/// How a text file's data lines are laid out: found from its first lines (see the file comment).
+struct CsvLayout {
+  char delimiter = ',';
+  std::vector<TextColumn> columns;  ///< one per field of a data line
+  std::vector<std::string> attribute_names;
+  std::vector<int> attribute_of;  ///< per column: its attribute number, -1: none
+  bool has_label = false;
+};
+
+/// Reads the lines of `lines` up to the first data line: the layout, and that line in `pending`
+/// (empty: the file has no data line) with its number in `pending_line`.
+DVS_INLINE CsvLayout csv_layout(LineReader& lines, const std::string& where, const CsvOptions& options, std::string_view& pending,
+                                std::int64_t& pending_line);
+
+/// Parses one data line into `cloud` (coordinates, labels when the layout has them) and the
+/// attribute columns; `fields` is scratch space of the layout's column count.
+DVS_INLINE void parse_csv_line(const CsvLayout& layout, std::string_view data, std::int64_t number, const std::string& where,
+                               std::vector<std::string_view>& fields, PointCloud& cloud, std::vector<std::vector<float>>& attributes);
+
+#if DVS_BODIES
+DVS_INLINE CsvLayout csv_layout(LineReader& lines, const std::string& where, const CsvOptions& options, std::string_view& pending,
+                                std::int64_t& pending_line) {
+  std::string_view line;
   // First data line: decides the delimiter, header and field count.
   std::string_view first;
   bool found = false;
   while (lines.next(line)) {
-    first = detail::trim_blanks(line);
-    if (!detail::is_comment_or_blank(first)) {
+    first = trim_blanks(line);
+    if (!is_comment_or_blank(first)) {
       found = true;
       break;
     }
   }
   if (!found) fail(where, "no data lines (only comments or blank lines)");
+  CsvLayout layout;
   char delimiter = options.delimiter;
   if (delimiter == '\t') delimiter = ' ';
   if (delimiter == '\0')
     delimiter = first.find(',') != std::string_view::npos ? ',' : first.find(';') != std::string_view::npos ? ';' : ' ';
+  layout.delimiter = delimiter;
 
   std::vector<std::string_view> fields(4096);
-  std::size_t count = detail::split_fields(first, delimiter, fields);
+  std::size_t count = split_fields(first, delimiter, fields);
   if (count > fields.size()) fail_at_line(where, lines.line_number(), "more than 4096 fields");
   bool header = false;
   for (std::size_t i = 0; i < count; ++i) {
     double v;
-    if (!detail::parse_number(fields[i], v)) header = true;
+    if (!parse_number(fields[i], v)) header = true;
   }
   std::vector<std::string> names;
   bool need_first_line_as_data = !header;
@@ -245,23 +266,23 @@ DVS_INLINE PointCloud parse_csv(std::string_view text, std::string_view name, co
     for (std::size_t i = 0; i < count; ++i) {
       std::string_view f = fields[i];
       if (i == 0 && f.starts_with("//")) f.remove_prefix(2);
-      names.emplace_back(detail::trim_blanks(f));
+      names.emplace_back(trim_blanks(f));
     }
   } else if (count == 1) {
     need_first_line_as_data = false;  // a PTS point count: not trusted, not needed
   }
   if (!options.columns.empty()) {
-    names = detail::parse_column_spec(options.columns, where);
+    names = parse_column_spec(options.columns, where);
   }
 
   std::int64_t first_data_line = lines.line_number();
-  std::string_view pending = need_first_line_as_data ? first : std::string_view();
+  pending = need_first_line_as_data ? first : std::string_view();
   if (!need_first_line_as_data) {
     // Field count and default names follow the first real data line.
     found = false;
     while (lines.next(line)) {
-      pending = detail::trim_blanks(line);
-      if (!detail::is_comment_or_blank(pending)) {
+      pending = trim_blanks(line);
+      if (!is_comment_or_blank(pending)) {
         found = true;
         break;
       }
@@ -270,92 +291,105 @@ DVS_INLINE PointCloud parse_csv(std::string_view text, std::string_view name, co
     if (!found) {
       pending = {};
     } else {
-      count = detail::split_fields(pending, delimiter, fields);
+      count = split_fields(pending, delimiter, fields);
     }
   }
+  pending_line = first_data_line;
   if (header && names.size() != count && options.columns.empty() && !pending.empty())
     fail_at_line(where, first_data_line,
                  "expected " + std::to_string(names.size()) + " fields as in the header, found " + std::to_string(count));
-  if (names.empty()) names = detail::default_column_names(count);
+  if (names.empty()) names = default_column_names(count);
   const std::size_t expected = options.columns.empty() ? names.size() : count;
   if (names.size() > expected && !pending.empty())
     fail_at_line(where, first_data_line,
                  "column spec names " + std::to_string(names.size()) + " columns, the line has " + std::to_string(count));
   names.resize(expected, "skip");
-  const auto columns = detail::assign_roles(names, options.label_field, where);
-
-  PointCloud cloud;
-  std::vector<std::vector<float>> attributes;
-  std::vector<std::string> attribute_names;
-  std::vector<int> attribute_of(columns.size(), -1);
-  bool has_label = false;
-  for (std::size_t i = 0; i < columns.size(); ++i) {
-    if (columns[i].role == ColumnRole::attribute) {
-      attribute_of[i] = static_cast<int>(attributes.size());
-      attributes.emplace_back();
-      attribute_names.push_back(columns[i].name);
+  layout.columns = assign_roles(names, options.label_field, where);
+  layout.attribute_of.assign(layout.columns.size(), -1);
+  for (std::size_t i = 0; i < layout.columns.size(); ++i) {
+    if (layout.columns[i].role == ColumnRole::attribute) {
+      layout.attribute_of[i] = static_cast<int>(layout.attribute_names.size());
+      layout.attribute_names.push_back(layout.columns[i].name);
     }
-    has_label |= columns[i].role == ColumnRole::label;
+    layout.has_label |= layout.columns[i].role == ColumnRole::label;
   }
-  fields.resize(expected);
+  return layout;
+}
 
-  auto parse_line = [&](std::string_view data, std::int64_t number) {
-    const std::size_t n = detail::split_fields(data, delimiter, fields);
-    if (n != expected)
-      fail_at_line(where, number, "expected " + std::to_string(expected) + " fields, found " + std::to_string(n));
-    double xyz[3] = {0, 0, 0};
-    for (std::size_t i = 0; i < expected; ++i) {
-      const auto& c = columns[i];
-      switch (c.role) {
-        case ColumnRole::x:
-        case ColumnRole::y:
-        case ColumnRole::z: {
-          double v;
-          if (!detail::parse_number(fields[i], v))
-            fail_at_line(where, number, "field " + std::to_string(i + 1) + " ('" + std::string(fields[i].substr(0, 40)) +
-                                            "') is not a number; expected coordinate " + c.name);
-          if (!std::isfinite(v))
-            fail_at_line(where, number, "non-finite coordinate " + c.name + " (NaN/Inf coordinates are rejected)");
-          xyz[static_cast<int>(c.role)] = v;
-          break;
-        }
-        case ColumnRole::label: {
-          std::int32_t v;
-          if (!detail::parse_label(fields[i], v))
-            fail_at_line(where, number, "field " + std::to_string(i + 1) + " ('" + std::string(fields[i].substr(0, 40)) +
-                                            "') is not an integer label in int32 range");
-          cloud.labels.push_back(v);
-          break;
-        }
-        case ColumnRole::attribute: {
-          float v;
-          if (!detail::parse_number(fields[i], v)) {
-            // Out-of-float-range values still parse as doubles; keep them as +-Inf.
-            double d;
-            if (!detail::parse_number(fields[i], d))
-              fail_at_line(where, number, "field " + std::to_string(i + 1) + " ('" + std::string(fields[i].substr(0, 40)) +
-                                              "') is not a number; expected attribute " + c.name);
-            v = static_cast<float>(d);
-          }
-          attributes[static_cast<std::size_t>(attribute_of[i])].push_back(v);
-          break;
-        }
-        case ColumnRole::skip:
-          break;
+DVS_INLINE void parse_csv_line(const CsvLayout& layout, std::string_view data, std::int64_t number, const std::string& where,
+                               std::vector<std::string_view>& fields, PointCloud& cloud, std::vector<std::vector<float>>& attributes) {
+  const std::size_t expected = layout.columns.size();
+  const std::size_t n = split_fields(data, layout.delimiter, fields);
+  if (n != expected)
+    fail_at_line(where, number, "expected " + std::to_string(expected) + " fields, found " + std::to_string(n));
+  double xyz[3] = {0, 0, 0};
+  for (std::size_t i = 0; i < expected; ++i) {
+    const auto& c = layout.columns[i];
+    switch (c.role) {
+      case ColumnRole::x:
+      case ColumnRole::y:
+      case ColumnRole::z: {
+        double v;
+        if (!parse_number(fields[i], v))
+          fail_at_line(where, number, "field " + std::to_string(i + 1) + " ('" + std::string(fields[i].substr(0, 40)) +
+                                          "') is not a number; expected coordinate " + c.name);
+        if (!std::isfinite(v))
+          fail_at_line(where, number, "non-finite coordinate " + c.name + " (NaN/Inf coordinates are rejected)");
+        xyz[static_cast<int>(c.role)] = v;
+        break;
       }
+      case ColumnRole::label: {
+        std::int32_t v;
+        if (!parse_label(fields[i], v))
+          fail_at_line(where, number, "field " + std::to_string(i + 1) + " ('" + std::string(fields[i].substr(0, 40)) +
+                                          "') is not an integer label in int32 range");
+        cloud.labels.push_back(v);
+        break;
+      }
+      case ColumnRole::attribute: {
+        float v;
+        if (!parse_number(fields[i], v)) {
+          // Out-of-float-range values still parse as doubles; keep them as +-Inf.
+          double d;
+          if (!parse_number(fields[i], d))
+            fail_at_line(where, number, "field " + std::to_string(i + 1) + " ('" + std::string(fields[i].substr(0, 40)) +
+                                            "') is not a number; expected attribute " + c.name);
+          v = static_cast<float>(d);
+        }
+        attributes[static_cast<std::size_t>(layout.attribute_of[i])].push_back(v);
+        break;
+      }
+      case ColumnRole::skip:
+        break;
     }
-    cloud.push_back(xyz[0], xyz[1], xyz[2]);
-  };
+  }
+  cloud.push_back(xyz[0], xyz[1], xyz[2]);
+}
+#endif  // DVS_BODIES
 
-  if (!pending.empty()) parse_line(pending, first_data_line);
+}  // namespace detail
+
+/// Parses delimited text held in memory; `name` labels the errors (a file name).
+DVS_INLINE PointCloud parse_csv(std::string_view text, std::string_view name, const CsvOptions& options = {});
+#if DVS_BODIES
+DVS_INLINE PointCloud parse_csv(std::string_view text, std::string_view name, const CsvOptions& options) {
+  const std::string where(name);
+  detail::LineReader lines(text);
+  std::string_view pending;
+  std::int64_t pending_line = 0;
+  const detail::CsvLayout layout = detail::csv_layout(lines, where, options, pending, pending_line);
+  PointCloud cloud;
+  std::vector<std::vector<float>> attributes(layout.attribute_names.size());
+  std::vector<std::string_view> fields(layout.columns.size());
+  if (!pending.empty()) detail::parse_csv_line(layout, pending, pending_line, where, fields, cloud, attributes);
+  std::string_view line;
   while (lines.next(line)) {
     const auto data = detail::trim_blanks(line);
     if (detail::is_comment_or_blank(data)) continue;
-    parse_line(data, lines.line_number());
+    detail::parse_csv_line(layout, data, lines.line_number(), where, fields, cloud, attributes);
   }
-  if (!has_label) cloud.labels.clear();
-  for (std::size_t a = 0; a < attributes.size(); ++a)
-    cloud.attributes.push_back({std::move(attribute_names[a]), std::move(attributes[a])});
+  if (!layout.has_label) cloud.labels.clear();
+  for (std::size_t a = 0; a < attributes.size(); ++a) cloud.attributes.push_back({layout.attribute_names[a], std::move(attributes[a])});
   cloud.check_consistent(where);
   return cloud;
 }
@@ -368,29 +402,53 @@ inline PointCloud read_csv(const std::string& path, const CsvOptions& options = 
   return parse_csv(std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()), path, options);
 }
 
-/// Writes a header line and one line per point: x, y, z, the attributes, then the labels.
-DVS_INLINE void write_csv(const std::string& path, const PointCloud& cloud, const CsvWriteOptions& options = {});
+/// Writes a delimited text point file a chunk of points at a time (write_csv's lines), atomically:
+/// the header line from the first chunk's fields, which every chunk must share; nothing is left
+/// at the path unless commit() is reached.
+class CsvPointWriter {
+ public:
+  CsvPointWriter(std::string path, CsvWriteOptions options) : path_(std::move(path)), options_(std::move(options)), out_(path_) {}
+  /// Appends the chunk's points: x, y, z, the attributes, then the labels.
+  DVS_INLINE void write(const PointCloud& chunk);
+  /// Writes the header of a file of no point (when no chunk came), and renames the file into place.
+  void commit() {
+    if (!header_written_) write(PointCloud{});
+    out_.write(text_);
+    out_.commit();
+  }
+
+ private:
+  std::string path_;
+  CsvWriteOptions options_;
+  AtomicFile out_;
+  std::string text_;
+  bool header_written_ = false;
+};
+
 #if DVS_BODIES
-DVS_INLINE void write_csv(const std::string& path, const PointCloud& cloud, const CsvWriteOptions& options) {
-  cloud.check_consistent(path);
-  const char d = options.delimiter;
-  std::string text = "x";
-  text += d;
-  text += 'y';
-  text += d;
-  text += 'z';
-  for (const auto& a : cloud.attributes) {
-    if (a.name.find(d) != std::string::npos || a.name.find_first_of(" \t\r\n#") != std::string::npos)
-      fail("write_csv", path + ": attribute name '" + a.name + "' contains the delimiter, a blank or '#'");
+DVS_INLINE void CsvPointWriter::write(const PointCloud& cloud) {
+  cloud.check_consistent(path_);
+  const char d = options_.delimiter;
+  std::string& text = text_;
+  if (!header_written_) {
+    text += "x";
     text += d;
-    text += a.name;
-  }
-  if (cloud.has_labels()) {
+    text += 'y';
     text += d;
-    text += options.label_field;
+    text += 'z';
+    for (const auto& a : cloud.attributes) {
+      if (a.name.find(d) != std::string::npos || a.name.find_first_of(" \t\r\n#") != std::string::npos)
+        fail("write_csv", path_ + ": attribute name '" + a.name + "' contains the delimiter, a blank or '#'");
+      text += d;
+      text += a.name;
+    }
+    if (cloud.has_labels()) {
+      text += d;
+      text += options_.label_field;
+    }
+    text += '\n';
+    header_written_ = true;
   }
-  text += '\n';
-  AtomicFile out(path);
   const std::size_t n = static_cast<std::size_t>(cloud.size());
   for (std::size_t i = 0; i < n; ++i) {
     detail::append_number(text, cloud.x[i]);
@@ -408,13 +466,18 @@ DVS_INLINE void write_csv(const std::string& path, const PointCloud& cloud, cons
     }
     text += '\n';
     if (text.size() > (1u << 20)) {
-      out.write(text);
+      out_.write(text);
       text.clear();
     }
   }
-  out.write(text);
-  out.commit();
 }
 #endif  // DVS_BODIES
+
+/// Writes a header line and one line per point: x, y, z, the attributes, then the labels.
+inline void write_csv(const std::string& path, const PointCloud& cloud, const CsvWriteOptions& options = {}) {
+  CsvPointWriter writer(path, options);
+  writer.write(cloud);
+  writer.commit();
+}
 
 }  // namespace dvs

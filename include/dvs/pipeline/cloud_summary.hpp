@@ -111,9 +111,9 @@ inline std::string describe_cloud(const PointCloud& cloud, const std::string& pa
   return summary.describe(path);
 }
 
-/// The description of the file at `path`: a LAS file, or a binary PLY file PlyPointReader
-/// supports, is read in chunks of `chunk_points` (about one chunk in memory, whatever its size),
-/// other files whole (read_cloud).
+/// The description of the file at `path`: a file CloudChunkReader supports (LAS, binary PLY,
+/// delimited text) is read in chunks of `chunk_points` (about one chunk in memory, whatever its
+/// size), other files whole (read_cloud).
 DVS_INLINE std::string describe_cloud_file(const std::string& path, const ReadOptions& options = {},
                                            index_t chunk_points = 1 << 20);
 #if DVS_BODIES
@@ -121,13 +121,14 @@ DVS_INLINE std::string describe_cloud_file(const std::string& path, const ReadOp
   const auto summarise = [&](auto reader) {
     CloudSummary summary;
     PointCloud chunk;
+    index_t n = 0;
     do {  // at least once: an empty file still lists its fields
-      reader.read(chunk, std::max<index_t>(chunk_points, 1));
+      n = reader.read(chunk, std::max<index_t>(chunk_points, 1));
       summary.add(chunk);
-    } while (reader.position() < reader.size());
+    } while (n > 0);
     return summary.describe(path);
   };
-  if (CloudChunkReader::supports(path)) return summarise(CloudChunkReader::open(path, options));
+  if (CloudChunkReader::supports(path, nullptr, options)) return summarise(CloudChunkReader::open(path, options));
   return describe_cloud(read_cloud(path, options), path);
 }
 #endif  // DVS_BODIES

@@ -32,7 +32,7 @@
 /// pass read the neighbours' previous results); worker 0 merges.
 ///
 /// Not supported here (a clear error): keep_probabilities, and inputs CloudChunkReader cannot
-/// read in chunks (text, ascii PLY).
+/// read in chunks (ascii PLY, Semantic3D text with its .labels, KITTI, NPY).
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
@@ -50,6 +50,9 @@
 #include <vector>
 
 #include <fcntl.h>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 #include <sys/mman.h>
 #include <unistd.h>
 
@@ -99,6 +102,7 @@ struct OutOfCoreResult {
   index_t refined_centres = 0;  ///< of `centres`, those of the refine passes
   index_t refined_points = 0;   ///< labelled again by the refine passes in this run
   index_t tiles = 0;            ///< tiles holding points
+  index_t largest_tile = 0;     ///< points of the fullest tile (its margin not counted): what sets memory
   index_t tile_passes = 0;      ///< tile-passes run by this worker in this run
   index_t resumed = 0;          ///< tile-passes found done in the work folder
   double tile_size = 0.0;       ///< the tile edge used (metres, a multiple of every cell)
@@ -108,7 +112,7 @@ struct OutOfCoreResult {
 };
 
 /// Progress of classify_out_of_core(): a stage ("summary", "spill", "pass 1 of 3", "merge") and
-/// its units done of total (points, or this worker's tiles in a pass).
+/// its units done of total (bytes of the input read; this worker's tiles in a pass; points merged).
 using OutOfCoreProgress = std::function<void(const std::string& stage, index_t done, index_t total)>;
 
 /// The classes and confidences of results.bin, read a range at a time.
@@ -234,7 +238,7 @@ OutOfCoreResult classify_out_of_core(Network<Arch>& net, const std::string& inpu
   if (config.keep_probabilities) fail("classify_out_of_core", "keep_probabilities is not supported out of core");
   if (ooc.work_dir.empty()) fail("classify_out_of_core", "no work folder given");
   std::string why;
-  if (!CloudChunkReader::supports(input, &why))
+  if (!CloudChunkReader::supports(input, &why, ooc.read))
     fail(input, "cannot be classified out of core: " + why + " (classify it in memory, or convert it to LAS or binary PLY)");
   const std::vector<GridView> views = detail::check_classify_config(net, config);
   const ModelInfo& info = net.info();
@@ -254,7 +258,8 @@ OutOfCoreResult classify_out_of_core(Network<Arch>& net, const std::string& inpu
       << "\nmodified " << static_cast<long long>(fs::last_write_time(input, ec).time_since_epoch().count()) << "\nmodel "
       << info.model_type << " " << ooc.job_key << "\ntile_um " << tile_um << "\ncells";
   for (const double c : cells) job << " " << c;
-  job << "\ninput_cell " << config.input_cell << "\nviews " << config.views << "\nlabel_field " << ooc.read.label_field
+  job << "\ninput_cell " << config.input_cell << "\nviews " << config.views << "\nlabel_field " << ooc.read.label_field << "\ncolumns " << ooc.read.columns
+      << "\ndelimiter " << static_cast<int>(ooc.read.delimiter)
       << "\nclass_weights";
   for (const double w : config.class_weights) job << " " << w;
   job << "\n";
@@ -271,6 +276,7 @@ OutOfCoreResult classify_out_of_core(Network<Arch>& net, const std::string& inpu
   result.points = index.points;
   result.offset = index.offset;
   result.tiles = static_cast<index_t>(index.counts.size());
+  for (const auto& tile : index.counts) result.largest_tile = std::max(result.largest_tile, tile.second);
 
   ClassifyConfig local = config;  // each tile is one region: no tiling, no dealing inside it
   local.across = nullptr;
@@ -475,8 +481,6 @@ DVS_INLINE SpillIndex spill_points(const std::string& input, const OutOfCoreConf
   {
     const ScopedSeconds reading(timings.reading);
     CloudChunkReader reader = CloudChunkReader::open(input, ooc.read);
-    index.points = reader.size();
-    if (index.points == 0) fail(input, "has no point");
     std::array<double, 3> low{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(),
                               std::numeric_limits<double>::infinity()};
     while (reader.read(chunk, chunk_points) > 0) {
@@ -485,8 +489,10 @@ DVS_INLINE SpillIndex spill_points(const std::string& input, const OutOfCoreConf
         low[1] = std::min(low[1], chunk.y[i]);
         low[2] = std::min(low[2], chunk.z[i]);
       }
-      if (progress) progress("summary", reader.position(), reader.size());
+      if (progress) progress("summary", static_cast<index_t>(reader.bytes_read()), static_cast<index_t>(reader.bytes()));
     }
+    index.points = reader.position();
+    if (index.points == 0) fail(input, "has no point");
     for (int a = 0; a < 3; ++a) index.offset[static_cast<std::size_t>(a)] = std::floor(low[static_cast<std::size_t>(a)]);
   }
   const ScopedSeconds spilling(timings.spilling);
@@ -526,9 +532,13 @@ DVS_INLINE SpillIndex spill_points(const std::string& input, const OutOfCoreConf
     first += n;
     held += static_cast<std::size_t>(n) * sizeof(SpillPoint);
     if (held >= ooc.spill_buffer_bytes) flush();
-    if (progress) progress("spill", reader.position(), reader.size());
+    if (progress) progress("spill", static_cast<index_t>(reader.bytes_read()), static_cast<index_t>(reader.bytes()));
   }
   flush();
+  pending.clear();
+#if defined(__GLIBC__)
+  ::malloc_trim(0);  // the spill buffer's pages back to the system: the passes need none of them
+#endif
   write_spill_index(ooc.work_dir, index);
   return index;
 }
