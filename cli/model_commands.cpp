@@ -172,8 +172,9 @@ std::vector<std::string> make_classified(dvs::PointCloud& out, std::vector<std::
 }
 
 /// Bytes per point the in-memory path of dvs classify needs at its peak (the cloud, its index
-/// and the per-point results; measured: docs/scale.md), to decide when a file is too large.
-constexpr double in_memory_bytes_per_point = 150.0;
+/// and the per-point results), to decide when a file is too large: 8,285,952 kB for 10^8 LAS
+/// points (docs/scale.md, "Measured on 10^8 points").
+constexpr double in_memory_bytes_per_point = 85.0;
 
 /// Half of the machine's physical memory.
 inline double default_memory_limit() {
