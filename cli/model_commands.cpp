@@ -226,6 +226,8 @@ int classify_out_of_core_command(const ClassifyCommand& command, dvs::Network<Ar
   ooc.read = command.read;
   const double limit = command.memory_limit > 0.0 ? command.memory_limit : default_memory_limit();
   ooc.spill_buffer_bytes = static_cast<std::size_t>(std::clamp(limit / 8.0, 1e6, 1e9));
+  // A tile and its margin (taken as twice the tile) are classified in memory, as the in-memory path would.
+  ooc.max_tile_points = std::max<dvs::index_t>(1000, static_cast<dvs::index_t>(limit / (2.0 * in_memory_bytes_per_point)));
   std::error_code ec;
   ooc.job_key = fs::absolute(command.checkpoint).string() + " " + std::to_string(fs::file_size(command.checkpoint, ec)) + " " +
                 std::to_string(fs::last_write_time(command.checkpoint, ec).time_since_epoch().count());
@@ -241,11 +243,6 @@ int classify_out_of_core_command(const ClassifyCommand& command, dvs::Network<Ar
   };
   const dvs::OutOfCoreResult r = dvs::classify_out_of_core(net, command.input, config, ooc, progress);
   if (!leader) return 0;
-  // A tile and its margin are classified in memory: say so when one is too large for the limit.
-  const double tile_need = in_memory_bytes_per_point * 2.0 * static_cast<double>(r.largest_tile);
-  if (tile_need > limit)
-    std::fprintf(stderr, "warning: the fullest tile holds %lld points, about %.1f GB in memory with its margin, above the "
-                 "memory limit; a smaller --tile bounds memory further\n", static_cast<long long>(r.largest_tile), tile_need / 1e9);
   if (ranks.size() > 1)
     std::fprintf(stderr, "rank 0 ran %lld of the %lld tile passes over %d ranks\n", static_cast<long long>(r.tile_passes),
                  static_cast<long long>(r.tiles * static_cast<dvs::index_t>(1 + config.refine_cells.size())), ranks.size());

@@ -624,7 +624,7 @@ TEST_CASE("dvs classify --out-of-core writes the in-memory path's LAS; a low --m
   CHECK(forced.out == memory.out);  // the class histogram
 
   const Result chosen = run_dvs(
-      "classify --model run/best.safetensors ooc_in.las -o ooc_chosen.las --cell 1 --refine 0.5 --tile 3 --memory-limit 1KB "
+      "classify --model run/best.safetensors ooc_in.las -o ooc_chosen.las --cell 1 --refine 0.5 --tile 3 --memory-limit 3MB "
       "--work-dir chosen_work");
   REQUIRE_MESSAGE(chosen.status == 0, chosen.err);
   CHECK(contains(chosen.err, "out of core (in memory it would take about"));

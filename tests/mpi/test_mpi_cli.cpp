@@ -198,7 +198,10 @@ TEST_CASE("under mpirun, other subcommands refuse several ranks, and one rank's 
   prepare();
   const Result info = run_dvs(2, "info train.ply");
   CHECK(info.status != 0);
-  CHECK(contains(info.err, "dvs info (rank 0 of 2): mpirun: dvs info does not run over MPI ranks"));
+  // Every rank refuses; the first to call MPI_Abort may end the others before they print, so
+  // the line may be any rank's.
+  CHECK((contains(info.err, "dvs info (rank 0 of 2): mpirun: dvs info does not run over MPI ranks") ||
+         contains(info.err, "dvs info (rank 1 of 2): mpirun: dvs info does not run over MPI ranks")));
   // Rank 0 refuses a folder that holds a run while the others wait for it: the job must end.
   if (!fs::exists(at("alone/state.json"))) REQUIRE(run_dvs(0, train_args + " --out alone").status == 0);
   const Result taken = run_dvs(2, train_args + " --out alone");

@@ -198,6 +198,13 @@ TEST_CASE("classify_out_of_core refuses what it cannot do, naming it") {
                        dvs::error);
   CHECK_THROWS_WITH_AS(dvs::remove_out_of_core_work(mine), doctest::Contains("not removed"), dvs::error);
   CHECK(std::filesystem::exists(mine + "/notes.txt"));
+  // A tile fuller than the memory allows stops the run after the spill, asking for smaller tiles.
+  dvs::OutOfCoreConfig tight = ooc;
+  tight.work_dir = folder + "/tight";
+  tight.max_tile_points = 100;
+  CHECK_THROWS_WITH_AS(dvs::classify_out_of_core(net, las, config, tight),
+                       doctest::Contains("points, more than the 100 the memory limit allows; classify it with a smaller tile size"),
+                       dvs::error);
   dvs::ClassifyConfig odd = config;
   odd.cell = 0.3;
   odd.refine_cells = {0.123457};

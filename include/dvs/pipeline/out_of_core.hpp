@@ -79,6 +79,10 @@ struct OutOfCoreConfig {
   std::string work_dir;
   index_t chunk_points = index_t{1} << 20;              ///< points per read
   std::size_t spill_buffer_bytes = std::size_t{64} << 20;  ///< tile records held before they are appended
+  /// The most points a tile may hold (0: any): a tile and its margin are classified in memory, so
+  /// this is what bounds memory beside the spill buffer. A fuller tile stops the run after the
+  /// spill with an error that asks for a smaller tile.
+  index_t max_tile_points = 0;
   /// Whatever else the work depends on (e.g. the checkpoint's name, size and time): a folder left
   /// by a run with other settings or another key is cleared, not resumed.
   std::string job_key;
@@ -277,6 +281,10 @@ OutOfCoreResult classify_out_of_core(Network<Arch>& net, const std::string& inpu
   result.offset = index.offset;
   result.tiles = static_cast<index_t>(index.counts.size());
   for (const auto& tile : index.counts) result.largest_tile = std::max(result.largest_tile, tile.second);
+  if (ooc.max_tile_points > 0 && result.largest_tile > ooc.max_tile_points)
+    fail(input, "its fullest tile of " + std::to_string(result.tile_size) + " m holds " + std::to_string(result.largest_tile) +
+                    " points, more than the " + std::to_string(ooc.max_tile_points) +
+                    " the memory limit allows; classify it with a smaller tile size");
 
   ClassifyConfig local = config;  // each tile is one region: no tiling, no dealing inside it
   local.across = nullptr;
