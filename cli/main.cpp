@@ -18,6 +18,7 @@
 #include "commands.hpp"
 #include "dvs/core/thread_pool.hpp"
 #include "dvs/data/label_smoothing.hpp"
+#include "dvs/data/prior_adaptation.hpp"
 #include "dvs/data/prior_correction.hpp"
 #include "dvs/eval/confusion_matrix.hpp"
 #include "dvs/io/atomic_file.hpp"
@@ -172,6 +173,7 @@ struct ReweightCommand {
   double exponent = -1.0;                 ///< with priors_from: w_c = f_c^exponent
   std::vector<std::string> priors_from;   ///< labelled files giving the class frequencies f_c
   dvs::ReadOptions priors_read;
+  bool adapt = false;                     ///< f_c: the input's own priors, by EM on its probabilities
 };
 
 std::string format_weights(const std::vector<double>& w) {
@@ -218,14 +220,10 @@ int run_reweight(const ReweightCommand& c) {
   const dvs::ClassMap map = dvs::resolve_class_map(c.class_map);
   const dvs::index_t classes = map.num_classes();
   const bool from_priors = !c.priors_from.empty();
-  if (from_priors == !c.weights.empty())
-    dvs::fail("dvs reweight", "give either --class-weights or --priors-from with --prior-exponent");
+  if (int(from_priors) + int(!c.weights.empty()) + int(c.adapt) != 1)
+    dvs::fail("dvs reweight", "give one of --class-weights, --priors-from with --prior-exponent, or --adapt-priors");
   if (from_priors && c.exponent < 0.0) dvs::fail("--priors-from", "needs --prior-exponent (a number >= 0)");
-  if (!from_priors && c.exponent >= 0.0) dvs::fail("--prior-exponent", "needs --priors-from");
-  std::vector<double> weights = c.weights;
-  if (from_priors) weights = weights_from_priors(c.priors_from, c.priors_read, map, c.exponent);
-  dvs::check_class_weights(weights, classes);
-  std::printf("class weights (for dvs classify --class-weights): %s\n", format_weights(weights).c_str());
+  if (!from_priors && !c.adapt && c.exponent >= 0.0) dvs::fail("--prior-exponent", "needs --priors-from or --adapt-priors");
 
   dvs::ReadOptions read;
   read.label_field = "class";
@@ -239,6 +237,20 @@ int run_reweight(const ReweightCommand& c) {
     columns.push_back(a);
   }
   const std::size_t n = static_cast<std::size_t>(cloud.size());
+
+  std::vector<double> weights = c.weights;
+  if (from_priors) weights = weights_from_priors(c.priors_from, c.priors_read, map, c.exponent);
+  if (c.adapt) {
+    std::vector<float> rows(n * columns.size());
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::size_t k = 0; k < columns.size(); ++k) rows[i * columns.size() + k] = columns[k]->values[i];
+    const dvs::PriorAdaptation adapted = dvs::adapt_priors(rows, classes);
+    std::printf("class priors of %s (EM on its probabilities, %d iteration(s)%s): %s\n", c.input.c_str(),
+                adapted.iterations, adapted.converged ? "" : ", not converged", format_weights(adapted.priors).c_str());
+    weights = dvs::prior_weights(adapted.priors, c.exponent >= 0.0 ? c.exponent : 1.0);
+  }
+  dvs::check_class_weights(weights, classes);
+  std::printf("class weights (for dvs classify --class-weights): %s\n", format_weights(weights).c_str());
   std::vector<std::int32_t> labels(n);
   std::vector<float> confidence(n), row(static_cast<std::size_t>(classes));
   long long changed = 0;
@@ -463,6 +475,10 @@ int main(int argc, char** argv) {
   c->add_option("--prior-exponent", classify_exponent,
                 "weights f^A of the class frequencies f (0: no correction, 1: full prior); f from --priors-from, "
                 "else those the checkpoint recorded (default: the exponent chosen when it was trained)");
+  bool classify_adapt = false;
+  c->add_flag("--adapt-priors", classify_adapt,
+              "weights pi^A (A: --prior-exponent, default 1) from the cloud's own class priors pi, estimated after the "
+              "coarse pass by EM on the network's probabilities (Saerens et al. 2002), instead of the training files' f");
   c->add_flag("--out-of-core", classify.out_of_core,
               "classify through tiles spilled to disk, memory bounded (default: when the in-memory path would exceed --memory-limit)");
   c->add_option("--memory-limit", classify.memory_limit,
@@ -502,7 +518,10 @@ int main(int argc, char** argv) {
   rw->add_option("--class-map", reweight.class_map, "the model's classes (names the prob_ fields; maps --priors-from labels)")->required();
   rw->add_option("--class-weights", reweight.weights, "one weight per class multiplying its probability");
   rw->add_option("--priors-from", reweight.priors_from, "labelled files (e.g. the training files) giving class frequencies f");
-  rw->add_option("--prior-exponent", reweight.exponent, "with --priors-from: weights f^A (0: none, 1: full prior)");
+  rw->add_option("--prior-exponent", reweight.exponent, "with --priors-from: weights f^A (0: none, 1: full prior); with --adapt-priors: pi^A (default 1)");
+  rw->add_flag("--adapt-priors", reweight.adapt,
+               "weights from the input's own class priors pi, estimated by EM on its probabilities (Saerens et al. 2002; "
+               "for a network trained on class-balanced samples)");
   rw->add_option("--label-field", reweight.priors_read.label_field, "label field of the --priors-from files");
   rw->add_option("--columns", reweight.priors_read.columns, "column spec of text --priors-from files");
 
@@ -613,7 +632,12 @@ int main(int argc, char** argv) {
         dvs::fail("--views", "expected 1, 2, 4 or 8, got " + std::to_string(views));
       if (!classify.config.class_weights.empty() && classify_exponent >= 0.0)
         dvs::fail("--prior-exponent", "give it or --class-weights, not both");
-      if (!classify_priors_from.empty()) {
+      if (classify_adapt) {
+        if (!classify.config.class_weights.empty()) dvs::fail("--adapt-priors", "give it or --class-weights, not both");
+        if (!classify_priors_from.empty()) dvs::fail("--adapt-priors", "give it or --priors-from, not both");
+        classify.config.adapt_prior_exponent = classify_exponent >= 0.0 ? classify_exponent : 1.0;
+        classify.prior_exponent = 0.0;  // not the checkpoint's recorded correction as well
+      } else if (!classify_priors_from.empty()) {
         if (!classify.config.class_weights.empty()) dvs::fail("--priors-from", "give it or --class-weights, not both");
         if (classify_exponent < 0.0) dvs::fail("--priors-from", "needs --prior-exponent (a number >= 0)");
         if (classify.class_map.empty()) dvs::fail("--priors-from", "needs --class-map to map the files' labels to classes");

@@ -368,7 +368,9 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   dvs::ClassifyConfig config = command.config;
   config.keep_probabilities = command.probabilities;
   config.across = ranks.reduction();
-  if (config.class_weights.empty()) {
+  if (config.adapt_prior_exponent >= 0.0) {
+    report("prior correction: the cloud's own class priors (EM after the coarse pass) ^ %g\n", config.adapt_prior_exponent);
+  } else if (config.class_weights.empty()) {
     const dvs::ModelInfo& info = net.info();
     if (command.prior_exponent > 0.0 && info.class_frequencies.empty())
       dvs::fail("--prior-exponent", command.checkpoint + " records no class frequencies of its training files; give them "
@@ -410,6 +412,13 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   if (!config.refine_cells.empty())
     std::fprintf(stderr, "refined: %lld point labels made again near class boundaries, from %lld of the centres\n",
                  static_cast<long long>(result.refined_points), static_cast<long long>(result.refined_centres));
+  if (!result.adapted_priors.empty()) {
+    std::fprintf(stderr, "adapted class priors:");
+    for (std::size_t c = 0; c < result.adapted_priors.size(); ++c)
+      std::fprintf(stderr, " %s %.4f%%", c < net.info().class_names.size() ? net.info().class_names[c].c_str() : "?",
+                   100.0 * result.adapted_priors[c]);
+    std::fprintf(stderr, "\n");
+  }
 
   // The output keeps every input attribute; input labels become the attribute `label` (or
   // `input_label`), the prediction is the integer field `class`.

@@ -41,6 +41,9 @@
 #                         1.25, 1.5 by the mean IoU on the training files, classified for this
 #                         (never on the scoring files): OUT/prior_tuning.txt. The network's own scores are kept as
 #                         OUT/eval_unweighted.*. Default: none.
+#   --adapt-priors A      instead: weights pi^A from each scoring file's own class priors pi,
+#                         estimated by dvs classify --adapt-priors (EM on the network's probabilities
+#                         after the coarse pass; Saerens et al. 2002), so no training-file mix is assumed
 #   --smooth K            smooth the labels by a K-nearest-neighbour vote before scoring (default:
 #                         none; after the prior correction); the unsmoothed scores are kept as
 #                         OUT/eval_raw.*
@@ -72,6 +75,7 @@ smooth=""
 views=""
 refine=""
 prior=""
+adapt=""
 threads=""
 train_names=ac,ad,ae,ag,ah
 val_name=ai
@@ -95,6 +99,7 @@ while [ $# -gt 0 ]; do
     --checkpoint) checkpoint=${2:?--checkpoint needs last or best}; shift 2 ;;
     --smooth) smooth=${2:?--smooth needs a neighbour count}; shift 2 ;;
     --prior-exponent) prior=${2:?--prior-exponent needs a number or tune}; shift 2 ;;
+    --adapt-priors) adapt=${2:?--adapt-priors needs an exponent}; shift 2 ;;
     --threads) threads=${2:?--threads needs a number}; shift 2 ;;
     --dvs) dvs=${2:?--dvs needs the program}; shift 2 ;;
     --train) train_names=${2:?--train needs part2 names, comma-separated}; shift 2 ;;
@@ -108,6 +113,10 @@ case "$checkpoint" in last|best) ;; *) die "--checkpoint: expected last or best,
 case "${views:-1}" in 1|2|4|8) ;; *) die "--views: expected 1, 2, 4 or 8, got '$views'" ;; esac
 if [ -n "$prior" ] && [ "$prior" != tune ]; then
   awk -v a="$prior" 'BEGIN { exit !(a + 0 == a && a >= 0) }' || die "--prior-exponent: expected a number >= 0 or tune, got '$prior'"
+fi
+if [ -n "$adapt" ]; then
+  [ -z "$prior" ] || die "--adapt-priors: give it or --prior-exponent, not both"
+  awk -v a="$adapt" 'BEGIN { exit !(a + 0 == a && a >= 0) }' || die "--adapt-priors: expected a number >= 0, got '$adapt'"
 fi
 case "$model" in
   ms3) model_type=MS3_DVS ;; ms1) model_type=MS1_DVS ;; voxnet) model_type=VoxNet ;;
@@ -260,10 +269,16 @@ fi
 if [ -n "$refine" ] && [ -n "$prior" ]; then
   extra_args=(--class-map oakland3d-5 --priors-from "${train_files[@]}" --prior-exponent "$prior")
 fi
+# Adapted priors: dvs classify corrects the classes it writes (the probabilities stay the network's).
+[ -n "$adapt" ] && extra_args=(--adapt-priors --prior-exponent "$adapt")
 classify_files "$out/classified" "${score_files[@]}"
 preds=("${classified[@]}")
 extra_args=()
-if [ -n "$prior" ]; then
+if [ -n "$adapt" ]; then
+  reweight_files 0 unweighted "${preds[@]}"
+  evaluate eval_unweighted "${reweighted[@]}"
+  rm -f "${reweighted[@]}" "$out"/prior_tuning.txt "$out"/classified/*.prior*.ply
+elif [ -n "$prior" ]; then
   # The network's own classes (exponent 0: the argmax of the kept probabilities).
   reweight_files 0 unweighted "${preds[@]}"
   evaluate eval_unweighted "${reweighted[@]}"
@@ -314,6 +329,7 @@ settings_text() {
   echo "views ${views:-1}"
   echo "refine ${refine:-none}"
   echo "prior_exponent ${prior:-none}"
+  echo "adapt_priors ${adapt:-none}"
   echo "smooth_k ${smooth:-none}"
   echo "checkpoint $checkpoint"
   echo "threads ${DVS_THREADS:-all}"

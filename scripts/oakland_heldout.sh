@@ -5,14 +5,23 @@
 # classify and score the other half's five files once, with those settings frozen.
 # Usage: scripts/oakland_heldout.sh [options]   (docs/cli.md, "scripts/oakland_heldout.sh")
 #   --fold F              1 (default): train ac ad ae ag, validate ah, score ai aj ak al ao (the
-#                         benchmark's scoring files); 2: train ai aj ak al, validate ao, score ac ad
-#                         ae ag ah (the roles of the halves swapped)
+#                         benchmark's scoring files); 2: train ai aj ak ao, validate al, score ac ad
+#                         ae ag ah (the roles of the halves swapped). The validation file of each
+#                         half is the one whose rarest class has the most labelled points (ah: 413
+#                         wire points; al: 49 wire, where ai and aj have no facade, ak no wire, ao 9
+#                         wire), so that every class weighs in the choices; only the training
+#                         half's labels decide it
 #   --candidates LIST     the classification settings compared on the validation file, separated by
 #                         ';', each a list of scripts/oakland.sh options (default
 #                         "--refine 0.5,0.25;--refine 0.5,0.25 --views 4": the protocol of the
 #                         headline figure and the same without test-time views)
 #   --exponents LIST      the prior exponents compared on the validation file (default
 #                         "0 0.25 0.5 0.75 1"; 0: no correction)
+#   --adapt-exponents LIST the exponents A compared on the validation file for the other kind of
+#                         correction, weights pi^A from each file's own class priors pi (EM on the
+#                         network's probabilities: dvs classify --adapt-priors), which assumes no
+#                         training-file class mix (default "0.5 1"; "": none). The best of both
+#                         kinds on the validation file is used; a tie keeps the training-file kind
 #   --val-cell S          the epochs' validation classifies one centre per cell of S metres
 #                         (default 1, as dvs classify's cells: at the finest voxel size each epoch of
 #                         MS1 took 14 minutes of this 2-core machine for ah alone)
@@ -31,6 +40,7 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 fold=1
 candidates="--refine 0.5,0.25;--refine 0.5,0.25 --views 4"
 exponents="0 0.25 0.5 0.75 1"
+adapt_exponents="0.5 1"
 model=ms3
 seed=1
 epochs=9
@@ -47,6 +57,7 @@ while [ $# -gt 0 ]; do
     --fold) fold=${2:?--fold needs 1 or 2}; shift 2 ;;
     --candidates) candidates=${2:?--candidates needs settings separated by ;}; shift 2 ;;
     --exponents) exponents=${2:?--exponents needs numbers}; shift 2 ;;
+    --adapt-exponents) adapt_exponents=$2; shift 2 ;;
     --model) model=${2:?--model needs ms3, ms1 or voxnet}; shift 2 ;;
     --seed) seed=${2:?--seed needs a number}; shift 2 ;;
     --epochs) epochs=${2:?--epochs needs a number}; shift 2 ;;
@@ -62,11 +73,11 @@ while [ $# -gt 0 ]; do
 done
 case "$fold" in
   1) train=ac,ad,ae,ag val=ah score=ai,aj,ak,al,ao ;;
-  2) train=ai,aj,ak,al val=ao score=ac,ad,ae,ag,ah ;;
+  2) train=ai,aj,ak,ao val=al score=ac,ad,ae,ag,ah ;;
   *) die "--fold: expected 1 or 2, got '$fold'" ;;
 esac
-for a in $exponents; do
-  awk -v a="$a" 'BEGIN { exit !(a + 0 == a && a >= 0) }' || die "--exponents: expected numbers >= 0, got '$a'"
+for a in $exponents $adapt_exponents; do
+  awk -v a="$a" 'BEGIN { exit !(a + 0 == a && a >= 0) }' || die "--exponents, --adapt-exponents: expected numbers >= 0, got '$a'"
 done
 [ -x "$dvs" ] || die "$dvs: not found; build first (cmake --build build --target dvs_cli) or give --dvs"
 if [ -z "$data" ]; then
@@ -111,29 +122,40 @@ for a in $exponents; do
   choice+=("prior exponent $a (candidate 1: ${settings[0]}): $val mIoU $m")
   if better "$m" "$best_miou"; then best_a=$a best_miou=$m; fi
 done
+prior_args=(--prior-exponent "$best_a") prior_text="training-file frequencies ^ $best_a"
+for a in $adapt_exponents; do
+  "$dvs" reweight "$val_pred" -o "$folder/val.prior.ply" --class-map oakland3d-5 --adapt-priors --prior-exponent "$a" > /dev/null
+  "$dvs" eval --class-map oakland3d-5 --pred "$folder/val.prior.ply" --truth "$val_file" > "$folder/val.prior.txt"
+  m=$(miou_of "$folder/val.prior.txt")
+  echo "   adapted priors ^ $a: $val mIoU $m"
+  choice+=("adapted priors ^ $a (candidate 1: ${settings[0]}): $val mIoU $m")
+  if better "$m" "$best_miou"; then
+    best_a=$a best_miou=$m prior_args=(--adapt-priors "$a") prior_text="adapted priors ^ $a"
+  fi
+done
 rm -f "$folder/val.prior.ply" "$folder/val.prior.txt"
-choice+=("chosen prior exponent $best_a")
-echo "== prior exponent $best_a"
+choice+=("chosen prior correction: $prior_text")
+echo "== prior correction: $prior_text"
 
-# 2. Each candidate with that exponent on the validation file.
+# 2. Each candidate with that correction on the validation file.
 best_k="" best_miou=-1
 for k in "${!settings[@]}"; do
   read -r -a setting <<< "${settings[$k]}"
   folder=$(run_folder val_$((k + 1)))
   # Always explicit: without it dvs classify applies the exponent that training chose on the
   # training files and recorded in the checkpoint.
-  "$root/scripts/oakland.sh" "${common[@]}" --score "$val" --out "$folder" "${setting[@]}" --prior-exponent "$best_a" \
+  "$root/scripts/oakland.sh" "${common[@]}" --score "$val" --out "$folder" "${setting[@]}" "${prior_args[@]}" \
     > "$folder/log.txt"
   m=$(miou_of "$folder/eval.txt")
   echo "   candidate $((k + 1)) (${settings[$k]}): $val mIoU $m"
-  choice+=("candidate $((k + 1)) (${settings[$k]}), prior exponent $best_a: $val mIoU $m")
+  choice+=("candidate $((k + 1)) (${settings[$k]}), $prior_text: $val mIoU $m")
   if better "$m" "$best_miou"; then best_k=$k best_miou=$m; fi
 done
 choice+=("chosen candidate $((best_k + 1)): ${settings[$best_k]}")
 printf '%s\n' "${choice[@]}" > "$out/choice.txt"
-echo "== chosen: ${settings[$best_k]}, prior exponent $best_a ($val mIoU $best_miou)"
+echo "== chosen: ${settings[$best_k]}, $prior_text ($val mIoU $best_miou)"
 
 # 3. Score the other half once, with everything frozen.
 read -r -a setting <<< "${settings[$best_k]}"
-"$root/scripts/oakland.sh" "${common[@]}" --score "$score" --out "$(run_folder score)" "${setting[@]}" --prior-exponent "$best_a"
+"$root/scripts/oakland.sh" "${common[@]}" --score "$score" --out "$(run_folder score)" "${setting[@]}" "${prior_args[@]}"
 echo "== done: $out/choice.txt, $out/score/eval.txt"

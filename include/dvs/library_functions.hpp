@@ -14,6 +14,7 @@
 #include "dvs/data/grid_view.hpp"
 #include "dvs/data/label_smoothing.hpp"
 #include "dvs/data/label_transfer.hpp"
+#include "dvs/data/prior_adaptation.hpp"
 #include "dvs/data/prior_correction.hpp"
 #include "dvs/data/spatial_index.hpp"
 #include "dvs/data/subsample.hpp"

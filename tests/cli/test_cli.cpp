@@ -310,12 +310,28 @@ TEST_CASE("dvs classify --probabilities, then dvs reweight relabels from the pro
   REQUIRE(run_dvs("classify --model run/best.safetensors val.ply -o prior1_direct.ply --cell 1 --no-refine --prior-exponent 1").status == 0);
   CHECK(contains(run_dvs("eval --pred prior1_direct.ply --truth prior1.ply --truth-field class").out, "OA 1.0000"));
 
+  // Priors adapted to the file itself (EM on its probabilities): printed, and the same in classify,
+  // whose one pass at 1 m gives every point its centre's row.
+  const Result adapt = run_dvs("reweight probs.ply -o adapt.ply --class-map synthetic_street --adapt-priors");
+  REQUIRE_MESSAGE(adapt.status == 0, adapt.err);
+  CHECK(contains(adapt.out, "class priors of probs.ply (EM on its probabilities, "));
+  const Result adapt_direct = run_dvs("classify --model run/best.safetensors val.ply -o adapt_direct.ply --cell 1 --no-refine --adapt-priors");
+  REQUIRE_MESSAGE(adapt_direct.status == 0, adapt_direct.err);
+  CHECK(contains(adapt_direct.err, "prior correction: the cloud's own class priors (EM after the coarse pass) ^ 1"));
+  CHECK(contains(adapt_direct.err, "adapted class priors: ground "));
+  CHECK(contains(run_dvs("eval --pred adapt_direct.ply --truth adapt.ply --truth-field class").out, "OA 1.0000"));
+  check_one_line_failure(run_dvs("classify --model run/best.safetensors val.ply -o bad.ply --adapt-priors --class-weights 1 1 1 1 1 1 1 1 1"),
+                         "--adapt-priors: give it or --class-weights, not both");
+  check_one_line_failure(run_dvs("reweight probs.ply -o bad.ply --class-map synthetic_street --adapt-priors --priors-from train.ply "
+                             "--prior-exponent 1"),
+                         "give one of");
+
   check_one_line_failure(run_dvs("reweight val.ply -o bad.ply --class-map synthetic_street --class-weights 1 1 1 1 1 1 1 1 1"),
                          "prob_ground");
   check_one_line_failure(run_dvs("reweight probs.ply -o bad.ply --class-map synthetic_street --class-weights 1 1"), "2 weight(s) for 9");
   check_one_line_failure(run_dvs("reweight probs.ply -o bad.ply --class-map synthetic_street --class-weights 1 1 1 1 1 1 1 1 1 "
                              "--priors-from train.ply --prior-exponent 1"),
-                         "either");
+                         "give one of");
   check_one_line_failure(run_dvs("reweight probs.ply -o bad.ply --class-map synthetic_street --priors-from train.ply"),
                          "--prior-exponent");
   CHECK_FALSE(fs::exists(at("bad.ply")));

@@ -289,3 +289,55 @@ TEST_CASE("classify_cloud with refine cells relabels the boundary points as a pa
   CHECK_THROWS_WITH_AS(dvs::classify_cloud(net, cloud, config), doctest::Contains("0.500000 m after 0.500000 m"),
                        dvs::error);
 }
+
+TEST_CASE("classify_cloud with adapted priors: EM on the coarse centres, then those weights in every pass") {
+  const dvs::PointCloud cloud = dvs_test::tiny_street(3, 10.0);
+  auto net = tiny_network();
+  for (float& w : net.parameters()) w *= 3.0f;  // several classes predicted, with unequal shares
+  dvs::ClassifyConfig config = coarse_config();
+  config.tile_size = 3.0;
+  config.keep_probabilities = true;
+  const dvs::Classification plain = dvs::classify_cloud(net, cloud, config);
+  config.adapt_prior_exponent = 1.0;
+  const dvs::Classification adapted = dvs::classify_cloud(net, cloud, config);
+  // Every point carries its centre's row, so EM over the points is EM over the centres counted
+  // for their points.
+  const dvs::PriorAdaptation expect = dvs::adapt_priors(plain.probabilities, 9);
+  REQUIRE(adapted.adapted_priors.size() == 9);
+  for (std::size_t c = 0; c < 9; ++c) CHECK(adapted.adapted_priors[c] == doctest::Approx(expect.priors[c]).epsilon(1e-6));
+  CHECK(adapted.adapted_weights == dvs::prior_weights(adapted.adapted_priors, 1.0));
+  CHECK(adapted.probabilities == plain.probabilities);  // the network's rows, before the weights
+  std::size_t changed = 0;
+  for (std::size_t i = 0; i < adapted.classes.size(); ++i) {
+    const dvs::WeightedChoice choice = dvs::apply_class_weights(plain.probabilities.data() + 9 * i, adapted.adapted_weights);
+    REQUIRE(adapted.classes[i] == choice.best);
+    REQUIRE(adapted.confidence[i] == choice.confidence);
+    changed += adapted.classes[i] != plain.classes[i] ? 1 : 0;
+  }
+  CHECK(changed > 0);
+
+  // With refinement: the same as giving those weights from the start, boundaries included.
+  config.refine_cells = {0.25};
+  config.keep_probabilities = false;
+  const dvs::Classification refined = dvs::classify_cloud(net, cloud, config);
+  CHECK(refined.adapted_weights == adapted.adapted_weights);
+  dvs::ClassifyConfig fixed = config;
+  fixed.adapt_prior_exponent = -1.0;
+  fixed.class_weights = adapted.adapted_weights;
+  const dvs::Classification weighted = dvs::classify_cloud(net, cloud, fixed);
+  CHECK(refined.refined_centres > 0);
+  CHECK(refined.refined_centres == weighted.refined_centres);
+  CHECK(refined.classes == weighted.classes);
+  CHECK(refined.confidence == weighted.confidence);
+  CHECK(weighted.adapted_priors.empty());
+
+  // Exponent 0 weighs nothing: the network's own classes.
+  config.refine_cells.clear();
+  config.adapt_prior_exponent = 0.0;
+  CHECK(dvs::classify_cloud(net, cloud, config).classes == plain.classes);
+  config.class_weights.assign(9, 1.0);
+  CHECK_THROWS_WITH_AS(dvs::classify_cloud(net, cloud, config), doctest::Contains("not both"), dvs::error);
+  config.class_weights.clear();
+  config.adapt_prior_exponent = -0.5;
+  CHECK_THROWS_AS(dvs::classify_cloud(net, cloud, config), dvs::error);
+}

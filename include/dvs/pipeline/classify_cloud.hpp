@@ -60,6 +60,7 @@
 #include "dvs/data/subsample.hpp"
 #include "dvs/data/grid_view.hpp"
 #include "dvs/data/label_transfer.hpp"
+#include "dvs/data/prior_adaptation.hpp"
 #include "dvs/data/prior_correction.hpp"
 #include "dvs/data/voxelizer.hpp"
 #include "dvs/net/network.hpp"
@@ -80,6 +81,11 @@ struct ClassifyConfig {
   int threads = 0;  ///< voxelizer worker threads; 0: DVS_THREADS when set, else all hardware threads
   /// One weight per class multiplying the network's probabilities before the argmax (empty: none).
   std::vector<double> class_weights;
+  /// >= 0: instead of class_weights, weights pi^adapt_prior_exponent from the cloud's own class
+  /// priors pi, estimated after the coarse pass by EM on its centres' probabilities, each centre
+  /// counted for the points it labels (data/prior_adaptation.hpp); the refine passes use them.
+  /// For a network trained on class-balanced samples. -1: off.
+  double adapt_prior_exponent = -1.0;
   /// Keep every point's probability row (the network's, before class_weights).
   bool keep_probabilities = false;
   /// Test-time augmentation: average the probabilities over 1, 2, 4 or 8 views (test_time_views).
@@ -114,6 +120,8 @@ struct Classification {
   index_t refined_centres = 0;        ///< of `centres`, those of the refine passes
   index_t refined_points = 0;         ///< points labelled again by the refine passes (counted per pass)
   index_t tiles = 0;                  ///< tiles processed (every pass)
+  /// With adapt_prior_exponent: the cloud's estimated class priors, and the weights they gave.
+  std::vector<double> adapted_priors, adapted_weights;
   ClassifyTimings timings;
 };
 
@@ -293,6 +301,11 @@ std::vector<GridView> check_classify_config(const Network<Arch>& net, const Clas
   if (!(config.cell >= 0.0) || !(config.input_cell >= 0.0) || !(config.tile_size >= 0.0))
     fail("classify_cloud", "cell, input_cell and tile_size must be non-negative");
   if (!config.class_weights.empty()) check_class_weights(config.class_weights, net.num_classes());
+  if (config.adapt_prior_exponent >= 0.0 && !config.class_weights.empty())
+    fail("classify_cloud", "give class weights or adapt the priors, not both");
+  if (!(config.adapt_prior_exponent >= 0.0 || config.adapt_prior_exponent == -1.0) ||
+      !std::isfinite(config.adapt_prior_exponent))
+    fail("classify_cloud", "adapt_prior_exponent must be a number >= 0, or -1 (off)");
   double coarser = centre_cell(info, config);
   for (const double r : config.refine_cells) {
     if (!(r > 0.0) || !(r < coarser))
@@ -460,8 +473,27 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
     done += batch;
     if (progress) progress(done, total);
   };
-  const detail::CentreResults coarse =
-      detail::classify_centres(net, cloud, tiling, centres.kept, config, views, on_share, on_batch, timings);
+  const bool adapt = config.adapt_prior_exponent >= 0.0;
+  ClassifyConfig coarse_config = config;
+  if (adapt) coarse_config.keep_probabilities = true;
+  detail::CentreResults coarse =
+      detail::classify_centres(net, cloud, tiling, centres.kept, coarse_config, views, on_share, on_batch, timings);
+  ClassifyConfig refine_config = config;
+  if (adapt) {
+    // The scene's priors from the coarse centres, each weighing as the points it labels; then the
+    // coarse classes again under the weights they give, which the refine passes use too.
+    std::vector<double> points_of(centres.kept.size(), 0.0);
+    for (const index_t r : centres.representative) points_of[static_cast<std::size_t>(r)] += 1.0;
+    result.adapted_priors = adapt_priors(coarse.probabilities, num_classes, {}, points_of).priors;
+    result.adapted_weights = prior_weights(result.adapted_priors, config.adapt_prior_exponent);
+    refine_config.class_weights = result.adapted_weights;
+    refine_config.adapt_prior_exponent = -1.0;
+    for (std::size_t j = 0; j < centres.kept.size(); ++j) {
+      const WeightedChoice choice = apply_class_weights(coarse.probabilities.data() + j * c, result.adapted_weights);
+      coarse.classes[j] = choice.best;
+      coarse.confidence[j] = choice.confidence;
+    }
+  }
 
   result.centres = centres.size();
   result.tiles = coarse.tiles;
@@ -490,7 +522,7 @@ Classification classify_cloud(Network<Arch>& net, const PointCloud& cloud, const
     for (std::size_t j = 0; j < fine.kept.size(); ++j)
       fine_points[j] = marked[static_cast<std::size_t>(fine.kept[j])];
     const detail::CentreResults refined =
-        detail::classify_centres(net, cloud, tiling, fine_points, config, views, on_share, on_batch, timings);
+        detail::classify_centres(net, cloud, tiling, fine_points, refine_config, views, on_share, on_batch, timings);
     const ScopedSeconds transferring(timings.transfer);
     for (std::size_t q = 0; q < marked.size(); ++q) {
       const auto i = static_cast<std::size_t>(marked[q]);

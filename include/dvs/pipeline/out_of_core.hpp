@@ -31,7 +31,7 @@
 /// sweeps its own, and all wait for the pass to end before the next (the boundaries of a refine
 /// pass read the neighbours' previous results); worker 0 merges.
 ///
-/// Not supported here (a clear error): keep_probabilities, and inputs CloudChunkReader cannot
+/// Not supported here (a clear error): keep_probabilities, adapt_prior_exponent, and inputs CloudChunkReader cannot
 /// read in chunks (ascii PLY, Semantic3D text with its .labels, KITTI, NPY).
 #include <algorithm>
 #include <chrono>
@@ -240,6 +240,8 @@ OutOfCoreResult classify_out_of_core(Network<Arch>& net, const std::string& inpu
   OutOfCoreResult result;
   OutOfCoreTimings& timings = result.timings;
   if (config.keep_probabilities) fail("classify_out_of_core", "keep_probabilities is not supported out of core");
+  if (config.adapt_prior_exponent >= 0.0)
+    fail("classify_out_of_core", "adapted priors are not supported out of core (they need every centre's probabilities)");
   if (ooc.work_dir.empty()) fail("classify_out_of_core", "no work folder given");
   std::string why;
   if (!CloudChunkReader::supports(input, &why, ooc.read))
