@@ -509,6 +509,8 @@ int main(int argc, char** argv) {
   sm->add_option("--k", smooth.options.k, "neighbours that vote, the point itself included (default 10)");
   sm->add_option("--radius", smooth.options.radius, "neighbours farther than this (metres) do not vote (default: no limit)");
   sm->add_option("--pred-field", smooth.pred_field, "field of the predicted classes (default class)");
+  sm->add_option("--keep-classes", smooth.options.kept_classes,
+                 "class indices whose points keep their class (they still vote): thin classes such as wire and pole");
 
   // reweight
   ReweightCommand reweight;

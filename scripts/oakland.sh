@@ -47,6 +47,8 @@
 #   --smooth K            smooth the labels by a K-nearest-neighbour vote before scoring (default:
 #                         none; after the prior correction); the unsmoothed scores are kept as
 #                         OUT/eval_raw.*
+#   --smooth-keep C1[,C2..] with --smooth: points of these class indices keep their class (they
+#                         still vote; dvs smooth --keep-classes), e.g. 3,4: pole and wire
 #   --threads T           threads of the network (DVS_THREADS) and of the voxelizer (dvs --threads);
 #                         default: all cores. A run is reproducible for a given seed and thread count.
 #   --dvs PATH            the dvs program (default build/cli/dvs)
@@ -72,6 +74,7 @@ input_cell=""
 val_cell=""
 checkpoint=last
 smooth=""
+smooth_keep=""
 views=""
 refine=""
 prior=""
@@ -98,6 +101,7 @@ while [ $# -gt 0 ]; do
     --refine) refine=${2:?--refine needs cells in metres, comma-separated}; shift 2 ;;
     --checkpoint) checkpoint=${2:?--checkpoint needs last or best}; shift 2 ;;
     --smooth) smooth=${2:?--smooth needs a neighbour count}; shift 2 ;;
+    --smooth-keep) smooth_keep=${2:?--smooth-keep needs class indices, comma-separated}; shift 2 ;;
     --prior-exponent) prior=${2:?--prior-exponent needs a number or tune}; shift 2 ;;
     --adapt-priors) adapt=${2:?--adapt-priors needs an exponent}; shift 2 ;;
     --threads) threads=${2:?--threads needs a number}; shift 2 ;;
@@ -290,12 +294,14 @@ elif [ -n "$prior" ]; then
 else  # no prior correction this time: results of an earlier run with it would mislead
   rm -f "$out"/eval_unweighted.{txt,json,csv} "$out"/prior_tuning.txt "$out"/classified/*.prior*.ply
 fi
+keep_args=()
+[ -n "$smooth_keep" ] && keep_args=(--keep-classes ${smooth_keep//,/ })
 if [ -n "$smooth" ]; then
   evaluate eval_raw "${preds[@]}"
   smoothed=()
   for pred in "${preds[@]}"; do
     t=$(now)
-    "$dvs" smooth "$pred" -o "${pred%.ply}.smoothed.ply" --k "$smooth"
+    "$dvs" smooth "$pred" -o "${pred%.ply}.smoothed.ply" --k "$smooth" "${keep_args[@]}"
     stage_done "smooth_$(basename "$pred" .ply)" "$t"
     smoothed+=("${pred%.ply}.smoothed.ply")
   done
@@ -331,6 +337,7 @@ settings_text() {
   echo "prior_exponent ${prior:-none}"
   echo "adapt_priors ${adapt:-none}"
   echo "smooth_k ${smooth:-none}"
+  echo "smooth_keep ${smooth_keep:-none}"
   echo "checkpoint $checkpoint"
   echo "threads ${DVS_THREADS:-all}"
   echo "data $data"

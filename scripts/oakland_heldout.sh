@@ -12,9 +12,11 @@
 #                         wire), so that every class weighs in the choices; only the training
 #                         half's labels decide it
 #   --candidates LIST     the classification settings compared on the validation file, separated by
-#                         ';', each a list of scripts/oakland.sh options (default
-#                         "--refine 0.5,0.25;--refine 0.5,0.25 --views 4": the protocol of the
-#                         headline figure and the same without test-time views)
+#                         ';', each a list of scripts/oakland.sh options (default "--refine 0.5,0.25;
+#                         --refine 0.5,0.25 --views 4;--refine 0.5,0.25 --smooth 10;--refine 0.5,0.25
+#                         --smooth 10 --smooth-keep 3,4": the headline figure's protocol, with and
+#                         without test-time views, and a 10-nearest-neighbour vote after it, plain or
+#                         leaving the points of pole and wire as they are)
 #   --exponents LIST      the prior exponents compared on the validation file (default
 #                         "0 0.25 0.5 0.75 1"; 0: no correction)
 #   --adapt-exponents LIST the exponents A compared on the validation file for the other kind of
@@ -38,7 +40,7 @@ set -euo pipefail
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 fold=1
-candidates="--refine 0.5,0.25;--refine 0.5,0.25 --views 4"
+candidates="--refine 0.5,0.25;--refine 0.5,0.25 --views 4;--refine 0.5,0.25 --smooth 10;--refine 0.5,0.25 --smooth 10 --smooth-keep 3,4"
 exponents="0 0.25 0.5 0.75 1"
 adapt_exponents="0.5 1"
 model=ms3

@@ -86,6 +86,34 @@ TEST_CASE("smooth_labels fixes an isolated wrong label in a uniform region and l
   CHECK(out.source[wrong] == static_cast<dvs::index_t>(wrong - 9));
 }
 
+TEST_CASE("smooth_labels with kept classes: their points keep their class and still vote") {
+  // A line of class 4 (a wire) through a block of class 2: a plain vote takes the line away.
+  const auto xyz = lattice(9, 9, 3);
+  std::vector<std::int32_t> classes(xyz.size() / 3, 2);
+  for (std::size_t x = 0; x < 9; ++x) classes[9 * 9 + 4 * 9 + x] = 4;  // middle layer, middle row
+  classes[5] = 3;  // and a lone class-3 point in the bottom layer
+  const dvs::SmoothingOptions plain_options{10, 0.0f};
+  const auto plain = dvs::smooth_labels(dvs::SpatialIndex(xyz), classes, plain_options);
+  std::size_t line_left = 0;
+  for (std::size_t x = 0; x < 9; ++x) line_left += plain.classes[9 * 9 + 4 * 9 + x] == 4 ? 1 : 0;
+  REQUIRE(line_left < 9);
+  dvs::SmoothingOptions keep = plain_options;
+  keep.kept_classes = {4};
+  const auto kept = dvs::smooth_labels(dvs::SpatialIndex(xyz), classes, keep);
+  check_same(kept, dvs::smooth_labels_ref(xyz, classes, keep));
+  for (std::size_t i = 0; i < classes.size(); ++i) {
+    if (classes[i] == 4) {
+      REQUIRE(kept.classes[i] == 4);
+      REQUIRE(kept.source[i] == static_cast<dvs::index_t>(i));
+    } else {
+      REQUIRE(kept.classes[i] == plain.classes[i]);  // the others vote as before, the line's votes included
+      REQUIRE(kept.source[i] == plain.source[i]);
+    }
+  }
+  CHECK(kept.classes[5] == 2);  // class 3 is not kept
+  CHECK(kept.changed == plain.changed - static_cast<dvs::index_t>(9 - line_left));
+}
+
 TEST_CASE("smooth_labels with k = 1 is the identity") {
   const auto xyz = dvs_test::clustered_cloud(800, 3.0, 73).local_positions();
   std::vector<std::int32_t> classes(xyz.size() / 3);

@@ -14,6 +14,8 @@
 ///   neighbourhood order (whose nearest voter is nearest): since the point itself comes first,
 ///   that is its own class whenever it is among the tied ones (a label changes only by a clear
 ///   majority).
+/// - A point whose input class is one of `kept_classes` keeps it (it still votes for the others):
+///   a vote of its surroundings takes thin structures away, a wire's few points among a crown's.
 /// Every point is decided from the input classes alone (one pass, no cascade), so the result
 /// does not depend on the thread count either.
 #include <algorithm>
@@ -34,6 +36,7 @@ namespace dvs {
 struct SmoothingOptions {
   index_t k = 10;       ///< neighbourhood size, the point itself included (1: no change)
   float radius = 0.0f;  ///< neighbours farther than this (metres) do not vote; 0: no limit
+  std::vector<std::int32_t> kept_classes;  ///< points of these classes are not relabelled
 };
 
 struct SmoothedLabels {
@@ -59,6 +62,10 @@ inline void check_smoothing(index_t points, std::size_t classes, const Smoothing
   if (!(options.radius >= 0.0f)) fail("smooth_labels", "radius must be 0 (no limit) or positive");
   if (static_cast<index_t>(classes) != points)
     fail("smooth_labels", std::to_string(classes) + " classes for " + std::to_string(points) + " points");
+}
+
+inline bool kept_class(const SmoothingOptions& options, std::int32_t c) {
+  return std::find(options.kept_classes.begin(), options.kept_classes.end(), c) != options.kept_classes.end();
 }
 
 /// The vote over `members` (point i first, then its neighbours in order), written into out[i].
@@ -114,6 +121,7 @@ DVS_INLINE SmoothedLabels smooth_labels(const SpatialIndex& index, std::span<con
     std::vector<std::pair<float, index_t>> others;
     std::vector<std::pair<std::int32_t, index_t>> scratch;
     for (index_t i = begin; i < end; ++i) {
+      if (detail::kept_class(options, classes[static_cast<std::size_t>(i)])) continue;
       // The tree returns the `want` nearest with ties at the last distance cut arbitrarily, so
       // ask for more until the (k-1)-th other point lies clearly inside that last distance: then
       // every point up to it, ties included, is among the candidates. The margin covers the
@@ -156,6 +164,10 @@ DVS_INLINE SmoothedLabels smooth_labels_ref(std::span<const float> xyz, std::spa
   std::vector<index_t> members;
   std::vector<std::pair<std::int32_t, index_t>> scratch;
   for (index_t i = 0; i < n; ++i) {
+    if (detail::kept_class(options, classes[static_cast<std::size_t>(i)])) {
+      out.source[static_cast<std::size_t>(i)] = i;
+      continue;
+    }
     others.clear();
     for (index_t j = 0; j < n; ++j)
       if (j != i) others.emplace_back(detail::smoothing_distance2(xyz, i, j), j);
