@@ -114,27 +114,22 @@ read -r -a first <<< "${settings[0]}"
 folder=$(run_folder val_1)
 "$root/scripts/oakland.sh" "${common[@]}" --score "$val" --out "$folder" "${first[@]}"
 val_pred="$folder/classified/oakland_part2_$val.ply"
-best_a="" best_miou=-1
-for a in $exponents; do
-  "$dvs" reweight "$val_pred" -o "$folder/val.prior.ply" --class-map oakland3d-5 \
-    --priors-from "${train_files[@]}" --prior-exponent "$a" > /dev/null
+# try_correction TEXT OPTION A REWEIGHT_ARGS...: the validation mIoU of the first candidate's
+# probabilities relabelled by dvs reweight; the best so far becomes prior_args (OPTION A for
+# scripts/oakland.sh) and prior_text. Strict: a tie keeps the earlier correction.
+best_miou=-1
+try_correction() {
+  local text=$1 option=$2 a=$3; shift 3
+  "$dvs" reweight "$val_pred" -o "$folder/val.prior.ply" --class-map oakland3d-5 "$@" --prior-exponent "$a" > /dev/null
   "$dvs" eval --class-map oakland3d-5 --pred "$folder/val.prior.ply" --truth "$val_file" > "$folder/val.prior.txt"
+  local m
   m=$(miou_of "$folder/val.prior.txt")
-  echo "   prior exponent $a: $val mIoU $m"
-  choice+=("prior exponent $a (candidate 1: ${settings[0]}): $val mIoU $m")
-  if better "$m" "$best_miou"; then best_a=$a best_miou=$m; fi
-done
-prior_args=(--prior-exponent "$best_a") prior_text="training-file frequencies ^ $best_a"
-for a in $adapt_exponents; do
-  "$dvs" reweight "$val_pred" -o "$folder/val.prior.ply" --class-map oakland3d-5 --adapt-priors --prior-exponent "$a" > /dev/null
-  "$dvs" eval --class-map oakland3d-5 --pred "$folder/val.prior.ply" --truth "$val_file" > "$folder/val.prior.txt"
-  m=$(miou_of "$folder/val.prior.txt")
-  echo "   adapted priors ^ $a: $val mIoU $m"
-  choice+=("adapted priors ^ $a (candidate 1: ${settings[0]}): $val mIoU $m")
-  if better "$m" "$best_miou"; then
-    best_a=$a best_miou=$m prior_args=(--adapt-priors "$a") prior_text="adapted priors ^ $a"
-  fi
-done
+  echo "   $text: $val mIoU $m"
+  choice+=("$text (candidate 1: ${settings[0]}): $val mIoU $m")
+  if better "$m" "$best_miou"; then best_miou=$m prior_args=("$option" "$a") prior_text=$text; fi
+}
+for a in $exponents; do try_correction "training-file frequencies ^ $a" --prior-exponent "$a" --priors-from "${train_files[@]}"; done
+for a in $adapt_exponents; do try_correction "adapted priors ^ $a" --adapt-priors "$a" --adapt-priors; done
 rm -f "$folder/val.prior.ply" "$folder/val.prior.txt"
 choice+=("chosen prior correction: $prior_text")
 echo "== prior correction: $prior_text"
