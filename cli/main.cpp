@@ -3,6 +3,7 @@
 // prints, and turns errors into one line on stderr with exit status 1.
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -21,6 +22,7 @@
 #include "dvs/data/prior_adaptation.hpp"
 #include "dvs/data/prior_correction.hpp"
 #include "dvs/eval/confusion_matrix.hpp"
+#include "dvs/eval/prior_shift.hpp"
 #include "dvs/io/atomic_file.hpp"
 #include "dvs/io/safetensors.hpp"
 #include "dvs/io/write_cloud.hpp"
@@ -202,8 +204,8 @@ double parse_exponent(const std::string& option, const std::string& text) {
   return a;
 }
 
-std::vector<double> weights_from_priors(const std::vector<std::string>& files, const dvs::ReadOptions& read,
-                                        const dvs::ClassMap& map, double exponent) {
+std::vector<double> frequencies_from_files(const std::vector<std::string>& files, const dvs::ReadOptions& read,
+                                           const dvs::ClassMap& map) {
   std::vector<std::int32_t> all;
   for (const auto& path : files) {
     const dvs::PointCloud cloud = dvs::read_cloud(path, read);
@@ -213,7 +215,30 @@ std::vector<double> weights_from_priors(const std::vector<std::string>& files, c
   }
   const std::vector<double> f = dvs::class_frequencies(all, map.num_classes());
   std::printf("class frequencies of %zu file(s): %s\n", files.size(), format_weights(f).c_str());
-  return dvs::prior_weights(f, exponent);
+  return f;
+}
+
+std::vector<double> weights_from_priors(const std::vector<std::string>& files, const dvs::ReadOptions& read,
+                                        const dvs::ClassMap& map, double exponent) {
+  return dvs::prior_weights(frequencies_from_files(files, read, map), exponent);
+}
+
+/// The prob_<class> fields of a file classified with --probabilities, as rows of one per class.
+std::vector<float> probability_rows(const dvs::PointCloud& cloud, const dvs::ClassMap& map, const std::string& path,
+                                    const std::string& map_name) {
+  std::vector<const dvs::Attribute*> columns;
+  for (const auto& name : map.names()) {
+    const dvs::Attribute* a = cloud.find_attribute(probability_field(name));
+    if (a == nullptr)
+      dvs::fail(path, "has no field '" + probability_field(name) + "' (classify with --probabilities, same classes as " +
+                          map_name + ")");
+    columns.push_back(a);
+  }
+  const auto n = static_cast<std::size_t>(cloud.size());
+  std::vector<float> rows(n * columns.size());
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t k = 0; k < columns.size(); ++k) rows[i * columns.size() + k] = columns[k]->values[i];
+  return rows;
 }
 
 int run_reweight(const ReweightCommand& c) {
@@ -228,22 +253,13 @@ int run_reweight(const ReweightCommand& c) {
   dvs::ReadOptions read;
   read.label_field = "class";
   dvs::PointCloud cloud = dvs::read_cloud(c.input, read);
-  std::vector<const dvs::Attribute*> columns;
-  for (const auto& name : map.names()) {
-    const dvs::Attribute* a = cloud.find_attribute(probability_field(name));
-    if (a == nullptr)
-      dvs::fail(c.input, "has no field '" + probability_field(name) + "' (classify with --probabilities, same classes as " +
-                             c.class_map + ")");
-    columns.push_back(a);
-  }
+  const std::vector<float> rows = probability_rows(cloud, map, c.input, c.class_map);
   const std::size_t n = static_cast<std::size_t>(cloud.size());
+  const auto width = static_cast<std::size_t>(classes);
 
   std::vector<double> weights = c.weights;
   if (from_priors) weights = weights_from_priors(c.priors_from, c.priors_read, map, c.exponent);
   if (c.adapt) {
-    std::vector<float> rows(n * columns.size());
-    for (std::size_t i = 0; i < n; ++i)
-      for (std::size_t k = 0; k < columns.size(); ++k) rows[i * columns.size() + k] = columns[k]->values[i];
     const dvs::PriorAdaptation adapted = dvs::adapt_priors(rows, classes);
     std::printf("class priors of %s (EM on its probabilities, %d iteration(s)%s): %s\n", c.input.c_str(),
                 adapted.iterations, adapted.converged ? "" : ", not converged", format_weights(adapted.priors).c_str());
@@ -252,11 +268,10 @@ int run_reweight(const ReweightCommand& c) {
   dvs::check_class_weights(weights, classes);
   std::printf("class weights (for dvs classify --class-weights): %s\n", format_weights(weights).c_str());
   std::vector<std::int32_t> labels(n);
-  std::vector<float> confidence(n), row(static_cast<std::size_t>(classes));
+  std::vector<float> confidence(n);
   long long changed = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    for (std::size_t k = 0; k < columns.size(); ++k) row[k] = columns[k]->values[i];
-    const dvs::WeightedChoice choice = dvs::apply_class_weights(row.data(), weights);
+    const dvs::WeightedChoice choice = dvs::apply_class_weights(rows.data() + i * width, weights);
     labels[i] = choice.best;
     confidence[i] = choice.confidence;
     if (cloud.has_labels() && cloud.labels[i] != choice.best) ++changed;
@@ -268,6 +283,75 @@ int run_reweight(const ReweightCommand& c) {
   write.label_field = "class";
   dvs::write_cloud(c.output, cloud, write);
   std::printf("wrote %s: %lld of %zu points changed class\n", c.output.c_str(), changed, n);
+  return 0;
+}
+
+struct PriorShiftCommand {
+  std::string input, truth, class_map, csv;
+  std::vector<std::string> priors_from;  ///< labelled files (the training files) giving f
+  std::vector<double> exponents{0.0, 0.25, 0.5, 0.75, 1.0};  ///< with priors_from: weights f^A
+  std::vector<double> adapt_exponents{0.5, 1.0};  ///< weights pi^A from each scene's own priors
+  std::vector<double> factors{8.0};               ///< each class's odds times F and 1/F
+  dvs::ReadOptions truth_read, priors_read;
+};
+
+int run_prior_shift(const PriorShiftCommand& c) {
+  const dvs::ClassMap map = dvs::resolve_class_map(c.class_map);
+  const dvs::index_t classes = map.num_classes();
+  if (!c.priors_from.empty() && c.exponents.empty()) dvs::fail("--priors-from", "needs at least one --exponents value");
+  for (const double a : c.exponents)
+    if (!(a >= 0.0) || !std::isfinite(a)) dvs::fail("--exponents", "expected numbers >= 0, got " + format_weights({a}));
+  for (const double a : c.adapt_exponents)
+    if (!(a >= 0.0) || !std::isfinite(a)) dvs::fail("--adapt-exponents", "expected numbers >= 0, got " + format_weights({a}));
+  const dvs::PointCloud cloud = dvs::read_cloud(c.input, dvs::ReadOptions{});
+  const std::vector<float> rows = probability_rows(cloud, map, c.input, c.class_map);
+  const dvs::PointCloud truth_cloud = dvs::read_cloud(c.truth, c.truth_read);
+  if (!truth_cloud.has_labels()) dvs::fail(c.truth, "has no labels");
+  if (truth_cloud.size() != cloud.size())
+    dvs::fail(c.input, "has " + std::to_string(cloud.size()) + " points, " + c.truth + " " + std::to_string(truth_cloud.size()));
+  const std::vector<std::int32_t> truth = dvs::map_labels_reporting(map, truth_cloud.labels, c.truth, print_note);
+
+  std::vector<dvs::PriorCorrection> corrections;
+  if (!c.priors_from.empty()) {
+    const std::vector<double> f = frequencies_from_files(c.priors_from, c.priors_read, map);
+    for (const double a : c.exponents) corrections.push_back({"training-file frequencies ^ " + format_weights({a}), dvs::prior_weights(f, a), false, a});
+  }
+  for (const double a : c.adapt_exponents) corrections.push_back({"adapted priors ^ " + format_weights({a}), {}, true, a});
+  if (corrections.empty()) dvs::fail("dvs prior-shift", "no correction to compare: give --priors-from or --adapt-exponents");
+
+  const std::vector<double> own = dvs::class_frequencies(truth, classes);
+  const std::vector<dvs::ClassMixScene> scenes = dvs::class_mix_scenes(own, map.names(), c.factors);
+  const dvs::PriorShiftComparison result = dvs::compare_prior_corrections(truth, rows, classes, scenes, corrections);
+
+  std::printf("%s: %zu labelled points; scenes: its own class mix (%s), then each class's odds times and divided by",
+              c.truth.c_str(), truth.size() - static_cast<std::size_t>(std::count(truth.begin(), truth.end(), -1)),
+              format_weights(own).c_str());
+  for (const double f : c.factors) std::printf(" %s", format_weights({f}).c_str());
+  std::printf("\nmIoU of each correction (rows) in each scene (columns):\n%-34s", "correction");
+  for (const auto& scene : scenes) std::printf(" %13s", scene.name.c_str());
+  std::printf(" %8s %8s %8s\n", "worst", "mean", "regret");
+  std::string csv = "correction,kind,exponent";
+  for (const auto& scene : scenes) csv += "," + scene.name;
+  csv += ",worst,mean,regret,chosen\n";
+  char cell[64];
+  for (std::size_t k = 0; k < corrections.size(); ++k) {
+    std::printf("%-34s", corrections[k].name.c_str());
+    csv += corrections[k].name + "," + (corrections[k].adapt ? "adapted" : "training") + "," + format_weights({corrections[k].exponent});
+    for (const double v : result.mean_iou[k]) {
+      std::printf(" %13.4f", v);
+      std::snprintf(cell, sizeof cell, ",%.6f", v);
+      csv += cell;
+    }
+    std::printf(" %8.4f %8.4f %8.4f%s\n", result.worst[k], result.mean[k], result.regret[k], k == result.chosen ? "  <- chosen" : "");
+    std::snprintf(cell, sizeof cell, ",%.6f,%.6f,%.6f,%d\n", result.worst[k], result.mean[k], result.regret[k],
+                  k == result.chosen ? 1 : 0);
+    csv += cell;
+  }
+  std::printf("regret: the most a correction falls short of the best one of any scene\n"
+              "chosen (least regret, then best mean): %s (regret %.4f, worst %.4f, mean %.4f, own mix %.4f)\n",
+              corrections[result.chosen].name.c_str(), result.regret[result.chosen], result.worst[result.chosen],
+              result.mean[result.chosen], result.mean_iou[result.chosen].front());
+  if (!c.csv.empty()) write_text(c.csv, csv);
   return 0;
 }
 
@@ -527,6 +611,27 @@ int main(int argc, char** argv) {
   rw->add_option("--label-field", reweight.priors_read.label_field, "label field of the --priors-from files");
   rw->add_option("--columns", reweight.priors_read.columns, "column spec of text --priors-from files");
 
+  // prior-shift
+  PriorShiftCommand shift;
+  auto* ps = app.add_subcommand("prior-shift",
+                                "compare prior corrections on a labelled file under shifts of its class mix (each class's odds "
+                                "times and divided by a factor); choose the one that falls least short of each scene's best");
+  ps->add_option("input", shift.input, "file classified with dvs classify --probabilities")->required();
+  ps->add_option("--truth", shift.truth, "labelled file with the same points in the same order")->required();
+  ps->add_option("--class-map", shift.class_map, "the model's classes (names the prob_ fields; maps the labels)")->required();
+  ps->add_option("--priors-from", shift.priors_from, "labelled files (the training files) whose class frequencies f give weights f^A");
+  ps->add_option("--exponents", shift.exponents, "the exponents A of f^A compared (default 0,0.25,0.5,0.75,1)")->delimiter(',');
+  ps->add_option("--adapt-exponents", shift.adapt_exponents,
+                 "the exponents A of pi^A compared, pi each scene's own priors by EM (default 0.5,1)")
+      ->delimiter(',');
+  bool shift_no_adapt = false;
+  ps->add_flag("--no-adapt", shift_no_adapt, "compare the training-file corrections alone");
+  ps->add_option("--shift-factors", shift.factors, "factors F > 1: each class's odds times F and 1/F (default 8)")->delimiter(',');
+  ps->add_option("--csv", shift.csv, "write the table as CSV (the chosen row marked 1)");
+  ps->add_option("--truth-field", shift.truth_read.label_field, "label field of the truth");
+  ps->add_option("--columns", shift.truth_read.columns, "column spec of a text truth file");
+  ps->add_option("--label-field", shift.priors_read.label_field, "label field of the --priors-from files");
+
   // info
   std::string info_path;
   dvs::ReadOptions info_read;
@@ -673,6 +778,10 @@ int main(int argc, char** argv) {
     if (e->parsed()) return run_eval(eval);
     if (sm->parsed()) return run_smooth(smooth);
     if (rw->parsed()) return run_reweight(reweight);
+    if (ps->parsed()) {
+      if (shift_no_adapt) shift.adapt_exponents.clear();
+      return run_prior_shift(shift);
+    }
     if (i->parsed()) return run_info(info_path, info_read);
     if (s->parsed()) return run_synth(synth_seed, synth_small, synth_length, synth_out);
     if (p->parsed()) return run_plot(plot_runs, plot_column, plot_out);

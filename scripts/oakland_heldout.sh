@@ -23,7 +23,14 @@
 #                         correction, weights pi^A from each file's own class priors pi (EM on the
 #                         network's probabilities: dvs classify --adapt-priors), which assumes no
 #                         training-file class mix (default "0.5 1"; "": none). The best of both
-#                         kinds on the validation file is used; a tie keeps the training-file kind
+#                         kinds on the validation file is used (with --shift-factors none; a tie
+#                         keeps the training-file kind)
+#   --shift-factors LIST  how the corrections are compared (default 8): by dvs prior-shift, on the
+#                         validation file and on scenes made from it with each class's odds times
+#                         and divided by each factor F; the correction used is the one that falls
+#                         least short of the best correction of any scene (a validation file with
+#                         its half's class mix cannot tell a correction tuned to that mix from one
+#                         that follows the scene's). "none": by the validation file's mIoU alone
 #   --val-cell S          the epochs' validation classifies one centre per cell of S metres
 #                         (default 1, as dvs classify's cells: at the finest voxel size each epoch of
 #                         MS1 took 14 minutes of this 2-core machine for ah alone)
@@ -32,7 +39,8 @@
 #   --out DIR             output folder (default oakland_heldout_out)
 #
 # Writes OUT/run/ (the training run), OUT/choice.txt (every setting tried on the validation file,
-# its mIoU there, and what was chosen), OUT/val_K/ (scripts/oakland.sh's outputs for candidate K on
+# its mIoU there, and what was chosen), OUT/prior_shift.{txt,csv} (the corrections under shifted
+# class mixes), OUT/val_K/ (scripts/oakland.sh's outputs for candidate K on
 # the validation file) and OUT/score/ (the one scoring run: eval.{txt,json,csv}, per-file lines
 # and the metrics of the five files together). Run again with the same --out to continue: training
 # resumes, files classified already with the same checkpoint and settings are not classified again.
@@ -43,6 +51,7 @@ fold=1
 candidates="--refine 0.5,0.25;--refine 0.5,0.25 --views 4;--refine 0.5,0.25 --smooth 10;--refine 0.5,0.25 --smooth 10 --smooth-keep 3,4"
 exponents="0 0.25 0.5 0.75 1"
 adapt_exponents="0.5 1"
+shift_factors=8
 model=ms3
 seed=1
 epochs=9
@@ -60,6 +69,7 @@ while [ $# -gt 0 ]; do
     --candidates) candidates=${2:?--candidates needs settings separated by ;}; shift 2 ;;
     --exponents) exponents=${2:?--exponents needs numbers}; shift 2 ;;
     --adapt-exponents) adapt_exponents=$2; shift 2 ;;
+    --shift-factors) shift_factors=${2:?--shift-factors needs factors > 1 or none}; shift 2 ;;
     --model) model=${2:?--model needs ms3, ms1 or voxnet}; shift 2 ;;
     --seed) seed=${2:?--seed needs a number}; shift 2 ;;
     --epochs) epochs=${2:?--epochs needs a number}; shift 2 ;;
@@ -81,6 +91,11 @@ esac
 for a in $exponents $adapt_exponents; do
   awk -v a="$a" 'BEGIN { exit !(a + 0 == a && a >= 0) }' || die "--exponents, --adapt-exponents: expected numbers >= 0, got '$a'"
 done
+if [ "$shift_factors" != none ]; then
+  for f in $shift_factors; do
+    awk -v f="$f" 'BEGIN { exit !(f + 0 == f && f > 1) }' || die "--shift-factors: expected numbers > 1 or none, got '$f'"
+  done
+fi
 [ -x "$dvs" ] || die "$dvs: not found; build first (cmake --build build --target dvs_cli) or give --dvs"
 if [ -z "$data" ]; then
   if [ -n "${DVS_DATA_DIR:-}" ]; then data="$DVS_DATA_DIR/oakland3d"; else data="$root/../shared/data/oakland3d"; fi
@@ -131,6 +146,18 @@ try_correction() {
 for a in $exponents; do try_correction "training-file frequencies ^ $a" --prior-exponent "$a" --priors-from "${train_files[@]}"; done
 for a in $adapt_exponents; do try_correction "adapted priors ^ $a" --adapt-priors "$a" --adapt-priors; done
 rm -f "$folder/val.prior.ply" "$folder/val.prior.txt"
+if [ "$shift_factors" != none ]; then
+  # The same corrections on the validation file's labelled points and on its shifted class mixes.
+  shift_args=(--exponents "$(echo $exponents | tr ' ' ,)" --shift-factors "$(echo $shift_factors | tr ' ' ,)")
+  if [ -n "$adapt_exponents" ]; then shift_args+=(--adapt-exponents "$(echo $adapt_exponents | tr ' ' ,)"); else shift_args+=(--no-adapt); fi
+  "$dvs" prior-shift "$val_pred" --truth "$val_file" --class-map oakland3d-5 --priors-from "${train_files[@]}" \
+    "${shift_args[@]}" --csv "$out/prior_shift.csv" > "$out/prior_shift.txt" 2> /dev/null
+  sed -n '/^mIoU of each/,$p' "$out/prior_shift.txt" | sed 's/^/   /'
+  read -r kind a regret < <(awk -F, 'NR > 1 && $NF == 1 { print $2, $3, $(NF - 1) }' "$out/prior_shift.csv")
+  if [ "$kind" = adapted ]; then prior_args=(--adapt-priors "$a") prior_text="adapted priors ^ $a"
+  else prior_args=(--prior-exponent "$a") prior_text="training-file frequencies ^ $a"; fi
+  choice+=("prior correction by the least regret over shifted scenes (dvs prior-shift, factors $shift_factors; prior_shift.txt): $prior_text, regret $regret")
+fi
 choice+=("chosen prior correction: $prior_text")
 echo "== prior correction: $prior_text"
 

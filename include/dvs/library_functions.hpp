@@ -20,6 +20,7 @@
 #include "dvs/data/subsample.hpp"
 #include "dvs/data/voxelizer.hpp"
 #include "dvs/eval/confusion_matrix.hpp"
+#include "dvs/eval/prior_shift.hpp"
 #include "dvs/io/atomic_file.hpp"
 #include "dvs/io/cloud_chunk_reader.hpp"
 #include "dvs/io/csv.hpp"

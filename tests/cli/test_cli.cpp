@@ -70,12 +70,13 @@ const char* const train_args =
 TEST_CASE("dvs --help and every subcommand's --help list their options") {
   const Result top = run_dvs("--help");
   CHECK(top.status == 0);
-  for (const char* sub : {"train", "classify", "eval", "smooth", "reweight", "info", "synth", "plot", "forward"}) CHECK(contains(top.out, sub));
+  for (const char* sub : {"train", "classify", "eval", "smooth", "reweight", "prior-shift", "info", "synth", "plot", "forward"}) CHECK(contains(top.out, sub));
   CHECK(contains(run_dvs("train --help").out, "--points-per-class"));
   CHECK(contains(run_dvs("classify --help").out, "--png"));
   CHECK(contains(run_dvs("eval --help").out, "--truth"));
   CHECK(contains(run_dvs("smooth --help").out, "--radius"));
   CHECK(contains(run_dvs("reweight --help").out, "--prior-exponent"));
+  CHECK(contains(run_dvs("prior-shift --help").out, "--shift-factors"));
   CHECK(run_dvs("").status != 0);  // a subcommand is required
 }
 
@@ -337,6 +338,77 @@ TEST_CASE("dvs classify --probabilities, then dvs reweight relabels from the pro
   CHECK_FALSE(fs::exists(at("bad.ply")));
   check_one_line_failure(run_dvs("classify --model run/best.safetensors val.ply -o bad.ply --class-weights 1 2"), "2 weight(s) for 9");
   CHECK_FALSE(fs::exists(at("bad.ply")));
+}
+
+TEST_CASE("dvs prior-shift scores each correction in each shifted scene; its own-mix column is dvs reweight then dvs eval") {
+  prepare();
+  const Result r0 = run_dvs("classify --model run/best.safetensors val.ply -o shift_probs.ply --probabilities --cell 1 --no-refine");
+  REQUIRE_MESSAGE(r0.status == 0, r0.err);
+  const Result r = run_dvs("prior-shift shift_probs.ply --truth val.ply --class-map synthetic_street --priors-from train.ply "
+                           "--exponents 0,1 --shift-factors 8 --csv shift.csv");
+  REQUIRE_MESSAGE(r.status == 0, r.err);
+  CHECK(contains(r.out, "chosen (least regret, then best mean): "));
+  CHECK(contains(r.out, "<- chosen"));
+
+  std::stringstream lines(slurp(at("shift.csv")));
+  std::string line;
+  std::getline(lines, line);
+  const auto split = [](const std::string& text) {
+    std::vector<std::string> cells;
+    std::stringstream ss(text);
+    for (std::string cell; std::getline(ss, cell, ',');) cells.push_back(cell);
+    return cells;
+  };
+  const std::vector<std::string> header = split(line);
+  REQUIRE(header.size() >= 8);
+  CHECK(header[3] == "own mix");
+  CHECK(header[header.size() - 4] == "worst");
+  CHECK(header[header.size() - 2] == "regret");
+  std::vector<std::vector<std::string>> rows;
+  while (std::getline(lines, line)) rows.push_back(split(line));
+  REQUIRE(rows.size() == 4);  // f^0, f^1, then the adapted priors ^0.5 and ^1
+  CHECK(rows[0][1] == "training");
+  CHECK(rows[2][1] == "adapted");
+  int chosen = 0;
+  double least_regret = 2.0;
+  for (const auto& row : rows) {
+    REQUIRE(row.size() == header.size());
+    const double worst = std::stod(row[row.size() - 4]), regret = std::stod(row[row.size() - 2]);
+    least_regret = std::min(least_regret, regret);
+    CHECK(regret >= 0.0);
+    for (std::size_t k = 3; k + 4 < row.size(); ++k) CHECK(std::stod(row[k]) >= worst - 1e-6);
+    chosen += row.back() == "1" ? 1 : 0;
+  }
+  CHECK(chosen == 1);
+  for (const auto& row : rows)
+    if (row.back() == "1") CHECK(std::stod(row[row.size() - 2]) == least_regret);
+  // A row's regret is at least its gap to every column's best.
+  for (std::size_t k = 3; k + 4 < header.size(); ++k) {
+    double best = 0.0;
+    for (const auto& row : rows) best = std::max(best, std::stod(row[k]));
+    for (const auto& row : rows) CHECK(std::stod(row[row.size() - 2]) >= best - std::stod(row[k]) - 1e-6);
+  }
+
+  // The fixed corrections' own-mix scores are those of the relabelled file itself.
+  for (const char* a : {"0", "1"}) {
+    REQUIRE(run_dvs(std::string("reweight shift_probs.ply -o shift_f.ply --class-map synthetic_street --priors-from train.ply "
+                                "--prior-exponent ") + a).status == 0);
+    const Result e = run_dvs("eval --pred shift_f.ply --truth val.ply --class-map synthetic_street");
+    REQUIRE_MESSAGE(e.status == 0, e.err);
+    const std::size_t at_miou = e.out.rfind("mIoU ");
+    REQUIRE(at_miou != std::string::npos);
+    const double miou = std::stod(e.out.substr(at_miou + 5));
+    const auto& row = rows[std::string(a) == "0" ? 0 : 1];
+    CAPTURE(a);
+    CHECK(std::stod(row[3]) == doctest::Approx(miou).epsilon(1e-4));
+  }
+
+  check_one_line_failure(run_dvs("prior-shift shift_probs.ply --truth val.ply --class-map synthetic_street --no-adapt"),
+                         "no correction to compare");
+  check_one_line_failure(run_dvs("prior-shift shift_probs.ply --truth val.ply --class-map synthetic_street --shift-factors 1"),
+                         "a shift factor must be finite and > 1");
+  check_one_line_failure(run_dvs("prior-shift shift_probs.ply --truth train.ply --class-map synthetic_street"), "points");
+  check_one_line_failure(run_dvs("prior-shift val.ply --truth val.ply --class-map synthetic_street"), "prob_ground");
 }
 
 TEST_CASE("dvs classify --views averages symmetric views of each grid; other counts are refused") {

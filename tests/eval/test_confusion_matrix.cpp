@@ -125,3 +125,17 @@ TEST_CASE("ConfusionMatrix: aligned table, CSV and JSON carry the same numbers")
   // Without names classes are numbered.
   CHECK(m.to_csv().find("\n2,2,2,2,") != std::string::npos);
 }
+
+TEST_CASE("ConfusionMatrix: a point added several times counts as that many points") {
+  dvs::ConfusionMatrix once(3), times(3);
+  const std::int32_t pairs[][3] = {{0, 0, 4}, {1, 2, 3}, {2, 2, 1}, {1, 1, 0}, {-1, 2, 5}};
+  for (const auto& p : pairs) {
+    times.add(p[0], p[1], p[2]);
+    for (int k = 0; k < p[2]; ++k) once.add(p[0], p[1]);
+  }
+  for (dvs::index_t t = 0; t < 3; ++t)
+    for (dvs::index_t p = 0; p < 3; ++p) CHECK(times.count(t, p) == once.count(t, p));
+  CHECK(times.total() == 8);
+  CHECK(times.mean_iou() == once.mean_iou());
+  CHECK_THROWS_AS(times.add(0, 0, -1), dvs::error);
+}

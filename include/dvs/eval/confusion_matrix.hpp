@@ -43,6 +43,13 @@ class ConfusionMatrix {
                                        " outside 0.." + std::to_string(num_classes_ - 1));
     ++counts_[static_cast<std::size_t>(truth * num_classes_ + predicted)];
   }
+  /// Adds `times` points of one (truth, prediction) pair (a point that stands for several).
+  void add(std::int32_t truth, std::int32_t predicted, std::int64_t times) {
+    if (times < 0) fail("ConfusionMatrix::add", "a negative number of points (" + std::to_string(times) + ")");
+    if (truth == -1) return;
+    add(truth, predicted);
+    counts_[static_cast<std::size_t>(truth * num_classes_ + predicted)] += times - 1;
+  }
   /// Adds every point of two equally long class vectors.
   void add(std::span<const std::int32_t> truth, std::span<const std::int32_t> predicted) {
     if (truth.size() != predicted.size())
