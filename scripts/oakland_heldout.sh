@@ -151,7 +151,7 @@ if [ "$shift_factors" != none ]; then
   shift_args=(--exponents "$(echo $exponents | tr ' ' ,)" --shift-factors "$(echo $shift_factors | tr ' ' ,)")
   if [ -n "$adapt_exponents" ]; then shift_args+=(--adapt-exponents "$(echo $adapt_exponents | tr ' ' ,)"); else shift_args+=(--no-adapt); fi
   "$dvs" prior-shift "$val_pred" --truth "$val_file" --class-map oakland3d-5 --priors-from "${train_files[@]}" \
-    "${shift_args[@]}" --csv "$out/prior_shift.csv" > "$out/prior_shift.txt" 2> /dev/null
+    "${shift_args[@]}" --csv "$out/prior_shift.csv" > "$out/prior_shift.txt"
   sed -n '/^mIoU of each/,$p' "$out/prior_shift.txt" | sed 's/^/   /'
   read -r kind a regret < <(awk -F, 'NR > 1 && $NF == 1 { print $2, $3, $(NF - 1) }' "$out/prior_shift.csv")
   if [ "$kind" = adapted ]; then prior_args=(--adapt-priors "$a") prior_text="adapted priors ^ $a"

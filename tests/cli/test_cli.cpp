@@ -37,6 +37,14 @@ Result run_dvs(const std::string& args) { return dvs::test::run_in_folder(folder
 
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 
+/// The comma-separated cells of one CSV line.
+std::vector<std::string> csv_cells(const std::string& line) {
+  std::vector<std::string> cells;
+  std::stringstream ss(line);
+  for (std::string cell; std::getline(ss, cell, ',');) cells.push_back(cell);
+  return cells;
+}
+
 /// A failure must end stderr with one line "dvs SUB: ..." that names `name` (progress lines may
 /// come before it) and exit with status 1.
 void check_one_line_failure(const Result& r, const std::string& name) {
@@ -270,18 +278,14 @@ TEST_CASE("dvs classify --probabilities, then dvs reweight relabels from the pro
   std::stringstream lines(slurp(at("pole.csv")));
   std::string header;
   std::getline(lines, header);
-  std::vector<std::string> names;
-  std::stringstream hs(header);
-  for (std::string cell; std::getline(hs, cell, ',');) names.push_back(cell);
+  const std::vector<std::string> names = csv_cells(header);
   const auto column = std::find(names.begin(), names.end(), "class") - names.begin();
   const auto conf_column = std::find(names.begin(), names.end(), "confidence") - names.begin();
   REQUIRE(column < static_cast<long>(names.size()));
   REQUIRE(conf_column < static_cast<long>(names.size()));
   int rows = 0;
   for (std::string line; std::getline(lines, line); ++rows) {
-    std::vector<std::string> cells;
-    std::stringstream ls(line);
-    for (std::string cell; std::getline(ls, cell, ',');) cells.push_back(cell);
+    const std::vector<std::string> cells = csv_cells(line);
     REQUIRE(cells.size() == names.size());
     REQUIRE(cells[static_cast<std::size_t>(column)] == "2");
     REQUIRE(cells[static_cast<std::size_t>(conf_column)] == "1");
@@ -353,19 +357,13 @@ TEST_CASE("dvs prior-shift scores each correction in each shifted scene; its own
   std::stringstream lines(slurp(at("shift.csv")));
   std::string line;
   std::getline(lines, line);
-  const auto split = [](const std::string& text) {
-    std::vector<std::string> cells;
-    std::stringstream ss(text);
-    for (std::string cell; std::getline(ss, cell, ',');) cells.push_back(cell);
-    return cells;
-  };
-  const std::vector<std::string> header = split(line);
+  const std::vector<std::string> header = csv_cells(line);
   REQUIRE(header.size() >= 8);
   CHECK(header[3] == "own mix");
   CHECK(header[header.size() - 4] == "worst");
   CHECK(header[header.size() - 2] == "regret");
   std::vector<std::vector<std::string>> rows;
-  while (std::getline(lines, line)) rows.push_back(split(line));
+  while (std::getline(lines, line)) rows.push_back(csv_cells(line));
   REQUIRE(rows.size() == 4);  // f^0, f^1, then the adapted priors ^0.5 and ^1
   CHECK(rows[0][1] == "training");
   CHECK(rows[2][1] == "adapted");

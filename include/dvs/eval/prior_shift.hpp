@@ -153,24 +153,35 @@ DVS_INLINE PriorShiftComparison compare_prior_corrections(std::span<const std::i
     copies.push_back(std::move(m));
   }
 
+  // The file's confusion matrix under some weights; a scene scales its row t by m_t, since every
+  // point of class t stands for m_t copies labelled alike. A fixed correction's matrix is the same
+  // in every scene; an adapted one's weights come from EM on the scene's copies.
+  const auto file_matrix = [&](std::span<const double> weights) {
+    ConfusionMatrix cm(num_classes);
+    for (std::size_t i = 0; i < truth.size(); ++i)
+      if (truth[i] >= 0) cm.add(truth[i], apply_class_weights(probabilities.data() + i * classes, weights).best);
+    return cm;
+  };
+  const auto scene_miou = [&](const ConfusionMatrix& file, std::size_t s) {
+    ConfusionMatrix cm(num_classes);
+    for (index_t t = 0; t < num_classes; ++t)
+      for (index_t p = 0; p < num_classes; ++p)
+        cm.add(static_cast<std::int32_t>(t), static_cast<std::int32_t>(p), file.count(t, p) * copies[s][static_cast<std::size_t>(t)]);
+    return cm.mean_iou();
+  };
   PriorShiftComparison out;
   std::vector<double> row_weights(truth.size());
   for (const PriorCorrection& k : corrections) {
     std::vector<double> scores;
+    const ConfusionMatrix fixed = k.adapt ? ConfusionMatrix(num_classes) : file_matrix(k.weights);
     for (std::size_t s = 0; s < scenes.size(); ++s) {
-      std::vector<double> weights = k.weights;
-      if (k.adapt) {
-        for (std::size_t i = 0; i < truth.size(); ++i)
-          row_weights[i] = truth[i] < 0 ? 0.0 : static_cast<double>(copies[s][static_cast<std::size_t>(truth[i])]);
-        weights = prior_weights(adapt_priors(probabilities, num_classes, {}, row_weights).priors, k.exponent);
+      if (!k.adapt) {
+        scores.push_back(scene_miou(fixed, s));
+        continue;
       }
-      ConfusionMatrix cm(num_classes);
-      for (std::size_t i = 0; i < truth.size(); ++i) {
-        if (truth[i] < 0) continue;
-        const std::int64_t m = copies[s][static_cast<std::size_t>(truth[i])];
-        if (m > 0) cm.add(truth[i], apply_class_weights(probabilities.data() + i * classes, weights).best, m);
-      }
-      scores.push_back(cm.mean_iou());
+      for (std::size_t i = 0; i < truth.size(); ++i)
+        row_weights[i] = truth[i] < 0 ? 0.0 : static_cast<double>(copies[s][static_cast<std::size_t>(truth[i])]);
+      scores.push_back(scene_miou(file_matrix(prior_weights(adapt_priors(probabilities, num_classes, {}, row_weights).priors, k.exponent)), s));
     }
     double worst = std::numeric_limits<double>::infinity(), mean = 0.0;
     for (const double v : scores) {
