@@ -1,12 +1,14 @@
 // Fast kernels against their plain references.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <vector>
 
 #include "dvs/core/random.hpp"
 #include "dvs/kernels/matmul.hpp"
+#include "dvs/layers/max_pool.hpp"
 #include "support/fixture.hpp"
 
 using namespace dvs;
@@ -206,6 +208,79 @@ TEST_CASE("sparse backward kernels: masked input gradient and inactive sums, wei
                                           y_mask.data(), dy1_inactive.data());
   CHECK(test::norm_relative_error(dw, dw_ref) <= 1e-5);
   CHECK(test::norm_relative_error(db, db_ref) <= 1e-5);
+}
+
+TEST_CASE("conv_activity (separable passes) equals conv_activity_ref: kernels, strides, padding, odd sizes") {
+  Rng rng(23);
+  struct Case {
+    index_t d, h, w, k, s, p;
+  };
+  // The paper's layers (32 -> 30, 14 -> 12), padded and strided ones, non-cubic and tiny inputs,
+  // windows wider than the input with padding, padding wider than the window.
+  const Case cases[] = {{32, 32, 32, 3, 1, 0}, {14, 14, 14, 3, 1, 0}, {12, 12, 12, 3, 1, 1}, {9, 7, 11, 3, 2, 1},
+                        {8, 10, 6, 5, 1, 2},   {10, 9, 8, 4, 3, 0},   {5, 6, 7, 1, 1, 0},   {3, 3, 3, 5, 1, 2},
+                        {6, 6, 6, 2, 2, 3},    {1, 4, 2, 3, 1, 1}};
+  for (const Case& c : cases)
+    for (double density : {0.0, 0.01, 0.2, 1.0}) {
+      CAPTURE(c.d);
+      CAPTURE(c.h);
+      CAPTURE(c.w);
+      CAPTURE(c.k);
+      CAPTURE(c.s);
+      CAPTURE(c.p);
+      CAPTURE(density);
+      const index_t od = (c.d + 2 * c.p - c.k) / c.s + 1, oh = (c.h + 2 * c.p - c.k) / c.s + 1,
+                    ow = (c.w + 2 * c.p - c.k) / c.s + 1;
+      std::vector<kernels::mask_t> in(static_cast<std::size_t>(c.d * c.h * c.w));
+      for (auto& m : in) m = rng.bernoulli(density) ? 1 : 0;
+      std::vector<kernels::mask_t> ref(static_cast<std::size_t>(od * oh * ow), 7), fast(ref.size(), 9);
+      kernels::conv_activity_ref(in.data(), c.d, c.h, c.w, c.k, c.s, c.p, ref.data(), od, oh, ow);
+      kernels::conv_activity(in.data(), c.d, c.h, c.w, c.k, c.s, c.p, fast.data(), od, oh, ow);
+      CHECK(fast == ref);
+      // An empty input with no padding reached stays empty; padding makes the border active.
+      if (density == 0.0 && c.p == 0) CHECK(std::count(ref.begin(), ref.end(), kernels::mask_t{1}) == 0);
+      if (c.p > 0) CHECK(ref.front() == 1);
+    }
+}
+
+TEST_CASE("MaxPool under an output mask gives the dense scan's outputs and argmax, bit for bit") {
+  using In = Shape<8, 9, 8, 10>;  // odd depth: the last input plane is never pooled
+  using Pool = MaxPoolLayer<In, 0, 2>;
+  using Out = Pool::out_shape;
+  constexpr index_t batch = 3;
+  Rng rng(29);
+  std::vector<float> x(static_cast<std::size_t>(batch * In::size));
+  std::vector<kernels::mask_t> in_mask(static_cast<std::size_t>(batch * In::voxels)),
+      out_mask(static_cast<std::size_t>(batch * Out::voxels));
+  for (index_t n = 0; n < batch; ++n) {
+    std::vector<float> background(In::channels);
+    for (auto& e : background) e = static_cast<float>(rng.normal());
+    for (index_t v = 0; v < In::voxels; ++v) {
+      // Sample 1 is empty (all background); the others hold scattered active voxels.
+      const bool active = n != 1 && rng.bernoulli(0.05);
+      in_mask[static_cast<std::size_t>(n * In::voxels + v)] = active ? 1 : 0;
+      for (index_t c = 0; c < In::channels; ++c)
+        x[static_cast<std::size_t>((n * In::voxels + v) * In::channels + c)] =
+            active ? static_cast<float>(rng.normal()) : background[static_cast<std::size_t>(c)];
+    }
+    kernels::pool_activity(in_mask.data() + n * In::voxels, In::depth, In::height, In::width, 2,
+                           out_mask.data() + n * Out::voxels, Out::depth, Out::height, Out::width);
+  }
+  REQUIRE(std::count(out_mask.begin(), out_mask.end(), kernels::mask_t{0}) > Out::voxels);  // the skip is exercised
+  REQUIRE(std::count(out_mask.begin(), out_mask.end(), kernels::mask_t{1}) > 0);
+  std::vector<float> y_dense(static_cast<std::size_t>(batch * Out::size)), y_masked(y_dense.size(), 5.0f);
+  std::vector<std::byte> work_dense(static_cast<std::size_t>(batch * Pool::workspace_per_sample)),
+      work_masked(work_dense.size());
+  LayerContext ctx;
+  ctx.batch = batch;
+  ctx.workspace = work_dense.data();
+  Pool::forward(x.data(), y_dense.data(), nullptr, nullptr, ctx);
+  ctx.workspace = work_masked.data();
+  ctx.in_mask = in_mask.data();
+  ctx.out_mask = out_mask.data();
+  Pool::forward(x.data(), y_masked.data(), nullptr, nullptr, ctx);
+  CHECK(y_masked == y_dense);
+  CHECK(work_masked == work_dense);  // the argmax MaxUnPool and backward read
 }
 
 TEST_CASE("masked conv3d (activity masks) equals the reference on inputs with a constant background") {

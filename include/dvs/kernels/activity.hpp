@@ -39,26 +39,62 @@ inline index_t input_activity(const float* x, index_t voxels, index_t channels, 
 
 /// Output mask of a convolution (kernel k, stride s, padding p) for one sample: an output voxel is
 /// active when its window holds an active input or reaches into the padding (zero padding differs
-/// from a non-zero background). Separable: three passes of a 1D window OR.
+/// from a non-zero background). The plain definition, voxel by voxel: the reference of
+/// conv_activity.
+inline void conv_activity_ref(const mask_t* in, index_t id, index_t ih, index_t iw, index_t k, index_t s, index_t p,
+                              mask_t* out, index_t od, index_t oh, index_t ow) {
+  for (index_t d = 0; d < od; ++d)
+    for (index_t h = 0; h < oh; ++h)
+      for (index_t w = 0; w < ow; ++w) {
+        const index_t d0 = d * s - p, h0 = h * s - p, w0 = w * s - p;
+        mask_t any = (d0 < 0 || d0 + k > id || h0 < 0 || h0 + k > ih || w0 < 0 || w0 + k > iw) ? 1 : 0;
+        for (index_t a = std::max<index_t>(0, d0); a < std::min(id, d0 + k); ++a)
+          for (index_t b = std::max<index_t>(0, h0); b < std::min(ih, h0 + k); ++b)
+            for (index_t e = std::max<index_t>(0, w0); e < std::min(iw, w0 + k); ++e) any |= in[(a * ih + b) * iw + e];
+        out[(d * oh + h) * ow + w] = any;
+      }
+}
+
+namespace detail {
+/// One axis of conv_activity: dst[a][o][b] = OR over the window of src[a][.][b], or 1 where the
+/// window reaches the padding. Loops are ordered so the compiler vectorises them: over the
+/// contiguous inner rows, or (inner == 1) over the outputs of a line, tap by tap.
+inline void activity_pass(const mask_t* src, mask_t* dst, index_t outer, index_t in_len, index_t out_len,
+                          index_t inner, index_t k, index_t s, index_t p) {
+  // Outputs [lo, hi) have their whole window inside the input; the others reach the padding.
+  const index_t lo = std::min(out_len, (p + s - 1) / s);
+  const index_t hi = std::max(lo, std::min(out_len, in_len + p - k >= 0 ? (in_len + p - k) / s + 1 : 0));
+  for (index_t a = 0; a < outer; ++a) {
+    const mask_t* line = src + a * in_len * inner;
+    mask_t* to = dst + a * out_len * inner;
+    for (index_t i = 0; i < lo * inner; ++i) to[i] = 1;
+    for (index_t i = hi * inner; i < out_len * inner; ++i) to[i] = 1;
+    if (inner == 1) {
+      for (index_t o = lo; o < hi; ++o) to[o] = 0;
+      for (index_t t = 0; t < k; ++t)
+        for (index_t o = lo; o < hi; ++o) to[o] |= line[o * s - p + t];
+    } else {
+      for (index_t o = lo; o < hi; ++o) {
+        mask_t* row = to + o * inner;
+        const mask_t* first = line + (o * s - p) * inner;
+        std::copy(first, first + inner, row);
+        for (index_t t = 1; t < k; ++t)
+          for (index_t b = 0; b < inner; ++b) row[b] |= first[t * inner + b];
+      }
+    }
+  }
+}
+}  // namespace detail
+
+/// As conv_activity_ref, separably: three passes of a 1D window OR (along w, then h, then d).
 inline void conv_activity(const mask_t* in, index_t id, index_t ih, index_t iw, index_t k, index_t s, index_t p,
                           mask_t* out, index_t od, index_t oh, index_t ow) {
-  // Along w, then h, then d; each pass maps one axis from input to output extent.
-  const auto pass = [&](const mask_t* src, mask_t* dst, index_t outer, index_t in_len, index_t out_len, index_t inner) {
-    for (index_t a = 0; a < outer; ++a)
-      for (index_t o = 0; o < out_len; ++o) {
-        const index_t first = o * s - p;
-        for (index_t b = 0; b < inner; ++b) {
-          mask_t any = (first < 0 || first + k > in_len) ? 1 : 0;
-          for (index_t t = std::max<index_t>(0, -first); t < k && first + t < in_len && !any; ++t)
-            any |= src[(a * in_len + first + t) * inner + b];
-          dst[(a * out_len + o) * inner + b] = any;
-        }
-      }
-  };
-  std::vector<mask_t> w_done(static_cast<std::size_t>(id * ih * ow)), h_done(static_cast<std::size_t>(id * oh * ow));
-  pass(in, w_done.data(), id * ih, iw, ow, 1);
-  pass(w_done.data(), h_done.data(), id, ih, oh, ow);
-  pass(h_done.data(), out, 1, id, od, oh * ow);
+  thread_local std::vector<mask_t> w_done, h_done;  // one sample's intermediate masks, kept between calls
+  w_done.resize(static_cast<std::size_t>(id * ih * ow));
+  h_done.resize(static_cast<std::size_t>(id * oh * ow));
+  detail::activity_pass(in, w_done.data(), id * ih, iw, ow, 1, k, s, p);
+  detail::activity_pass(w_done.data(), h_done.data(), id, ih, oh, ow, k, s, p);
+  detail::activity_pass(h_done.data(), out, 1, id, od, oh * ow, k, s, p);
 }
 
 /// Output mask of a K^3 max pool with stride K for one sample.

@@ -328,24 +328,31 @@ void conv3d(const ConvGeometry& g, const float* x, const float* u, const float* 
   };
 
   // The tiles to compute, in order: every tile, or those with an active output.
-  thread_local std::vector<index_t> work;  // kept: its capacity serves the next call
+  thread_local std::vector<index_t> work, idle;  // kept: their capacity serves the next call
   work.clear();
+  idle.clear();
   if (out_mask != nullptr) {
     for (index_t n = 0; n < batch; ++n) {
       const bool all = has_background[n] == 0;
       for (index_t t = 0; t < tiles_per_sample; ++t) {
         const index_t d0 = t / (th * tw) * 2, h0 = (t / tw) % th * 2, w0 = t % tw * 2;
-        if (all || box_active(out_mask, n, g.out_d, g.out_h, g.out_w, d0, h0, w0, tile)) {
-          work.push_back(n * tiles_per_sample + t);
-        } else {
-          // every output of the tile is inactive
-          for (index_t od = d0; od < std::min(d0 + 2, g.out_d); ++od)
-            for (index_t oh = h0; oh < std::min(h0 + 2, g.out_h); ++oh)
-              for (index_t ow = w0; ow < std::min(w0 + 2, g.out_w); ++ow)
-                std::copy_n(background_out + n * Out, Out, y + (((n * g.out_d + od) * g.out_h + oh) * g.out_w + ow) * Out);
-        }
+        const bool active = all || box_active(out_mask, n, g.out_d, g.out_h, g.out_w, d0, h0, w0, tile);
+        (active ? work : idle).push_back(n * tiles_per_sample + t);
       }
     }
+    // Every output of an idle tile is inactive: the background, written over the pool (on this
+    // thread alone these copies took ~2 % of MS3 inference).
+    const index_t* idle_tiles = idle.data();
+    parallel_for(static_cast<index_t>(idle.size()), [&](index_t first, index_t last, int) {
+      for (index_t i = first; i < last; ++i) {
+        const index_t n = idle_tiles[i] / tiles_per_sample, t = idle_tiles[i] % tiles_per_sample;
+        const index_t d0 = t / (th * tw) * 2, h0 = (t / tw) % th * 2, w0 = t % tw * 2;
+        for (index_t od = d0; od < std::min(d0 + 2, g.out_d); ++od)
+          for (index_t oh = h0; oh < std::min(h0 + 2, g.out_h); ++oh)
+            for (index_t ow = w0; ow < std::min(w0 + 2, g.out_w); ++ow)
+              std::copy_n(background_out + n * Out, Out, y + (((n * g.out_d + od) * g.out_h + oh) * g.out_w + ow) * Out);
+      }
+    });
   }
   // The pool threads see their own thread_local `work`: hand them this thread's through a pointer.
   const index_t* listed = work.data();

@@ -5,7 +5,8 @@
 /// Requirements: K >= 1 and at least K voxels per side. Output shape: C x floor(D / K) per axis.
 /// No parameters. Workspace: the argmax (int32, flat index inside the sample) of every output
 /// element, kept in both modes because a matching MaxUnPool reads it.
-/// Cost: K^3 comparisons per output element.
+/// Cost: K^3 comparisons per output element; none where the output mask (LayerContext::out_mask)
+/// marks the window inactive: its inputs all hold the background, the first of them is taken.
 #include <algorithm>
 #include <cstdint>
 #include <limits>
@@ -44,6 +45,7 @@ struct MaxPoolLayer : LayerBase<In, Shape<In::channels, std::max<index_t>(1, In:
         const float* xn = x + n * In::size;
         float* yn = y + n * out_shape::size;
         std::int32_t* an = argmax + n * out_shape::size;
+        const std::uint8_t* mask_n = ctx.out_mask != nullptr ? ctx.out_mask + n * out_shape::voxels : nullptr;
         for (index_t od = 0; od < out_shape::depth; ++od)
           for (index_t oh = 0; oh < out_shape::height; ++oh)
             for (index_t ow = 0; ow < out_shape::width; ++ow) {
@@ -51,6 +53,16 @@ struct MaxPoolLayer : LayerBase<In, Shape<In::channels, std::max<index_t>(1, In:
               // first maximum in scan order, as PyTorch does.
               float* best = yn + out_shape::offset(od, oh, ow, 0);
               std::int32_t* best_at = an + out_shape::offset(od, oh, ow, 0);
+              if (mask_n != nullptr && mask_n[(od * out_shape::height + oh) * out_shape::width + ow] == 0) {
+                // Every input of an inactive window holds the background: the scan would keep
+                // the first voxel (strict >), so take it without reading the others.
+                const auto first_voxel = static_cast<std::int32_t>(In::offset(od * K, oh * K, ow * K, 0));
+                for (index_t c = 0; c < C; ++c) {
+                  best[c] = xn[first_voxel + c];
+                  best_at[c] = first_voxel + static_cast<std::int32_t>(c);
+                }
+                continue;
+              }
               for (index_t c = 0; c < C; ++c) {
                 best[c] = -std::numeric_limits<float>::infinity();
                 best_at[c] = static_cast<std::int32_t>(In::offset(od * K, oh * K, ow * K, c));

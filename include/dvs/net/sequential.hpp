@@ -56,6 +56,7 @@
 #include "dvs/core/error.hpp"
 #include "dvs/core/index.hpp"
 #include "dvs/core/shape.hpp"
+#include "dvs/core/thread_pool.hpp"
 #include "dvs/kernels/activity.hpp"
 #include "dvs/layers/batch_norm.hpp"
 #include "dvs/layers/conv.hpp"
@@ -720,15 +721,19 @@ class Sequential {
     using In = typename L::in_shape;
     using Out = typename L::out_shape;
     auto* out = reinterpret_cast<kernels::mask_t*>(at(run, plan.mask[I]));
-    for (index_t n = 0; n < run.batch; ++n) {
-      const kernels::mask_t* in = ctx.in_mask + n * In::voxels;
-      kernels::mask_t* o = out + n * Out::voxels;
-      if constexpr (L::activity == Activity::conv)
-        kernels::conv_activity(in, In::depth, In::height, In::width, L::kernel, L::stride, L::pad, o, Out::depth,
-                               Out::height, Out::width);
-      else
-        kernels::pool_activity(in, In::depth, In::height, In::width, L::window, o, Out::depth, Out::height, Out::width);
-    }
+    // Sample by sample over the pool: done on one thread, the masks took ~5 % of MS3 inference.
+    parallel_for(run.batch, [&](index_t first, index_t last, int) {
+      for (index_t n = first; n < last; ++n) {
+        const kernels::mask_t* in = ctx.in_mask + n * In::voxels;
+        kernels::mask_t* o = out + n * Out::voxels;
+        if constexpr (L::activity == Activity::conv)
+          kernels::conv_activity(in, In::depth, In::height, In::width, L::kernel, L::stride, L::pad, o, Out::depth,
+                                 Out::height, Out::width);
+        else
+          kernels::pool_activity(in, In::depth, In::height, In::width, L::window, o, Out::depth, Out::height,
+                                 Out::width);
+      }
+    });
   }
 
   template <std::size_t I>
