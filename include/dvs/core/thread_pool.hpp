@@ -8,6 +8,12 @@
 /// composes with the sanitizers, and lets the thread count be set per process at run time.
 /// The count comes from set_num_threads(), else the DVS_THREADS environment variable, else the
 /// hardware's concurrency.
+///
+/// Waits spin for up to 50 microseconds before sleeping (as OpenMP runtimes do): a network runs
+/// hundreds of short parallel_for calls per batch, and a thread that sleeps between them gives
+/// its core to any other runnable process and waits to be scheduled back. Measured beside a niced
+/// training run on a 2-core machine: MS3 inference +7 %, training +11 % (quiet: +1-2 %).
+/// The spin is bounded (spin_wait), so an idle pool costs nothing.
 #include <algorithm>
 #include <atomic>
 #include <condition_variable>
@@ -16,6 +22,7 @@
 #include <functional>
 #include <mutex>
 #include <charconv>
+#include <chrono>
 #include <string>
 #include <string_view>
 #include <system_error>
@@ -63,6 +70,7 @@ class ThreadPool {
       std::lock_guard<std::mutex> lock(mutex_);
       if (!error_) error_ = std::current_exception();
     }
+    spin_wait([&] { return pending_.load(std::memory_order_acquire) == 0; });
     std::unique_lock<std::mutex> lock(mutex_);
     done_.wait(lock, [&] { return pending_ == 0; });
     busy_ = false;
@@ -125,6 +133,7 @@ class ThreadPool {
       const std::function<void(index_t, index_t, int)>* job = nullptr;
       index_t n = 0;
       int used = 0;
+      spin_wait([&] { return generation_.load(std::memory_order_acquire) != seen; });
       {
         std::unique_lock<std::mutex> lock(mutex_);
         wake_.wait(lock, [&] { return quit_ || generation_ != seen; });
@@ -147,14 +156,33 @@ class ThreadPool {
     }
   }
 
+  /// Polls `ready` for up to ~50 microseconds (a few times the gap between a network's parallel
+  /// calls); the caller then waits on its condition variable as before, so the spin only decides
+  /// how soon a thread notices, never what it sees.
+  template <class Ready>
+  static void spin_wait(const Ready& ready) {
+    const auto until = std::chrono::steady_clock::now() + std::chrono::microseconds(50);
+    for (;;) {
+      for (int i = 0; i < 64; ++i) {
+        if (ready()) return;
+#if defined(__x86_64__) || defined(__i386__)
+        __builtin_ia32_pause();
+#elif defined(__aarch64__)
+        asm volatile("yield");
+#endif
+      }
+      if (std::chrono::steady_clock::now() >= until) return;
+    }
+  }
+
   std::vector<std::thread> workers_;
   std::mutex mutex_;
   std::condition_variable wake_, done_;
   const std::function<void(index_t, index_t, int)>* job_ = nullptr;
   index_t job_n_ = 0;
   int job_threads_ = 0;
-  int pending_ = 0;
-  unsigned long generation_ = 0;
+  std::atomic<int> pending_{0};               // written under mutex_; read without it by spin_wait
+  std::atomic<unsigned long> generation_{0};  // likewise
   bool quit_ = false;
   std::atomic<bool> busy_{false};  // a call from inside a job runs inline
   std::exception_ptr error_;
