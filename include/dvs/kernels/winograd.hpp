@@ -326,6 +326,12 @@ void conv3d(const ConvGeometry& g, const float* x, const float* u, const float* 
   const auto background_of = [&](index_t n) -> const mask_t* {
     return out_mask != nullptr && has_background[n] != 0 ? out_mask : nullptr;
   };
+  // Tile t of a sample: its first output voxel (2x2x2 outputs a tile).
+  const auto tile_origin = [&](index_t t, index_t& d0, index_t& h0, index_t& w0) {
+    d0 = t / (th * tw) * 2;
+    h0 = (t / tw) % th * 2;
+    w0 = t % tw * 2;
+  };
 
   // The tiles to compute, in order: every tile, or those with an active output.
   thread_local std::vector<index_t> work, idle;  // kept: their capacity serves the next call
@@ -335,7 +341,8 @@ void conv3d(const ConvGeometry& g, const float* x, const float* u, const float* 
     for (index_t n = 0; n < batch; ++n) {
       const bool all = has_background[n] == 0;
       for (index_t t = 0; t < tiles_per_sample; ++t) {
-        const index_t d0 = t / (th * tw) * 2, h0 = (t / tw) % th * 2, w0 = t % tw * 2;
+        index_t d0, h0, w0;
+        tile_origin(t, d0, h0, w0);
         const bool active = all || box_active(out_mask, n, g.out_d, g.out_h, g.out_w, d0, h0, w0, tile);
         (active ? work : idle).push_back(n * tiles_per_sample + t);
       }
@@ -345,8 +352,9 @@ void conv3d(const ConvGeometry& g, const float* x, const float* u, const float* 
     const index_t* idle_tiles = idle.data();
     parallel_for(static_cast<index_t>(idle.size()), [&](index_t first, index_t last, int) {
       for (index_t i = first; i < last; ++i) {
-        const index_t n = idle_tiles[i] / tiles_per_sample, t = idle_tiles[i] % tiles_per_sample;
-        const index_t d0 = t / (th * tw) * 2, h0 = (t / tw) % th * 2, w0 = t % tw * 2;
+        const index_t n = idle_tiles[i] / tiles_per_sample;
+        index_t d0, h0, w0;
+        tile_origin(idle_tiles[i] % tiles_per_sample, d0, h0, w0);
         for (index_t od = d0; od < std::min(d0 + 2, g.out_d); ++od)
           for (index_t oh = h0; oh < std::min(h0 + 2, g.out_h); ++oh)
             for (index_t ow = w0; ow < std::min(w0 + 2, g.out_w); ++ow)
@@ -369,10 +377,7 @@ void conv3d(const ConvGeometry& g, const float* x, const float* u, const float* 
       const auto tile_at = [&](index_t slot, index_t& n, index_t& d0, index_t& h0, index_t& w0) {
         const index_t id = out_mask != nullptr ? listed[begin + slot] : begin + slot;
         n = id / tiles_per_sample;
-        const index_t t = id % tiles_per_sample;
-        d0 = t / (th * tw) * 2;
-        h0 = (t / tw) % th * 2;
-        w0 = t % tw * 2;
+        tile_origin(id % tiles_per_sample, d0, h0, w0);
       };
       for (index_t slot = 0; slot < count; ++slot) {
         index_t n, d0, h0, w0;
