@@ -374,7 +374,10 @@ int info_checkpoint(const std::string& path) {
     if (c < info.class_frequencies.size()) std::printf("  (%.4f%% of the training points)", 100.0 * info.class_frequencies[c]);
     std::printf("\n");
   }
-  if (info.prior_exponent >= 0.0)
+  if (info.prior_adapt_exponent >= 0.0)
+    std::printf("prior:       the cloud's own class priors (EM) ^ %g (dvs classify's default correction; out of core: "
+                "class frequencies ^ %g)\n", info.prior_adapt_exponent, std::max(info.prior_exponent, 0.0));
+  else if (info.prior_exponent >= 0.0)
     std::printf("prior:       class frequencies ^ %g (dvs classify's default correction)\n", info.prior_exponent);
   else
     std::printf("prior:       none recorded\n");
@@ -510,9 +513,16 @@ int main(int argc, char** argv) {
   auto* o_valcell = t->add_option("--val-cell", tc.val_cell, "validation: one classified point per cell of this size (default: finest voxel size)");
   std::string train_prior = "tune";
   auto* o_prior = t->add_option("--prior-exponent", train_prior,
-                                "prior correction recorded for dvs classify: tune (default: chosen on the training "
-                                "files when training ends) or a number >= 0 (0: none)");
-  auto* o_pcell = t->add_option("--prior-cell", tc.prior_cell, "with tune: classify the training files at this cell (default 1 m)");
+                                "prior correction recorded for dvs classify: tune (default: chosen when training ends, "
+                                "see --prior-rule) or a number >= 0, weights f^A of the training files' class frequencies f "
+                                "(0: none)");
+  auto* o_prule = t->add_option("--prior-rule", tc.prior_rule,
+                                "with tune: regret (default: among f^0, f^0.25, ..., f^1 and the cloud's own priors by EM "
+                                "^0.5 and ^1, the least regret over shifted class mixes of the validation files, else of the "
+                                "training files; dvs prior-shift) or miou (f^0, f^0.1, ..., f^1.5 by the best mean IoU on "
+                                "the training files, the rule of runs before it)")
+                    ->check(CLI::IsMember({"regret", "miou"}));
+  auto* o_pcell = t->add_option("--prior-cell", tc.prior_cell, "with tune: classify the files it chooses on at this cell (default 1 m; with regret refined at 0.5 and 0.25 m, as dvs classify is)");
   auto* o_seed = t->add_option("--seed", tc.seed, "random seed (default 1)");
   auto* o_threads = t->add_option("--threads", tc.threads, "voxelizer threads (default 0: DVS_THREADS, else all; under mpirun a share of the node's cores)");
   auto* o_field = t->add_option("--label-field", tc.label_field, "label field of the input files");
@@ -558,7 +568,8 @@ int main(int argc, char** argv) {
                 "needs --class-map and --prior-exponent; read as the input (see dvs reweight)");
   c->add_option("--prior-exponent", classify_exponent,
                 "weights f^A of the class frequencies f (0: no correction, 1: full prior); f from --priors-from, "
-                "else those the checkpoint recorded (default: the exponent chosen when it was trained)");
+                "else those the checkpoint recorded (default: the correction recorded when it was trained, which may "
+                "adapt to the cloud's priors; dvs info shows it)");
   bool classify_adapt = false;
   c->add_flag("--adapt-priors", classify_adapt,
               "weights pi^A (A: --prior-exponent, default 1) from the cloud's own class priors pi, estimated after the "
@@ -713,6 +724,7 @@ int main(int argc, char** argv) {
         keep(o_cell, tc.subsample_cell, from_flags.subsample_cell);
         keep(o_valcell, tc.val_cell, from_flags.val_cell);
         keep(o_prior, tc.prior_exponent, from_flags.prior_exponent);
+        keep(o_prule, tc.prior_rule, from_flags.prior_rule);
         keep(o_pcell, tc.prior_cell, from_flags.prior_cell);
         keep(o_seed, tc.seed, from_flags.seed);
         keep(o_threads, tc.threads, from_flags.threads);

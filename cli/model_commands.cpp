@@ -24,6 +24,7 @@
 #include "dvs/net/checkpoint.hpp"
 #include "dvs/pipeline/model_dispatch.hpp"
 #include "dvs/pipeline/out_of_core.hpp"
+#include "dvs/pipeline/prior_choice.hpp"
 #include "dvs/pipeline/prior_tuning.hpp"
 #include "dvs/pipeline/train_network.hpp"
 #include "png_file.hpp"
@@ -100,6 +101,11 @@ int train(const TrainCommand& command, const dvs::TrainConfig& config) {
   const std::string& run = command.resume_dir.empty() ? command.out_dir : command.resume_dir;
   std::printf("%s after %lld epoch(s); best epoch %lld; run folder %s\n", result.finished ? "done" : "stopped",
               static_cast<long long>(result.epochs_done), static_cast<long long>(result.best_epoch), run.c_str());
+  if (result.finished && result.prior_adapt_exponent >= 0.0)
+    std::printf("prior correction recorded for dvs classify: the cloud's own class priors (EM) ^ %g; out of core: class "
+                "frequencies ^ %g\n", result.prior_adapt_exponent, result.prior_exponent);
+  else if (result.finished)
+    std::printf("prior correction recorded for dvs classify: class frequencies of the training files ^ %g\n", result.prior_exponent);
   return 0;
 }
 
@@ -368,10 +374,22 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   dvs::ClassifyConfig config = command.config;
   config.keep_probabilities = command.probabilities;
   config.across = ranks.reduction();
+  const std::string why_out_of_core = out_of_core_reason(command);
+  const dvs::ModelInfo& info = net.info();
   if (config.adapt_prior_exponent >= 0.0) {
     report("prior correction: the cloud's own class priors (EM after the coarse pass) ^ %g\n", config.adapt_prior_exponent);
+  } else if (config.class_weights.empty() && command.prior_exponent < 0.0 && info.prior_adapt_exponent >= 0.0) {
+    // The recorded default adapts; out of core it cannot (EM needs the whole cloud's posteriors).
+    if (why_out_of_core.empty()) {
+      dvs::use_recorded_prior(info, config);
+      report("prior correction: the cloud's own class priors (EM after the coarse pass) ^ %g (chosen when the model was "
+             "trained; --prior-exponent A: the training files' f^A instead, 0: off)\n", config.adapt_prior_exponent);
+    } else {
+      dvs::use_recorded_prior(info, config, false);
+      report("prior correction: class frequencies of the training files ^ %g (out of core the priors cannot be adapted, "
+             "as the model records; this is the fixed correction chosen with it)\n", info.prior_exponent);
+    }
   } else if (config.class_weights.empty()) {
-    const dvs::ModelInfo& info = net.info();
     if (command.prior_exponent > 0.0 && info.class_frequencies.empty())
       dvs::fail("--prior-exponent", command.checkpoint + " records no class frequencies of its training files; give them "
                                     "with --priors-from");
@@ -389,8 +407,7 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   }
   const auto map = command.class_map.empty() ? nullptr : std::make_unique<dvs::ClassMap>(dvs::resolve_class_map(command.class_map));
   const auto codes = dvs::model_asprs_codes(net.info().asprs_codes, net.info().class_names, classes, map.get());
-  if (const std::string why = out_of_core_reason(command); !why.empty())
-    return classify_out_of_core_command(command, net, config, codes, why);
+  if (!why_out_of_core.empty()) return classify_out_of_core_command(command, net, config, codes, why_out_of_core);
 
   report("reading %s\n", command.input.c_str());
   double reading = 0.0, writing = 0.0;

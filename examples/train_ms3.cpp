@@ -11,7 +11,7 @@
 #include <dvs/io/write_cloud.hpp>
 #include <dvs/net/checkpoint.hpp>
 #include <dvs/net/models.hpp>
-#include <dvs/pipeline/prior_tuning.hpp>
+#include <dvs/pipeline/prior_choice.hpp>
 #include <dvs/pipeline/train_network.hpp>
 
 static const char* usage =
@@ -58,14 +58,18 @@ int main(int argc, char** argv) {
                   r.samples_per_second, r.seconds);
     };
     const dvs::TrainResult trained = dvs::train_network<dvs::MS3_DVS>(config, run, hooks);
-    std::printf("best epoch %lld of %lld, prior exponent %g\n", static_cast<long long>(trained.best_epoch),
-                static_cast<long long>(trained.epochs_done), trained.prior_exponent);
+    if (trained.prior_adapt_exponent >= 0.0)
+      std::printf("best epoch %lld of %lld, prior correction: the cloud's own priors ^ %g\n", static_cast<long long>(trained.best_epoch),
+                  static_cast<long long>(trained.epochs_done), trained.prior_adapt_exponent);
+    else
+      std::printf("best epoch %lld of %lld, prior correction: training frequencies ^ %g\n", static_cast<long long>(trained.best_epoch),
+                  static_cast<long long>(trained.epochs_done), trained.prior_exponent);
 
     auto net = dvs::load_network<dvs::MS3_DVS>(dvs::SafetensorsFile::read(run + "/best.safetensors"));
     dvs::PointCloud cloud = dvs::read_cloud(input);
     cloud.choose_offset();  // float maths relative to the cloud's corner; the doubles are written back
     dvs::ClassifyConfig classify;  // 1 m cells refined at 0.5 and 0.25 m near class boundaries
-    classify.class_weights = dvs::recorded_prior_weights(net.info());  // the priors chosen in training
+    dvs::use_recorded_prior(net.info(), classify);  // the prior correction chosen in training
     const dvs::Classification result = dvs::classify_cloud(net, cloud, classify);
 
     if (cloud.has_labels()) cloud.set_attribute("label", {cloud.labels.begin(), cloud.labels.end()});

@@ -46,6 +46,7 @@
 #include "dvs/pipeline/classify_cloud.hpp"
 #include "dvs/pipeline/cloud_summary.hpp"
 #include "dvs/pipeline/out_of_core.hpp"
+#include "dvs/pipeline/prior_choice.hpp"
 #include "dvs/pipeline/prior_tuning.hpp"
 #include "dvs/pipeline/raster_image.hpp"
 #include "dvs/pipeline/train_config.hpp"

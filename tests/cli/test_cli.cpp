@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "dvs/io/ply.hpp"
+#include "dvs/io/safetensors.hpp"
 #include "support/program_run.hpp"
 #include "support/temp_dir.hpp"
 
@@ -65,8 +66,10 @@ void prepare() {
   done = true;
   REQUIRE(run_dvs("synth --seed 1 --small --length 10 -o train.ply").status == 0);
   REQUIRE(run_dvs("synth --seed 2 --small --length 10 -o val.ply").status == 0);
+  // The older prior rule records a fixed correction, which the out-of-core path applies as the
+  // in-memory one does (the default may record adapted priors; a test below covers them).
   const Result r = run_dvs("train --model voxnet --class-map synthetic_street --train train.ply --val val.ply --out run "
-                       "--epochs 2 --points-per-class 4 --batch-size 8 --val-cell 2 --seed 3 --threads 1");
+                       "--epochs 2 --points-per-class 4 --batch-size 8 --val-cell 2 --seed 3 --threads 1 --prior-rule miou");
   REQUIRE_MESSAGE(r.status == 0, r.err);
 }
 
@@ -480,14 +483,72 @@ TEST_CASE("dvs classify by default: 1 m cells refined at 0.5 and 0.25 m, the pri
                          "--prior-exponent: give it or --class-weights, not both");
 }
 
-TEST_CASE("dvs train chooses the prior exponent on the training files when it ends") {
+TEST_CASE("dvs train chooses the prior correction when it ends: least regret by default, the best mIoU by the older rule") {
   prepare();
   const Result t = run_dvs(std::string(train_args) + " --class-map synthetic_street --out run_prior_tuned");
   REQUIRE_MESSAGE(t.status == 0, t.err);
-  CHECK(contains(t.err, "choosing the prior exponent on the 1 training file(s), one centre per 1 m cell"));
-  CHECK(contains(t.err, "prior exponent (mean IoU on the files): 0:"));
-  CHECK(contains(t.err, "; chosen "));
+  CHECK(contains(t.err, "choosing the prior correction by the least regret over shifted class mixes on the 1 training file(s), "
+                        "one centre per 1 m cell"));
+  CHECK(contains(t.err, "prior correction (regret, worst and mean mIoU over "));
+  CHECK(contains(t.err, "adapted priors ^ 0.5"));
+  CHECK(contains(t.err, "<- chosen"));
+  CHECK(contains(t.out, "prior correction recorded for dvs classify: "));
   CHECK(contains(slurp(at("run_prior_tuned/state.json")), "\"prior_exponent\""));
+  CHECK(contains(slurp(at("run_prior_tuned/config.json")), "\"prior_rule\": \"regret\""));
+  CHECK(contains(run_dvs("info run_prior_tuned/best.safetensors").out, "(dvs classify's default correction"));
+
+  const Result old = run_dvs(std::string(train_args) + " --class-map synthetic_street --prior-rule miou --out run_prior_miou");
+  REQUIRE_MESSAGE(old.status == 0, old.err);
+  CHECK(contains(old.err, "choosing the prior correction by the best mean IoU on the 1 training file(s), one centre per 1 m cell"));
+  CHECK(contains(old.err, "prior exponent (mean IoU on the files): 0:"));
+  CHECK(contains(old.err, "; chosen "));
+  CHECK(contains(old.out, "prior correction recorded for dvs classify: class frequencies of the training files ^ "));
+  CHECK(run_dvs(std::string(train_args) + " --prior-rule best --out run_prior_bad").status != 0);
+  CHECK_FALSE(fs::exists(at("run_prior_bad")));
+}
+
+namespace {
+
+/// A copy of checkpoint `from` whose metadata also says key = value.
+void copy_checkpoint_with(const std::string& from, const std::string& to, const std::string& key, const std::string& value) {
+  const dvs::SafetensorsFile file = dvs::SafetensorsFile::read(at(from));
+  dvs::SafetensorsWriter writer;
+  for (const auto& [k, v] : file.metadata()) writer.set_metadata(k, v);
+  writer.set_metadata(key, value);
+  for (const auto& [name, e] : file.entries()) {
+    const auto bytes = file.bytes(name);
+    writer.add(name, e.dtype, e.shape, bytes.data(), bytes.size());
+  }
+  writer.write(at(to));
+}
+
+}  // namespace
+
+TEST_CASE("a checkpoint that records adapted priors: dvs classify adapts by default, and out of core uses the fixed correction") {
+  prepare();
+  copy_checkpoint_with("run/best.safetensors", "adapting.safetensors", "prior_adapt_exponent", "1");
+  const Result info = run_dvs("info adapting.safetensors");
+  CHECK(contains(info.out, "prior:       the cloud's own class priors (EM) ^ 1 (dvs classify's default correction; out of core: "
+                           "class frequencies ^ "));
+  const Result r = run_dvs("classify --model adapting.safetensors val.ply -o adapting.ply --cell 1 --no-refine");
+  REQUIRE_MESSAGE(r.status == 0, r.err);
+  CHECK(contains(r.err, "prior correction: the cloud's own class priors (EM after the coarse pass) ^ 1 (chosen when the model "
+                        "was trained"));
+  CHECK(contains(r.err, "adapted class priors: "));
+  // The same labels as asking for the adaptation by hand with the checkpoint it came from.
+  REQUIRE(run_dvs("classify --model run/best.safetensors val.ply -o adapting_by_hand.ply --cell 1 --no-refine --adapt-priors").status == 0);
+  CHECK(dvs::read_ply(at("adapting.ply")).labels == dvs::read_ply(at("adapting_by_hand.ply")).labels);
+  // An explicit exponent replaces the recorded adaptation.
+  const Result fixed = run_dvs("classify --model adapting.safetensors val.ply -o adapting_fixed.ply --cell 1 --no-refine --prior-exponent 0");
+  REQUIRE_MESSAGE(fixed.status == 0, fixed.err);
+  CHECK(contains(fixed.err, "prior correction: off (--prior-exponent 0)"));
+  CHECK_FALSE(contains(fixed.err, "adapted class priors"));
+  // Out of core: the fixed correction recorded with it, as run/best.safetensors (which records no adaptation) applies.
+  const Result ooc = run_dvs("classify --model adapting.safetensors val.ply -o adapting_ooc.ply --cell 1 --no-refine --out-of-core");
+  REQUIRE_MESSAGE(ooc.status == 0, ooc.err);
+  CHECK(contains(ooc.err, "out of core the priors cannot be adapted"));
+  REQUIRE(run_dvs("classify --model run/best.safetensors val.ply -o adapting_ooc_fixed.ply --cell 1 --no-refine --out-of-core").status == 0);
+  CHECK(dvs::read_ply(at("adapting_ooc.ply")).labels == dvs::read_ply(at("adapting_ooc_fixed.ply")).labels);
 }
 
 namespace {

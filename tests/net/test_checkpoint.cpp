@@ -64,12 +64,15 @@ TEST_CASE("a checkpoint round trip restores parameters, running statistics, mode
   // Nothing recorded about the priors reads back as nothing; recorded values read back exactly.
   CHECK(loaded.info().class_frequencies.empty());
   CHECK(loaded.info().prior_exponent < 0.0);
+  CHECK(loaded.info().prior_adapt_exponent < 0.0);
   net.info().class_frequencies = {0.7, 0.25, 0.05};
   net.info().prior_exponent = 0.9;
+  net.info().prior_adapt_exponent = 0.5;
   save_checkpoint(net, dir / "prior.safetensors");
   const ModelInfo prior = read_model_info(SafetensorsFile::read(dir / "prior.safetensors"));
   CHECK(prior.class_frequencies == net.info().class_frequencies);
   CHECK(prior.prior_exponent == 0.9);
+  CHECK(prior.prior_adapt_exponent == 0.5);
   fs::remove(dir / "prior.safetensors");
 
   // The checkpoint sizes a network of its class count.

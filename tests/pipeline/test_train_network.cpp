@@ -121,9 +121,15 @@ TEST_CASE("a run stopped after epoch 1 and resumed ends exactly like the uninter
   CHECK(slurp(cut + "/last.safetensors") == slurp(full + "/last.safetensors"));
   CHECK(slurp(cut + "/last.optimizer.safetensors") == slurp(full + "/last.optimizer.safetensors"));
   CHECK(slurp(cut + "/best.safetensors") == slurp(full + "/best.safetensors"));
+  CHECK(b.prior_exponent == a.prior_exponent);
+  CHECK(b.prior_adapt_exponent == a.prior_adapt_exponent);
 
-  // Resuming a finished run does nothing; asking for more epochs extends it.
-  CHECK(dvs::resume_training<TinyStreetNet>(cut).history.size() == 3);
+  // Resuming a finished run does nothing (the recorded correction read back from state.json);
+  // asking for more epochs extends it.
+  const dvs::TrainResult again = dvs::resume_training<TinyStreetNet>(cut);
+  CHECK(again.history.size() == 3);
+  CHECK(again.prior_exponent == a.prior_exponent);
+  CHECK(again.prior_adapt_exponent == a.prior_adapt_exponent);
   CHECK(dvs::resume_training<TinyStreetNet>(cut, {}, 4).epochs_done == 4);
 }
 
@@ -232,6 +238,9 @@ TEST_CASE("TrainConfig: JSON round trip, partial files, unknown keys and bad val
   e.batch_size = 16;
   e.sampling_exponent = 1.5;
   CHECK_THROWS_WITH_AS(e.check(), doctest::Contains("sampling_exponent must lie in [0, 1]"), dvs::error);
+  e.sampling_exponent = 0.0;
+  e.prior_rule = "best";
+  CHECK_THROWS_WITH_AS(e.check(), doctest::Contains("prior_rule must be regret or miou, got 'best'"), dvs::error);
   // Every error of the JSON reader is a dvs::error naming the file: bad syntax, and a number too
   // large for a double, which the JSON library reports as out_of_range (found by fuzzing).
   CHECK_THROWS_WITH_AS(dvs::parse_json_text("{\"epochs\": ", "cfg.json"), doctest::Contains("cfg.json: not valid JSON"),
@@ -265,9 +274,10 @@ TEST_CASE("TrainingSet lays files side by side and counts classes") {
   CHECK_THROWS_WITH_AS(set.add(unlabelled, "u.ply", map, 0.05), doctest::Contains("u.ply: has no labels"), dvs::error);
 }
 
-TEST_CASE("a finished run records the training files' class frequencies and the prior exponent chosen on them") {
+TEST_CASE("a finished run records the training files' class frequencies and, by the older rule, the exponent best on them") {
   dvs::TrainConfig config = tiny_config();
   config.epochs = 1;
+  config.prior_rule = "miou";
   const std::string run = dvs_test::fresh_folder("run_prior");
   std::string messages;
   dvs::index_t tuning_calls = 0;
@@ -277,7 +287,8 @@ TEST_CASE("a finished run records the training files' class frequencies and the 
   const dvs::TrainResult result = dvs::train_network<TinyStreetNet>(config, run, hooks);
   REQUIRE(result.finished);
   CHECK(tuning_calls > 0);
-  CHECK(messages.find("choosing the prior exponent on the 1 training file(s), one centre per 1 m cell") != std::string::npos);
+  CHECK(messages.find("choosing the prior correction by the best mean IoU on the 1 training file(s), one centre per 1 m cell") !=
+        std::string::npos);
   const dvs::PriorTuning& t = result.prior_tuning;
   REQUIRE(t.exponents == dvs::prior_exponent_candidates());
   CHECK(result.prior_exponent == t.chosen);
@@ -294,6 +305,7 @@ TEST_CASE("a finished run records the training files' class frequencies and the 
     CAPTURE(file);
     const dvs::ModelInfo info = dvs::read_model_info(dvs::SafetensorsFile::read(run + "/" + file));
     CHECK(info.prior_exponent == result.prior_exponent);
+    CHECK(info.prior_adapt_exponent < 0.0);
     REQUIRE(info.class_frequencies.size() == expected.size());
     for (std::size_t c = 0; c < expected.size(); ++c) CHECK(info.class_frequencies[c] == doctest::Approx(expected[c]));
   }
@@ -323,4 +335,70 @@ TEST_CASE("a finished run records the training files' class frequencies and the 
   CHECK(tuning_calls == 0);
   CHECK(dvs::read_model_info(dvs::SafetensorsFile::read(fixed + "/best.safetensors")).prior_exponent == 0.7);
   CHECK(dvs::read_run_config(fixed).prior_exponent == 0.7);
+}
+
+TEST_CASE("by default a finished run records the correction of least regret over shifted mixes of its validation files") {
+  dvs::TrainConfig config = tiny_config();
+  config.epochs = 1;
+  const std::string run = dvs_test::fresh_folder("run_prior_regret");
+  std::string messages;
+  dvs::index_t tuning_calls = 0;
+  dvs::TrainHooks hooks;
+  hooks.on_message = [&](const std::string& m) { messages += m + "\n"; };
+  hooks.on_prior_tuning = [&](dvs::index_t, dvs::index_t) { ++tuning_calls; };
+  REQUIRE(config.prior_rule == "regret");
+  const dvs::TrainResult result = dvs::train_network<TinyStreetNet>(config, run, hooks);
+  REQUIRE(result.finished);
+  CHECK(tuning_calls > 0);
+  CHECK(messages.find("choosing the prior correction by the least regret over shifted class mixes on the 1 validation "
+                      "file(s), one centre per 1 m cell, refined at 0.5 m and 0.25 m") != std::string::npos);
+  CHECK(messages.find("<- chosen") != std::string::npos);
+  CHECK(result.prior_tuning.exponents.empty());
+  const dvs::PriorChoice& choice = result.prior_choice;
+  REQUIRE(choice.corrections.size() == 7);
+  CHECK(result.prior_exponent == choice.exponent);
+  CHECK(result.prior_adapt_exponent == choice.adapt_exponent);
+  CHECK(choice.corrections[choice.comparison.chosen].adapt == (choice.adapt_exponent >= 0.0));
+  for (const char* file : {"best.safetensors", "last.safetensors"}) {
+    CAPTURE(file);
+    const dvs::ModelInfo info = dvs::read_model_info(dvs::SafetensorsFile::read(run + "/" + file));
+    CHECK(info.prior_exponent == result.prior_exponent);
+    CHECK(info.prior_adapt_exponent == result.prior_adapt_exponent);
+  }
+  CHECK(dvs::read_run_config(run).prior_rule == "regret");
+
+  // The same choice, made again from the saved network on the validation file.
+  const dvs::ClassMap map = dvs::resolve_class_map(config.class_map);
+  const dvs::PointCloud train = dvs::read_cloud(config.train_files[0]);
+  const std::vector<double> f = dvs::class_frequencies(map.apply(train.labels), map.num_classes());
+  dvs::Network<TinyStreetNet> best(map.num_classes(), 1);
+  dvs::load_checkpoint(best, run + "/best.safetensors");
+  dvs::ClassifyConfig cc;  // dvs classify's default refinement, 0.5 and 0.25 m
+  cc.cell = config.prior_cell;
+  cc.input_cell = config.subsample_cell;
+  cc.threads = config.threads;
+  cc.batch_size = config.batch_size;
+  const dvs::PriorChoice again = dvs::choose_prior_by_regret(best, config.val_files, {}, map, f, cc);
+  CHECK(again.comparison.regret == choice.comparison.regret);
+  CHECK(again.comparison.chosen == choice.comparison.chosen);
+  CHECK(again.exponent == choice.exponent);
+  dvs::PointCloud unlabelled = dvs::read_cloud(config.val_files[0]);
+  unlabelled.labels.clear();
+  const std::string unlabelled_path = dvs_test::fresh_folder("prior_unlabelled") + "/u.ply";
+  dvs::write_cloud(unlabelled_path, unlabelled);
+  CHECK_THROWS_WITH_AS(dvs::choose_prior_by_regret(best, {unlabelled_path}, {}, map, f, cc),
+                       doctest::Contains("u.ply: has no labels to choose the prior correction on"), dvs::error);
+
+  // Without validation files it chooses on the training files.
+  config.val_files.clear();
+  messages.clear();
+  const std::string run_train = dvs_test::fresh_folder("run_prior_regret_train");
+  const dvs::TrainResult on_train = dvs::train_network<TinyStreetNet>(config, run_train, hooks);
+  CHECK(messages.find("least regret over shifted class mixes on the 1 training file(s)") != std::string::npos);
+  dvs::Network<TinyStreetNet> best_train(map.num_classes(), 1);
+  dvs::load_checkpoint(best_train, run_train + "/best.safetensors");
+  const dvs::PriorChoice on_train_again = dvs::choose_prior_by_regret(best_train, config.train_files, {}, map, f, cc);
+  CHECK(on_train_again.comparison.regret == on_train.prior_choice.comparison.regret);
+  CHECK(on_train.prior_exponent == on_train_again.exponent);
+  CHECK(on_train.prior_adapt_exponent == on_train_again.adapt_exponent);
 }

@@ -5,8 +5,8 @@
 /// format, dvs_version, model_type, num_classes, class_names, voxel_sizes, grid_size,
 /// input_channels, asprs_codes (the LAS classification of each class; absent from checkpoints
 /// before it, which then read as empty: complete_asprs_codes gives them 64 + class), and where
-/// training recorded them class_frequencies and prior_exponent (the prior correction dvs classify
-/// applies by default). Optimizer state goes in a file of its own (save_optimizer / load_optimizer),
+/// training recorded them class_frequencies, prior_exponent and prior_adapt_exponent (the prior
+/// correction dvs classify applies by default). Optimizer state goes in a file of its own (save_optimizer / load_optimizer),
 /// with PyTorch's Adam names `exp_avg.<tensor>` / `exp_avg_sq.<tensor>`.
 ///
 /// Writes are atomic. Loading checks everything before changing the network: a truncated,
@@ -89,6 +89,7 @@ DVS_INLINE ModelInfo read_model_info(const SafetensorsFile& file) {
     for (const auto& f : nlohmann::json::parse(file.meta("class_frequencies", "[]")))
       info.class_frequencies.push_back(f.get<double>());
     info.prior_exponent = std::stod(file.meta("prior_exponent", "-1"));
+    info.prior_adapt_exponent = std::stod(file.meta("prior_adapt_exponent", "-1"));
     for (const auto& code : nlohmann::json::parse(file.meta("asprs_codes", "[]")))
       info.asprs_codes.push_back(json_integer<int>(code, file.path() + ": asprs_codes"));
   } catch (const std::exception& e) {
@@ -124,6 +125,8 @@ void save_checkpoint(const Network<Arch>& net, const std::string& path) {
   writer.set_metadata("input_channels", std::to_string(info.input_channels));
   if (!info.class_frequencies.empty()) writer.set_metadata("class_frequencies", nlohmann::json(info.class_frequencies).dump());
   if (info.prior_exponent >= 0.0) writer.set_metadata("prior_exponent", nlohmann::json(info.prior_exponent).dump());
+  if (info.prior_adapt_exponent >= 0.0)
+    writer.set_metadata("prior_adapt_exponent", nlohmann::json(info.prior_adapt_exponent).dump());
   if (!info.asprs_codes.empty()) writer.set_metadata("asprs_codes", nlohmann::json(info.asprs_codes).dump());
   writer.write(path);
 }

@@ -19,8 +19,12 @@ struct ModelInfo {
   /// Point frequency of each class in the training files (empty: not recorded). A class-balanced
   /// network's posteriors are corrected with weights f^prior_exponent (data/prior_correction.hpp).
   std::vector<double> class_frequencies;
-  /// The exponent chosen when training ended (on the training files); negative: none recorded.
+  /// The exponent a of the correction f^a recorded when training ended; negative: none recorded.
+  /// With prior_adapt_exponent, the fixed correction used where priors cannot be adapted.
   double prior_exponent = -1.0;
+  /// >= 0: the recorded correction adapts to each cloud, weights pi^A with pi the cloud's own
+  /// class priors (EM on the network's posteriors); negative: none (f^prior_exponent is the default).
+  double prior_adapt_exponent = -1.0;
   std::vector<int> asprs_codes;          ///< LAS code per class (ClassMap::asprs_codes); empty in older checkpoints
 };
 

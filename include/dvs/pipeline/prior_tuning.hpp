@@ -86,6 +86,22 @@ DVS_INLINE PriorTuning PriorTuner::result() const {
 }
 #endif  // DVS_BODIES
 
+/// Classifies each labelled file with `net`, read one at a time, and hands `use` its classes
+/// (map applied; -1: unlabelled) and its classification. `purpose` ends the error for a file
+/// without labels ("... has no labels to PURPOSE").
+template <class Arch, class Use>
+void classify_labelled_files(Network<Arch>& net, const std::vector<std::string>& files, const ReadOptions& read,
+                             const ClassMap& map, const ClassifyConfig& config, const ClassifyProgress& progress,
+                             const std::string& purpose, Use&& use) {
+  for (const auto& path : files) {
+    PointCloud cloud = read_cloud(path, read);
+    if (!cloud.has_labels()) fail(path, "has no labels to " + purpose);
+    cloud.choose_offset();
+    const std::vector<std::int32_t> truth = map.apply(cloud.labels);
+    use(truth, classify_cloud(net, cloud, config, progress));
+  }
+}
+
 /// Classifies each labelled file with `net` (config.keep_probabilities is forced on, class
 /// weights off) and chooses the exponent as the file comment says. `frequencies`: the class
 /// frequencies f the correction uses (the training files'). Files are read one at a time.
@@ -100,14 +116,8 @@ PriorTuning choose_prior_exponent(Network<Arch>& net, const std::vector<std::str
   config.keep_probabilities = true;
   config.class_weights.clear();
   PriorTuner tuner(frequencies, std::move(exponents));
-  for (const auto& path : files) {
-    PointCloud cloud = read_cloud(path, read);
-    if (!cloud.has_labels()) fail(path, "has no labels to choose the prior exponent on");
-    cloud.choose_offset();
-    const std::vector<std::int32_t> truth = map.apply(cloud.labels);
-    const Classification c = classify_cloud(net, cloud, config, progress);
-    tuner.add(truth, c.probabilities);
-  }
+  classify_labelled_files(net, files, read, map, config, progress, "choose the prior exponent on",
+                          [&](const std::vector<std::int32_t>& truth, const Classification& c) { tuner.add(truth, c.probabilities); });
   return tuner.result();
 }
 

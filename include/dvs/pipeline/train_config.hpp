@@ -58,10 +58,17 @@ struct TrainConfig {
   /// Validation: one classified centre per cell of this size (0: the finest voxel size).
   double val_cell = 0.0;
   /// When training ends, the prior correction dvs classify applies by default is recorded in the
-  /// checkpoints: a negative value chooses the exponent on the training files (prior_tuning.hpp),
-  /// a value >= 0 records that exponent (0: no correction).
+  /// checkpoints: a negative value chooses it by `prior_rule`; a value >= 0 records
+  /// f^prior_exponent (0: none).
   double prior_exponent = -1.0;
-  /// The cell of the classification that chooses the exponent (metres; classify's default cell).
+  /// How a correction is chosen: "regret", the least regret over shifted class mixes among f^A
+  /// and adapted priors (prior_choice.hpp), on the validation files when there are any, else on
+  /// the training files; or "miou", the f^A of the best mean IoU on the training files
+  /// (prior_tuning.hpp; the rule before, kept to reproduce older runs).
+  std::string prior_rule = "regret";
+  /// The cell of the classification that chooses the correction (metres; classify's default
+  /// cell). With "regret" it is refined at ClassifyConfig's default cells finer than it, as
+  /// dvs classify's default classification is.
   double prior_cell = 1.0;
   std::uint64_t seed = 1;
   int threads = 0;  ///< voxelizer worker threads; 0: DVS_THREADS when set, else all hardware threads
@@ -85,6 +92,7 @@ DVS_INLINE void TrainConfig::check() const {
   if (!(val_cell >= 0.0)) bad("val_cell must be non-negative");
   if (std::isnan(prior_exponent) || std::isinf(prior_exponent)) bad("prior_exponent must be a number");
   if (!(prior_cell > 0.0)) bad("prior_cell must be positive");
+  if (prior_rule != "regret" && prior_rule != "miou") bad("prior_rule must be regret or miou, got '" + prior_rule + "'");
   for (double d : voxel_sizes)
     if (!(d > 0.0)) bad("voxel sizes must be positive");
   if (threads < 0) bad("threads must be non-negative");
@@ -134,6 +142,7 @@ DVS_INLINE nlohmann::json to_json(const TrainConfig& c) {
           {"voxel_sizes", c.voxel_sizes},
           {"val_cell", c.val_cell},
           {"prior_exponent", c.prior_exponent},
+          {"prior_rule", c.prior_rule},
           {"prior_cell", c.prior_cell},
           {"seed", c.seed},
           {"threads", c.threads}};
@@ -211,6 +220,7 @@ DVS_INLINE void update_from_json(TrainConfig& c, const nlohmann::json& j, const 
   detail::read_key(j, "voxel_sizes", c.voxel_sizes, source);
   detail::read_key(j, "val_cell", c.val_cell, source);
   detail::read_key(j, "prior_exponent", c.prior_exponent, source);
+  detail::read_key(j, "prior_rule", c.prior_rule, source);
   detail::read_key(j, "prior_cell", c.prior_cell, source);
   detail::read_key(j, "seed", c.seed, source);
   detail::read_key(j, "threads", c.threads, source);

@@ -54,6 +54,7 @@
 #include "dvs/net/network.hpp"
 #include "dvs/net/trainer.hpp"
 #include "dvs/pipeline/classify_cloud.hpp"
+#include "dvs/pipeline/prior_choice.hpp"
 #include "dvs/pipeline/prior_tuning.hpp"
 #include "dvs/pipeline/train_config.hpp"
 #include "dvs/pipeline/training_set.hpp"
@@ -91,7 +92,7 @@ struct TrainHooks {
   std::function<bool(index_t epoch)> stop_after_epoch;
   /// Progress of validation classification (centres done, total).
   ClassifyProgress on_validation;
-  /// Progress of the classification of the training files that chooses the prior exponent.
+  /// Progress of the classification (validation files, else training files) that chooses the prior correction.
   ClassifyProgress on_prior_tuning;
 };
 
@@ -100,10 +101,14 @@ struct TrainResult {
   bool finished = false;  ///< false when stop_after_epoch stopped it
   index_t best_epoch = 0;
   std::vector<EpochRecord> history;
-  /// The prior exponent recorded in the checkpoints when the run finished (-1: not yet).
+  /// The prior correction recorded in the checkpoints when the run finished (ModelInfo's fields
+  /// of the same names): f^prior_exponent, or with prior_adapt_exponent >= 0 adapted priors
+  /// pi^prior_adapt_exponent (prior_exponent then the out-of-core fallback). -1: not yet.
   double prior_exponent = -1.0;
-  /// How it was chosen (when chosen on the training files; empty otherwise).
-  PriorTuning prior_tuning;
+  double prior_adapt_exponent = -1.0;
+  /// How it was chosen, by the rule that chose it (the other stays empty, as both do for a fixed exponent).
+  PriorTuning prior_tuning;  ///< prior_rule "miou"
+  PriorChoice prior_choice;  ///< prior_rule "regret"
 };
 
 /// CSV header of metrics.csv for these class names.
@@ -234,8 +239,10 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
     try {
       result.epochs_done = json_integer<index_t>(state.at("epochs_done"), state_path + ": epochs_done");
       // Epochs still to train change the weights: the exponent is then chosen again at the end.
-      if (state.contains("prior_exponent") && result.epochs_done >= config.epochs)
+      if (state.contains("prior_exponent") && result.epochs_done >= config.epochs) {
         result.prior_exponent = state.at("prior_exponent").get<double>();
+        if (state.contains("prior_adapt_exponent")) result.prior_adapt_exponent = state.at("prior_adapt_exponent").get<double>();
+      }
       result.best_epoch = json_integer<index_t>(state.at("best_epoch"), state_path + ": best_epoch");
       best_score = state.at("best_score").is_null() ? best_score : state.at("best_score").get<double>();
       for (const auto& r : state.at("history")) result.history.push_back(epoch_from_json(r));
@@ -324,6 +331,7 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
              {"best_score", best_score},
              {"history", history}};
     if (result.prior_exponent >= 0.0) state["prior_exponent"] = result.prior_exponent;
+    if (result.prior_adapt_exponent >= 0.0) state["prior_adapt_exponent"] = result.prior_adapt_exponent;
     write_text_atomically(state_path, state.dump(1) + "\n");
   };
 
@@ -401,30 +409,54 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
   // The prior correction dvs classify applies by default, recorded in both checkpoints. A run
   // stopped during this step has no prior_exponent in state.json and does it again on resume.
   if (result.prior_exponent < 0.0) {
-    const auto record_prior = [&](const std::string& path, double exponent) {
+    const auto record_prior = [&](const std::string& path, double exponent, double adapt_exponent) {
       if (!writer) return;
       Network<Arch> saved = make_network<Arch>(map.num_classes(), config.seed);
       load_checkpoint(saved, path);
       saved.info().class_frequencies = net.info().class_frequencies;
       saved.info().prior_exponent = exponent;
+      saved.info().prior_adapt_exponent = adapt_exponent;
       save_checkpoint(saved, path);
     };
-    double exponent = config.prior_exponent;
+    double exponent = config.prior_exponent, adapt_exponent = -1.0;
     if (exponent < 0.0) {
       ClassifyConfig tuning = cc;
       tuning.cell = config.prior_cell;
-      message("choosing the prior exponent on the " + std::to_string(config.train_files.size()) +
-              " training file(s), one centre per " + format_metres(config.prior_cell) + " cell");
+      // Validation files were not trained on, so their posteriors are those of a new scene. The
+      // older rule, kept as it was, chooses on the training files.
+      const bool on_validation = !config.val_files.empty() && config.prior_rule == "regret";
+      const std::vector<std::string>& files = on_validation ? config.val_files : config.train_files;
+      // The least regret is taken on the classification dvs classify makes by default: the cell
+      // refined at the default cells finer than it (on Oakland's ah the choice differs without).
+      if (config.prior_rule == "regret") {
+        tuning.refine_cells = ClassifyConfig{}.refine_cells;
+        std::erase_if(tuning.refine_cells, [&](double r) { return r >= config.prior_cell; });
+      }
+      std::string refined;
+      for (const double r : tuning.refine_cells) refined += (refined.empty() ? ", refined at " : " and ") + format_metres(r);
+      const std::string rule = config.prior_rule == "miou" ? "the best mean IoU" : "the least regret over shifted class mixes";
+      message("choosing the prior correction by " + rule + " on the " + std::to_string(files.size()) +
+              (on_validation ? " validation" : " training") + " file(s), one centre per " + format_metres(config.prior_cell) +
+              " cell" + refined);
       Network<Arch> best = make_network<Arch>(map.num_classes(), config.seed);
       load_checkpoint(best, best_path);
-      result.prior_tuning = choose_prior_exponent(best, config.train_files, read_options, map,
-                                                  net.info().class_frequencies, tuning, hooks.on_prior_tuning);
-      exponent = result.prior_tuning.chosen;
-      message(format_prior_tuning(result.prior_tuning));
+      if (config.prior_rule == "miou") {
+        result.prior_tuning = choose_prior_exponent(best, files, read_options, map, net.info().class_frequencies, tuning,
+                                                    hooks.on_prior_tuning);
+        exponent = result.prior_tuning.chosen;
+        message(format_prior_tuning(result.prior_tuning));
+      } else {
+        result.prior_choice = choose_prior_by_regret(best, files, read_options, map, net.info().class_frequencies, tuning,
+                                                     hooks.on_prior_tuning);
+        exponent = result.prior_choice.exponent;
+        adapt_exponent = result.prior_choice.adapt_exponent;
+        message(format_prior_choice(result.prior_choice));
+      }
     }
-    record_prior(best_path, exponent);
-    record_prior(last_path, exponent);
+    record_prior(best_path, exponent, adapt_exponent);
+    record_prior(last_path, exponent, adapt_exponent);
     result.prior_exponent = exponent;
+    result.prior_adapt_exponent = adapt_exponent;
     write_state();
   }
   result.finished = true;
