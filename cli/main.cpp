@@ -511,6 +511,10 @@ int main(int argc, char** argv) {
   auto* o_cell = t->add_option("--subsample", tc.subsample_cell, "training subsampling cell in metres (default 0.02)");
   auto* o_vs = t->add_option("--voxel-sizes", voxel_sizes, "voxel size per scale in metres (default: the model's)");
   auto* o_valcell = t->add_option("--val-cell", tc.val_cell, "validation: one classified point per cell of this size (default: finest voxel size)");
+  bool no_val_refine = false;
+  auto* o_noref = t->add_flag("--no-val-refine", no_val_refine,
+                              "validation at --val-cell only (default: refined near class boundaries at 0.5 and 0.25 m where "
+                              "finer than it, as dvs classify does)");
   std::string train_prior = "tune";
   auto* o_prior = t->add_option("--prior-exponent", train_prior,
                                 "prior correction recorded for dvs classify: tune (default: chosen when training ends, "
@@ -687,7 +691,7 @@ int main(int argc, char** argv) {
       if (!train.resume_dir.empty()) {
         // Any other setting would be ignored silently: refuse it, naming it.
         for (const CLI::Option* o : {o_out, o_config, o_model, o_map, o_train, o_val, o_ppc, o_sexp, o_batch, o_lr, o_eps, o_noaug, o_cell,
-                                     o_vs, o_valcell, o_prior, o_pcell, o_seed, o_threads, o_field, o_cols})
+                                     o_vs, o_valcell, o_noref, o_prior, o_prule, o_pcell, o_seed, o_threads, o_field, o_cols, o_keep})
           if (o->count() > 0)
             dvs::fail("dvs train", "--resume takes its settings from the run folder; give only --epochs and --lr-decay, not " +
                                        o->get_name());
@@ -736,6 +740,7 @@ int main(int argc, char** argv) {
       }
       if (o_noaug->count() > 0) tc.augment = false;
       if (o_keep->count() > 0) tc.keep_activations = true;
+      if (o_noref->count() > 0) tc.val_refine = false;
       if (o_vs->count() > 0) tc.voxel_sizes = voxel_sizes;
       if (train.out_dir.empty()) dvs::fail("dvs train", "--out RUN/ is required (or --resume RUN/)");
       tc.check();

@@ -31,6 +31,14 @@
 #                         least short of the best correction of any scene (a validation file with
 #                         its half's class mix cannot tell a correction tuned to that mix from one
 #                         that follows the scene's). "none": by the validation file's mIoU alone
+#   --checkpoints LIST    the checkpoints compared on the validation file (default "best last"): dvs
+#                         train's best epoch on it (its validation mIoU without prior correction;
+#                         runs trained before dvs train refined its validation: at --val-cell alone)
+#                         and the last epoch, each with its own prior correction and candidate; the
+#                         one whose chosen candidate scores highest there is used (a tie keeps the
+#                         earlier). Why: on fold 1 (MS3_DVS) the best epoch by the 1 m measure was
+#                         the first, 0.4 above the last, while refined and corrected the last scored
+#                         4.6 points above it on ah
 #   --val-cell S          the epochs' validation classifies one centre per cell of S metres
 #                         (default 1, as dvs classify's cells: at the finest voxel size each epoch of
 #                         MS1 took 14 minutes of this 2-core machine for ah alone)
@@ -52,6 +60,7 @@ candidates="--refine 0.5,0.25;--refine 0.5,0.25 --views 4;--refine 0.5,0.25 --sm
 exponents="0 0.25 0.5 0.75 1"
 adapt_exponents="0.5 1"
 shift_factors=8
+checkpoints="best last"
 model=ms3
 seed=1
 epochs=9
@@ -74,6 +83,7 @@ while [ $# -gt 0 ]; do
     --seed) seed=${2:?--seed needs a number}; shift 2 ;;
     --epochs) epochs=${2:?--epochs needs a number}; shift 2 ;;
     --points-per-class) points=${2:?--points-per-class needs a number}; shift 2 ;;
+    --checkpoints) checkpoints=${2:?--checkpoints needs best, last or both}; shift 2 ;;
     --val-cell) val_cell=${2:?--val-cell needs metres}; shift 2 ;;
     --threads) threads=${2:?--threads needs a number}; shift 2 ;;
     --data) data=${2:?--data needs a folder}; shift 2 ;;
@@ -88,6 +98,10 @@ case "$fold" in
   2) train=ai,aj,ak,ao val=al score=ac,ad,ae,ag,ah ;;
   *) die "--fold: expected 1 or 2, got '$fold'" ;;
 esac
+[ -n "$checkpoints" ] || die "--checkpoints: give best, last or both"
+for ck in $checkpoints; do
+  case "$ck" in best|last) ;; *) die "--checkpoints: expected best and/or last, got '$ck'" ;; esac
+done
 for a in $exponents $adapt_exponents; do
   awk -v a="$a" 'BEGIN { exit !(a + 0 == a && a >= 0) }' || die "--exponents, --adapt-exponents: expected numbers >= 0, got '$a'"
 done
@@ -103,7 +117,7 @@ fi
 mkdir -p "$out/run"
 out=$(cd "$out" && pwd)
 common=(--data "$data" --dvs "$dvs" --model "$model" --seed "$seed" --epochs "$epochs"
-        --points-per-class "$points" --train "$train" --val "$val" --val-cell "$val_cell" --checkpoint best)
+        --points-per-class "$points" --train "$train" --val "$val" --val-cell "$val_cell")
 [ -n "$threads" ] && common+=(--threads "$threads")
 val_file="$data/oakland_part2_$val.xyz_label_conf"
 train_files=()
@@ -118,68 +132,88 @@ run_folder() {
 }
 IFS=';' read -r -a settings <<< "$candidates"
 [ ${#settings[@]} -gt 0 ] || die "--candidates: no setting"
-choice=("fold $fold: train $train, validate $val, score $score; $model seed $seed, $epochs epochs x $points points/class"
-        "checkpoint: the epoch best on $val (dvs train's validation)")
+choice=("fold $fold: train $train, validate $val, score $score; $model seed $seed, $epochs epochs x $points points/class")
 
-# 1. Train (with the first candidate), and choose the prior exponent on the validation file from
-#    that candidate's probabilities (dvs reweight recomputes the classes from them; the exponent
-#    that dvs train chose on the training files and recorded is not used).
-echo "== oakland_heldout.sh: fold $fold, training on $train, validating on $val"
-read -r -a first <<< "${settings[0]}"
-folder=$(run_folder val_1)
-"$root/scripts/oakland.sh" "${common[@]}" --score "$val" --out "$folder" "${first[@]}"
-val_pred="$folder/classified/oakland_part2_$val.ply"
-# try_correction TEXT OPTION A REWEIGHT_ARGS...: the validation mIoU of the first candidate's
-# probabilities relabelled by dvs reweight; the best so far becomes prior_args (OPTION A for
-# scripts/oakland.sh) and prior_text. Strict: a tie keeps the earlier correction.
-best_miou=-1
-try_correction() {
-  local text=$1 option=$2 a=$3; shift 3
-  "$dvs" reweight "$val_pred" -o "$folder/val.prior.ply" --class-map oakland3d-5 "$@" --prior-exponent "$a" > /dev/null
-  "$dvs" eval --class-map oakland3d-5 --pred "$folder/val.prior.ply" --truth "$val_file" > "$folder/val.prior.txt"
-  local m
-  m=$(miou_of "$folder/val.prior.txt")
-  echo "   $text: $val mIoU $m"
-  choice+=("$text (candidate 1: ${settings[0]}): $val mIoU $m")
-  if better "$m" "$best_miou"; then best_miou=$m prior_args=("$option" "$a") prior_text=$text; fi
+# validate CK: for checkpoint CK (best or last), steps 1 and 2 on the validation file; sets
+# ck_prior_args, ck_prior_text, ck_k (the chosen candidate) and ck_miou (its mIoU there). The
+# best checkpoint's folders are val_K and prior_shift.*, the last one's val_K_last and
+# prior_shift_last.*.
+validate() {
+  local ck=$1 sfx=""
+  [ "$ck" = best ] || sfx="_$ck"
+  # 1. Train (with the first candidate; once, for the first checkpoint), and choose the prior
+  #    correction on the validation file from that candidate's probabilities (dvs reweight
+  #    recomputes the classes from them; the correction dvs train recorded is not used).
+  read -r -a first <<< "${settings[0]}"
+  local folder
+  folder=$(run_folder "val_1$sfx")
+  "$root/scripts/oakland.sh" "${common[@]}" --checkpoint "$ck" --score "$val" --out "$folder" "${first[@]}"
+  local val_pred="$folder/classified/oakland_part2_$val.ply"
+  # try_correction TEXT OPTION A REWEIGHT_ARGS...: the validation mIoU of the first candidate's
+  # probabilities relabelled by dvs reweight; the best so far becomes ck_prior_args (OPTION A for
+  # scripts/oakland.sh) and ck_prior_text. Strict: a tie keeps the earlier correction.
+  local best_miou=-1 m
+  try_correction() {
+    local text=$1 option=$2 a=$3; shift 3
+    "$dvs" reweight "$val_pred" -o "$folder/val.prior.ply" --class-map oakland3d-5 "$@" --prior-exponent "$a" > /dev/null
+    "$dvs" eval --class-map oakland3d-5 --pred "$folder/val.prior.ply" --truth "$val_file" > "$folder/val.prior.txt"
+    m=$(miou_of "$folder/val.prior.txt")
+    echo "   $ck checkpoint, $text: $val mIoU $m"
+    choice+=("$ck checkpoint, $text (candidate 1: ${settings[0]}): $val mIoU $m")
+    if better "$m" "$best_miou"; then best_miou=$m ck_prior_args=("$option" "$a") ck_prior_text=$text; fi
+  }
+  for a in $exponents; do try_correction "training-file frequencies ^ $a" --prior-exponent "$a" --priors-from "${train_files[@]}"; done
+  for a in $adapt_exponents; do try_correction "adapted priors ^ $a" --adapt-priors "$a" --adapt-priors; done
+  rm -f "$folder/val.prior.ply" "$folder/val.prior.txt"
+  if [ "$shift_factors" != none ]; then
+    # The same corrections on the validation file's labelled points and on its shifted class mixes.
+    local shift_args=(--exponents "$(echo $exponents | tr ' ' ,)" --shift-factors "$(echo $shift_factors | tr ' ' ,)")
+    if [ -n "$adapt_exponents" ]; then shift_args+=(--adapt-exponents "$(echo $adapt_exponents | tr ' ' ,)"); else shift_args+=(--no-adapt); fi
+    "$dvs" prior-shift "$val_pred" --truth "$val_file" --class-map oakland3d-5 --priors-from "${train_files[@]}" \
+      "${shift_args[@]}" --csv "$out/prior_shift$sfx.csv" > "$out/prior_shift$sfx.txt"
+    sed -n '/^mIoU of each/,$p' "$out/prior_shift$sfx.txt" | sed 's/^/   /'
+    local kind a regret
+    read -r kind a regret < <(awk -F, 'NR > 1 && $NF == 1 { print $2, $3, $(NF - 1) }' "$out/prior_shift$sfx.csv")
+    if [ "$kind" = adapted ]; then ck_prior_args=(--adapt-priors "$a") ck_prior_text="adapted priors ^ $a"
+    else ck_prior_args=(--prior-exponent "$a") ck_prior_text="training-file frequencies ^ $a"; fi
+    choice+=("$ck checkpoint, prior correction by the least regret over shifted scenes (dvs prior-shift, factors $shift_factors; prior_shift$sfx.txt): $ck_prior_text, regret $regret")
+  fi
+  choice+=("$ck checkpoint, chosen prior correction: $ck_prior_text")
+  echo "== $ck checkpoint, prior correction: $ck_prior_text"
+
+  # 2. Each candidate with that correction on the validation file.
+  ck_k="" ck_miou=-1
+  local k setting
+  for k in "${!settings[@]}"; do
+    read -r -a setting <<< "${settings[$k]}"
+    folder=$(run_folder "val_$((k + 1))$sfx")
+    # Always explicit: without it dvs classify applies the correction that training chose and
+    # recorded in the checkpoint.
+    "$root/scripts/oakland.sh" "${common[@]}" --checkpoint "$ck" --score "$val" --out "$folder" "${setting[@]}" \
+      "${ck_prior_args[@]}" > "$folder/log.txt"
+    m=$(miou_of "$folder/eval.txt")
+    echo "   $ck checkpoint, candidate $((k + 1)) (${settings[$k]}): $val mIoU $m"
+    choice+=("$ck checkpoint, candidate $((k + 1)) (${settings[$k]}), $ck_prior_text: $val mIoU $m")
+    if better "$m" "$ck_miou"; then ck_k=$k ck_miou=$m; fi
+  done
 }
-for a in $exponents; do try_correction "training-file frequencies ^ $a" --prior-exponent "$a" --priors-from "${train_files[@]}"; done
-for a in $adapt_exponents; do try_correction "adapted priors ^ $a" --adapt-priors "$a" --adapt-priors; done
-rm -f "$folder/val.prior.ply" "$folder/val.prior.txt"
-if [ "$shift_factors" != none ]; then
-  # The same corrections on the validation file's labelled points and on its shifted class mixes.
-  shift_args=(--exponents "$(echo $exponents | tr ' ' ,)" --shift-factors "$(echo $shift_factors | tr ' ' ,)")
-  if [ -n "$adapt_exponents" ]; then shift_args+=(--adapt-exponents "$(echo $adapt_exponents | tr ' ' ,)"); else shift_args+=(--no-adapt); fi
-  "$dvs" prior-shift "$val_pred" --truth "$val_file" --class-map oakland3d-5 --priors-from "${train_files[@]}" \
-    "${shift_args[@]}" --csv "$out/prior_shift.csv" > "$out/prior_shift.txt"
-  sed -n '/^mIoU of each/,$p' "$out/prior_shift.txt" | sed 's/^/   /'
-  read -r kind a regret < <(awk -F, 'NR > 1 && $NF == 1 { print $2, $3, $(NF - 1) }' "$out/prior_shift.csv")
-  if [ "$kind" = adapted ]; then prior_args=(--adapt-priors "$a") prior_text="adapted priors ^ $a"
-  else prior_args=(--prior-exponent "$a") prior_text="training-file frequencies ^ $a"; fi
-  choice+=("prior correction by the least regret over shifted scenes (dvs prior-shift, factors $shift_factors; prior_shift.txt): $prior_text, regret $regret")
-fi
-choice+=("chosen prior correction: $prior_text")
-echo "== prior correction: $prior_text"
 
-# 2. Each candidate with that correction on the validation file.
-best_k="" best_miou=-1
-for k in "${!settings[@]}"; do
-  read -r -a setting <<< "${settings[$k]}"
-  folder=$(run_folder val_$((k + 1)))
-  # Always explicit: without it dvs classify applies the exponent that training chose on the
-  # training files and recorded in the checkpoint.
-  "$root/scripts/oakland.sh" "${common[@]}" --score "$val" --out "$folder" "${setting[@]}" "${prior_args[@]}" \
-    > "$folder/log.txt"
-  m=$(miou_of "$folder/eval.txt")
-  echo "   candidate $((k + 1)) (${settings[$k]}): $val mIoU $m"
-  choice+=("candidate $((k + 1)) (${settings[$k]}), $prior_text: $val mIoU $m")
-  if better "$m" "$best_miou"; then best_k=$k best_miou=$m; fi
+echo "== oakland_heldout.sh: fold $fold, training on $train, validating on $val"
+# The checkpoint whose best candidate scores highest on the validation file (strict: a tie keeps
+# the earlier one in --checkpoints), with that candidate and its correction.
+best_ck="" best_miou=-1
+for ck in $checkpoints; do
+  validate "$ck"
+  if better "$ck_miou" "$best_miou"; then
+    best_ck=$ck best_miou=$ck_miou best_k=$ck_k prior_args=("${ck_prior_args[@]}") prior_text=$ck_prior_text
+  fi
 done
-choice+=("chosen candidate $((best_k + 1)): ${settings[$best_k]}")
+choice+=("chosen: the $best_ck checkpoint, candidate $((best_k + 1)) (${settings[$best_k]}), $prior_text ($val mIoU $best_miou)")
 printf '%s\n' "${choice[@]}" > "$out/choice.txt"
-echo "== chosen: ${settings[$best_k]}, $prior_text ($val mIoU $best_miou)"
+echo "== chosen: the $best_ck checkpoint, ${settings[$best_k]}, $prior_text ($val mIoU $best_miou)"
 
 # 3. Score the other half once, with everything frozen.
 read -r -a setting <<< "${settings[$best_k]}"
-"$root/scripts/oakland.sh" "${common[@]}" --score "$score" --out "$(run_folder score)" "${setting[@]}" "${prior_args[@]}"
+"$root/scripts/oakland.sh" "${common[@]}" --checkpoint "$best_ck" --score "$score" --out "$(run_folder score)" "${setting[@]}" \
+  "${prior_args[@]}"
 echo "== done: $out/choice.txt, $out/score/eval.txt"

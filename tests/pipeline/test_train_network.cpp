@@ -402,3 +402,51 @@ TEST_CASE("by default a finished run records the correction of least regret over
   CHECK(on_train.prior_exponent == on_train_again.exponent);
   CHECK(on_train.prior_adapt_exponent == on_train_again.adapt_exponent);
 }
+
+TEST_CASE("validation refines as dvs classify does unless val_refine is off; older run folders keep their rules") {
+  dvs::TrainConfig config = tiny_config();
+  config.epochs = 2;
+  config.points_per_class = 40;  // enough for a network that labels more than one class
+  config.prior_exponent = 0.5;  // no choice at the end: only the epochs' validation classifies
+  const dvs::ClassMap map = dvs::resolve_class_map(config.class_map);
+  dvs::PointCloud val = dvs::read_cloud(config.val_files[0]);
+  val.choose_offset();
+  const std::vector<std::int32_t> truth = map.apply(val.labels);
+  // The epoch's validation mIoU is that of classify_cloud with dvs classify's refinement, or without.
+  for (const bool refine : {false, true}) {
+    CAPTURE(refine);
+    config.val_refine = refine;
+    const std::string run = dvs_test::fresh_folder(refine ? "run_val_refined" : "run_val_coarse");
+    const dvs::TrainResult r = dvs::train_network<TinyStreetNet>(config, run);
+    REQUIRE(r.finished);
+    CHECK(dvs::read_run_config(run).val_refine == refine);
+    dvs::Network<TinyStreetNet> net(map.num_classes(), 1);
+    dvs::load_checkpoint(net, run + "/last.safetensors");
+    dvs::ClassifyConfig cc;  // refined at 0.5 and 0.25 m by default
+    cc.cell = config.val_cell;
+    cc.input_cell = config.subsample_cell;
+    cc.threads = config.threads;
+    cc.batch_size = config.batch_size;
+    const dvs::Classification refined = dvs::classify_cloud(net, val, cc);
+    cc.refine_cells.clear();
+    const dvs::Classification coarse = dvs::classify_cloud(net, val, cc);
+    REQUIRE(refined.refined_centres > 0);
+    dvs::ConfusionMatrix refined_cm(map.num_classes()), coarse_cm(map.num_classes());
+    refined_cm.add(truth, refined.classes);
+    coarse_cm.add(truth, coarse.classes);
+    REQUIRE(refined_cm.mean_iou() != coarse_cm.mean_iou());  // else the check below tells nothing
+    REQUIRE(r.history.size() == 2);
+    CHECK(r.history[1].val_miou == doctest::Approx((refine ? refined_cm : coarse_cm).mean_iou()).epsilon(1e-12));
+  }
+
+  // A config.json without the newer keys (written before them) reads back with the older rules.
+  const std::string old_run = dvs_test::fresh_folder("run_old_config");
+  nlohmann::json j = dvs::to_json(config);
+  j.erase("prior_rule");
+  j.erase("val_refine");
+  std::ofstream(old_run + "/config.json") << j.dump(2);
+  const dvs::TrainConfig old = dvs::read_run_config(old_run);
+  CHECK(old.prior_rule == "miou");
+  CHECK_FALSE(old.val_refine);
+  CHECK(dvs::read_run_config(old_run + "/../run_val_refined").prior_rule == "regret");
+}

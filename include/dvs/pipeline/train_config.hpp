@@ -57,6 +57,11 @@ struct TrainConfig {
   std::vector<double> voxel_sizes;  ///< metres per scale; empty: the model's own (MS3: 5, 10, 15 cm)
   /// Validation: one classified centre per cell of this size (0: the finest voxel size).
   double val_cell = 0.0;
+  /// Validation refines near class boundaries at ClassifyConfig's default cells finer than
+  /// val_cell, as dvs classify does by default (off: val_cell alone, the rule of runs before it).
+  /// Why: on Oakland's ah, MS3_DVS after epochs 1 and 9 scored 73.1 and 72.7 mIoU at 1 m, 77.7
+  /// and 81.2 refined; the best epoch by the coarse score is not the better network.
+  bool val_refine = true;
   /// When training ends, the prior correction dvs classify applies by default is recorded in the
   /// checkpoints: a negative value chooses it by `prior_rule`; a value >= 0 records
   /// f^prior_exponent (0: none).
@@ -141,6 +146,7 @@ DVS_INLINE nlohmann::json to_json(const TrainConfig& c) {
           {"subsample_cell", c.subsample_cell},
           {"voxel_sizes", c.voxel_sizes},
           {"val_cell", c.val_cell},
+          {"val_refine", c.val_refine},
           {"prior_exponent", c.prior_exponent},
           {"prior_rule", c.prior_rule},
           {"prior_cell", c.prior_cell},
@@ -219,6 +225,7 @@ DVS_INLINE void update_from_json(TrainConfig& c, const nlohmann::json& j, const 
   detail::read_key(j, "subsample_cell", c.subsample_cell, source);
   detail::read_key(j, "voxel_sizes", c.voxel_sizes, source);
   detail::read_key(j, "val_cell", c.val_cell, source);
+  detail::read_key(j, "val_refine", c.val_refine, source);
   detail::read_key(j, "prior_exponent", c.prior_exponent, source);
   detail::read_key(j, "prior_rule", c.prior_rule, source);
   detail::read_key(j, "prior_cell", c.prior_cell, source);

@@ -30,6 +30,7 @@
 /// Worker 0 alone writes the run folder (it must be one that every worker can read, to resume);
 /// a resume may use any number of workers. A last batch of fewer samples than workers is skipped
 /// (one process skips only a last batch of one).
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -315,7 +316,12 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
   cc.input_cell = config.subsample_cell;
   cc.threads = config.threads;
   cc.batch_size = config.batch_size;
-  cc.refine_cells.clear();
+  if (config.val_refine) {
+    const double coarse = config.val_cell > 0.0 ? config.val_cell : *std::min_element(sizes.begin(), sizes.end());
+    std::erase_if(cc.refine_cells, [&](double r) { return r >= coarse; });
+  } else {
+    cc.refine_cells.clear();
+  }
   cc.across = across;
 
   const auto write_state = [&] {
@@ -428,6 +434,7 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
       const std::vector<std::string>& files = on_validation ? config.val_files : config.train_files;
       // The least regret is taken on the classification dvs classify makes by default: the cell
       // refined at the default cells finer than it (on Oakland's ah the choice differs without).
+      tuning.refine_cells.clear();
       if (config.prior_rule == "regret") {
         tuning.refine_cells = ClassifyConfig{}.refine_cells;
         std::erase_if(tuning.refine_cells, [&](double r) { return r >= config.prior_cell; });
@@ -474,10 +481,16 @@ TrainResult train_network(const TrainConfig& config, const std::string& run_dir,
   return detail::run_training<Arch>(config, run_dir, hooks, false, across);
 }
 
-/// The config a run folder recorded.
+/// The config a run folder recorded. It records every setting, so one that lacks a setting was
+/// written before the setting existed, and keeps the behaviour it was trained with: the prior
+/// rule "miou" and validation without refinement.
 inline TrainConfig read_run_config(const std::string& run_dir) {
+  const std::string path = run_dir + "/config.json";
+  const nlohmann::json recorded = read_json_file(path);
   TrainConfig config;
-  update_from_json_file(config, run_dir + "/config.json");
+  if (recorded.is_object() && !recorded.contains("prior_rule")) config.prior_rule = "miou";
+  if (recorded.is_object() && !recorded.contains("val_refine")) config.val_refine = false;
+  update_from_json(config, recorded, path);
   return config;
 }
 
