@@ -27,6 +27,20 @@ static_assert(std::count(Small::fused_starts.begin(), Small::fused_starts.end(),
 // FC -> BatchNorm -> PReLU and convolutions off the fast kernels stay layer by layer.
 static_assert(std::count(DVSExtractor<>::fused_starts.begin(), DVSExtractor<>::fused_starts.end(), true) == 4);
 static_assert(!Sequential<Input<1, 6, 6, 6>, Conv<3, 3>, BatchNorm, PReLU>::has_fusions);
+// The extractor's two SE -> MaxPool pairs scale after the pool; not before a pool a MaxUnPool reads.
+static_assert(std::count(DVSExtractor<>::deferred_scales.begin(), DVSExtractor<>::deferred_scales.end(), true) == 2);
+static_assert(!Sequential<Input<2, 8, 8, 8>, SE<1>, MaxPool<2>, MaxUnPool<2>>::deferred_scales[0]);
+static_assert(Sequential<Input<2, 8, 8, 8>, SE<1>, MaxPool<2>, MaxPool<2>>::deferred_scales[0]);
+
+/// Convolutions off the fast kernels (3 and 5 channels): no Conv fusion, so the SE -> MaxPool
+/// deferral is the only difference between the fused and the layer-by-layer pass.
+using Deferring = Sequential<Input<1, 10, 10, 10>,                  //
+                             Conv<3, 3>, BatchNorm, PReLU, SE<1>,   // 10 -> 8
+                             MaxPool<2>,                            // 8 -> 4
+                             Conv<5, 3>, BatchNorm, PReLU, SE<1>,   // 4 -> 2
+                             MaxPool<2>>;                           // 2 -> 1, a pool last
+static_assert(std::count(Deferring::fused_starts.begin(), Deferring::fused_starts.end(), true) == 0);
+static_assert(Deferring::deferred_scales[3] && Deferring::deferred_scales[8] && Deferring::has_fusions);
 
 /// max |a - b| / max(1, |b|).
 double worst_scaled_error(const std::vector<float>& a, const std::vector<float>& b) {
@@ -109,6 +123,56 @@ TEST_CASE("fused Conv, BatchNorm, PReLU equals the layer-by-layer evaluation: de
       }
     }
   }
+}
+
+TEST_CASE("SE before MaxPool, scaled after it in evaluation: the layer-by-layer outputs bit for bit, dense and sparse") {
+  constexpr index_t batch = 3;
+  Network<Deferring> net(7);
+  Rng rng(8);
+  randomize_norms_and_slopes(net.tensors(), net.parameters().data(), net.state().data(), rng);
+  for (const bool sparse : {false, true}) {
+    CAPTURE(sparse);
+    net.set_sparse(sparse);
+    std::vector<float> input;
+    if (sparse) {
+      input = test::occupancy_grids(1, batch, 10, 9, 2);  // sample 1 empty
+    } else {
+      input.resize(static_cast<std::size_t>(batch * Deferring::in_shape::size));
+      for (auto& v : input) v = static_cast<float>(rng.normal());
+    }
+    net.set_fuse(false);
+    const float* y = net.forward(input.data(), batch, Mode::eval);
+    const std::vector<float> layer_by_layer(y, y + batch * Deferring::out_shape::size);
+    net.set_fuse(true);  // with Network's evaluation plan
+    y = net.forward(input.data(), batch, Mode::eval);
+    const std::vector<float> deferred(y, y + batch * Deferring::out_shape::size);
+    CHECK(deferred == layer_by_layer);
+    // The outputs differ between samples and are not all zero: the check has something to see.
+    CHECK(std::any_of(deferred.begin(), deferred.end(), [](float v) { return v != 0.0f; }));
+    CHECK_FALSE(std::equal(deferred.begin(), deferred.begin() + 5, deferred.begin() + 10));
+  }
+
+  // Sequential's own arena (no evaluation plan): the SE's output is left unwritten.
+  AlignedBuffer<float> params(Deferring::num_params), state(Deferring::num_state);
+  Deferring::init(params.data(), state.data(), rng);
+  AlignedBuffer<std::byte> arena(Deferring::arena_bytes(batch));
+  const auto plan = Deferring::arena_plan(batch);
+  Run run;
+  run.batch = batch;
+  run.mode = Mode::eval;
+  run.params = params.data();
+  run.state = state.data();
+  run.arena = arena.data();
+  const auto input = test::occupancy_grids(1, batch, 10, 4, 2);
+  run.fuse = false;
+  const float* y = Deferring::forward(input.data(), run);
+  const std::vector<float> layer_by_layer(y, y + batch * Deferring::out_shape::size);
+  std::memset(arena.data(), 0xFF, static_cast<std::size_t>(arena.size()));
+  run.fuse = true;
+  y = Deferring::forward(input.data(), run);
+  CHECK(std::vector<float>(y, y + batch * Deferring::out_shape::size) == layer_by_layer);
+  CHECK(std::isnan(*reinterpret_cast<const float*>(arena.data() + plan.output[3])));
+  CHECK(std::isnan(*reinterpret_cast<const float*>(arena.data() + plan.output[8])));
 }
 
 TEST_CASE("backward after a fused evaluation pass is refused; unfused it runs") {

@@ -52,10 +52,22 @@ struct SELayer : LayerBase<In, In> {
   }
 
   static void forward_sample(const float* x, float* y, const float* params, const LayerContext& ctx, index_t n) {
+    float* area = reinterpret_cast<float*>(ctx.workspace) + n * floats_per_sample;
+    sample_factors(x, area, params, ctx, n);
+    kernels::sample_scale<C>(x + n * In::size, y + n * In::size, In::voxels, area + factors_at, nullptr, true);
+  }
+
+  /// Where a sample's channel factors s lie in its floats_per_sample of workspace.
+  static constexpr index_t factors_at = C + H;
+
+  /// Sample n's pooled vector, hidden pre-activation and channel factors s (a sigmoid: in [0, 1]),
+  /// into `area` (floats_per_sample floats), without scaling. Evaluation applies s after a MaxPool
+  /// that follows instead (Sequential): s >= 0 and rounding is monotonic, so max(s x) = s max(x)
+  /// in floats too, and the scaling touches 1/8 of the voxels.
+  static void sample_factors(const float* x, float* area, const float* params, const LayerContext& ctx, index_t n) {
     {
       const float* xn = x + n * In::size;
-      float* yn = y + n * In::size;
-      float* pooled = reinterpret_cast<float*>(ctx.workspace) + n * floats_per_sample;
+      float* pooled = area;
       float* z = pooled + C;
       float* s = z + H;
       double sum[C];
@@ -81,7 +93,6 @@ struct SELayer : LayerBase<In, In> {
         for (index_t h = 0; h < H; ++h) acc += static_cast<double>(params[w2 + c * H + h]) * std::max(z[h], 0.0f);
         s[c] = static_cast<float>(1.0 / (1.0 + std::exp(-acc)));
       }
-      kernels::sample_scale<C>(xn, yn, In::voxels, s, nullptr, true);
     }
   }
 

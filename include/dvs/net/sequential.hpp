@@ -36,7 +36,11 @@
 /// folded into the convolution's weights and bias, PReLU is applied as the kernels store, and the
 /// result goes straight into the PReLU's output buffer. The Conv and BatchNorm outputs, the
 /// largest maps of the network, are then neither written nor read again: two read+write passes
-/// saved per block. Those outputs are left unwritten, so backward refuses to follow such a pass.
+/// saved per block. An SE followed by a MaxPool is not applied before it: the pool runs on SE's
+/// input and its output, 1/8 the size, is scaled by SE's channel factors (not negative, so the
+/// maxima are the same bit for bit; the argmax may differ on ties, so not before a pool whose
+/// argmax a MaxUnPool reads). Those outputs are left unwritten, so backward refuses to follow
+/// such a pass.
 ///
 /// Checkpoint names: every Conv/DeConv/FC opens the next `block{j}` (j from 1); the layers that
 /// follow it take the names `block{j}.bn`, `block{j}.prelu`, `block{j}.se`.
@@ -64,6 +68,7 @@
 #include "dvs/layers/max_pool.hpp"
 #include "dvs/layers/max_unpool.hpp"
 #include "dvs/layers/prelu.hpp"
+#include "dvs/layers/se.hpp"
 #include "dvs/net/compact_activations.hpp"
 
 namespace dvs {
@@ -218,6 +223,29 @@ template <class L>
 struct is_prelu_layer : std::false_type {};
 template <ShapeType In, index_t Position>
 struct is_prelu_layer<PReLULayer<In, Position>> : std::true_type {};
+template <class L>
+struct is_se_layer : std::false_type {};
+template <ShapeType In, index_t Position, index_t R>
+struct is_se_layer<SELayer<In, Position, R>> : std::true_type {};
+template <class L>
+struct is_max_pool_layer : std::false_type {};
+template <ShapeType In, index_t Position, index_t K>
+struct is_max_pool_layer<MaxPoolLayer<In, Position, K>> : std::true_type {};
+
+/// Layer I is SE and layer I + 1 a MaxPool whose argmax no MaxUnPool reads (`partners`: the
+/// 1-based partner of each layer), so evaluation may scale the pooled output instead.
+template <class Layers, std::size_t I, std::size_t N>
+constexpr bool se_before_max_pool_at(const std::array<index_t, N>& partners) {
+  if constexpr (I + 1 >= std::tuple_size_v<Layers>) {
+    return false;
+  } else {
+    if constexpr (is_se_layer<std::tuple_element_t<I, Layers>>::value &&
+                  is_max_pool_layer<std::tuple_element_t<I + 1, Layers>>::value)
+      return std::find(partners.begin(), partners.end(), static_cast<index_t>(I) + 2) == partners.end();
+    else
+      return false;
+  }
+}
 
 /// Layers I, I + 1, I + 2 are Conv, BatchNorm, PReLU and the convolution takes the fast kernels
 /// (the ones with a store epilogue worth fusing into).
@@ -340,7 +368,13 @@ class Sequential {
   static constexpr auto fused_starts = []<std::size_t... I>(std::index_sequence<I...>) {
     return std::array<bool, sizeof...(I)>{detail::conv_batch_norm_prelu_at<layers, I>()...};
   }(std::make_index_sequence<sizeof...(Specs)>{});
-  static constexpr bool has_fusions = std::find(fused_starts.begin(), fused_starts.end(), true) != fused_starts.end();
+  /// For each layer, whether it is an SE whose scaling evaluation applies to the output of the
+  /// MaxPool after it (see the file comment).
+  static constexpr auto deferred_scales = []<std::size_t... I>(std::index_sequence<I...>) {
+    return std::array<bool, sizeof...(I)>{detail::se_before_max_pool_at<layers, I>(partners)...};
+  }(std::make_index_sequence<sizeof...(Specs)>{});
+  static constexpr bool has_fusions = std::find(fused_starts.begin(), fused_starts.end(), true) != fused_starts.end() ||
+                                      std::find(deferred_scales.begin(), deferred_scales.end(), true) != deferred_scales.end();
   static constexpr index_t num_params = param_offsets.back();
   static constexpr index_t num_state = state_offsets.back();
   static constexpr index_t max_size = std::max(*std::max_element(out_sizes.begin(), out_sizes.end()), in_shape::size);
@@ -500,7 +534,7 @@ class Sequential {
     if constexpr (has_fusions) {
       if (fuses(run))
         fail("Sequential::backward",
-             "the evaluation forward pass fused Conv, BatchNorm and PReLU and left their own outputs unwritten; "
+             "the evaluation forward pass fused Conv, BatchNorm and PReLU (and SE with MaxPool) and left their own outputs unwritten; "
              "run it with Run::fuse = false (Network::set_fuse(false)) to take gradients in evaluation mode");
     }
     const ArenaPlan plan = plan_of(run);
@@ -549,6 +583,13 @@ class Sequential {
       plan.workspace[i] = at;
     }
     at += scratch;
+    // A pool after a deferred SE reads the output before the SE, which lives in the buffer the
+    // pool's own output would take: it gets a region of its own (1/8 of its input).
+    for (std::size_t i = 1; i < out_sizes.size(); ++i) {
+      if (!deferred_scales[i - 1]) continue;
+      plan.output[i] = at;
+      at += detail::align_bytes(batch * out_sizes[i] * static_cast<index_t>(sizeof(float)));
+    }
     for (std::size_t i = 0; i < out_sizes.size(); ++i) {
       if (!read_by_partner(i)) continue;
       plan.workspace[i] = at;
@@ -736,10 +777,22 @@ class Sequential {
     });
   }
 
+  /// Layer I is the MaxPool after a deferred SE.
+  template <std::size_t I>
+  static constexpr bool scales_deferred_output() {
+    if constexpr (I == 0)
+      return false;
+    else
+      return deferred_scales[I - 1];
+  }
+
   template <std::size_t I>
   static const float* forward_one(const float* x, const ArenaPlan& plan, const Run& run) {
     if constexpr (fused_away<I>()) {
       if (fuses(run)) return x;  // x is already this layer's output
+    }
+    if constexpr (deferred_scales[I]) {
+      if (fuses(run)) return x;  // the MaxPool after it applies the scaling
     }
     auto* y = reinterpret_cast<float*>(output_at(run, plan, I));
     const LayerContext ctx = context<I>(plan, run);
@@ -755,6 +808,29 @@ class Sequential {
         layer<I>::forward_batch_norm_prelu(x, activated, run.params + param_offsets[I], scale, shift,
                                            run.params + param_offsets[I + 2], ctx);
         return activated;
+      }
+    }
+    if constexpr (scales_deferred_output<I>()) {
+      if (fuses(run)) {
+        // x is the SE's input: its factors, then the pool, then the factors on the pooled maps.
+        using SE = layer<I - 1>;
+        using Out = typename layer<I>::out_shape;
+        thread_local std::vector<float> scratch;  // the calling thread's; the workers get its address
+        scratch.resize(static_cast<std::size_t>(run.batch * SE::floats_per_sample));
+        float* const area = scratch.data();
+        LayerContext se = context<I - 1>(plan, run);
+        se.workspace = reinterpret_cast<std::byte*>(area);
+        const float* se_params = run.params + param_offsets[I - 1];
+        layer<I>::forward(x, y, run.params + param_offsets[I], run.state + state_offsets[I], ctx);
+        parallel_for(run.batch, [&](index_t first, index_t last, int) {
+          for (index_t n = first; n < last; ++n) {
+            float* factors = area + n * SE::floats_per_sample;
+            SE::sample_factors(x, factors, se_params, se, n);
+            kernels::sample_scale<Out::channels>(y + n * Out::size, y + n * Out::size, Out::voxels, factors + SE::factors_at,
+                                                 nullptr, true);
+          }
+        });
+        return y;
       }
     }
     layer<I>::forward(x, y, run.params + param_offsets[I], run.state + state_offsets[I], ctx);
