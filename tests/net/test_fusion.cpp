@@ -42,6 +42,17 @@ using Deferring = Sequential<Input<1, 10, 10, 10>,                  //
 static_assert(std::count(Deferring::fused_starts.begin(), Deferring::fused_starts.end(), true) == 0);
 static_assert(Deferring::deferred_scales[3] && Deferring::deferred_scales[8] && Deferring::has_fusions);
 
+/// An evaluation pass of `batch` samples over these buffers (Sequential's own arena plan).
+Run evaluation_run(index_t batch, AlignedBuffer<float>& params, AlignedBuffer<float>& state, AlignedBuffer<std::byte>& arena) {
+  Run run;
+  run.batch = batch;
+  run.mode = Mode::eval;
+  run.params = params.data();
+  run.state = state.data();
+  run.arena = arena.data();
+  return run;
+}
+
 /// max |a - b| / max(1, |b|).
 double worst_scaled_error(const std::vector<float>& a, const std::vector<float>& b) {
   REQUIRE(a.size() == b.size());
@@ -85,12 +96,7 @@ TEST_CASE("fused Conv, BatchNorm, PReLU equals the layer-by-layer evaluation: de
   randomize_norms_and_slopes(tensors, params.data(), state.data(), rng);
   AlignedBuffer<std::byte> arena(Small::arena_bytes(batch));
   const auto plan = Small::arena_plan(batch);
-  Run run;
-  run.batch = batch;
-  run.mode = Mode::eval;
-  run.params = params.data();
-  run.state = state.data();
-  run.arena = arena.data();
+  Run run = evaluation_run(batch, params, state, arena);
 
   // Both convolution paths take the epilogue: the direct kernels and Winograd.
   for (const bool winograd : {false, true}) {
@@ -157,12 +163,7 @@ TEST_CASE("SE before MaxPool, scaled after it in evaluation: the layer-by-layer 
   Deferring::init(params.data(), state.data(), rng);
   AlignedBuffer<std::byte> arena(Deferring::arena_bytes(batch));
   const auto plan = Deferring::arena_plan(batch);
-  Run run;
-  run.batch = batch;
-  run.mode = Mode::eval;
-  run.params = params.data();
-  run.state = state.data();
-  run.arena = arena.data();
+  Run run = evaluation_run(batch, params, state, arena);
   const auto input = test::occupancy_grids(1, batch, 10, 4, 2);
   run.fuse = false;
   const float* y = Deferring::forward(input.data(), run);
