@@ -41,6 +41,17 @@ dvs::TrainConfig tiny_config() {
   return c;
 }
 
+/// The classification a training run makes at `cell`: its input cell, threads and batch size,
+/// ClassifyConfig's default refinement.
+dvs::ClassifyConfig classify_config_like(const dvs::TrainConfig& config, double cell) {
+  dvs::ClassifyConfig cc;
+  cc.cell = cell;
+  cc.input_cell = config.subsample_cell;
+  cc.threads = config.threads;
+  cc.batch_size = config.batch_size;
+  return cc;
+}
+
 }  // namespace
 
 TEST_CASE("train_network writes a complete run folder and its metrics") {
@@ -314,12 +325,8 @@ TEST_CASE("a finished run records the training files' class frequencies and, by 
   // The same choice, made again from the saved network outside the training loop.
   dvs::Network<TinyStreetNet> best(map.num_classes(), 1);
   dvs::load_checkpoint(best, run + "/best.safetensors");
-  dvs::ClassifyConfig cc;
-  cc.cell = config.prior_cell;
+  dvs::ClassifyConfig cc = classify_config_like(config, config.prior_cell);
   cc.refine_cells.clear();
-  cc.input_cell = config.subsample_cell;
-  cc.threads = config.threads;
-  cc.batch_size = config.batch_size;
   const dvs::PriorTuning again =
       dvs::choose_prior_exponent(best, config.train_files, {}, map, expected, cc);
   CHECK(again.chosen == t.chosen);
@@ -373,11 +380,7 @@ TEST_CASE("by default a finished run records the correction of least regret over
   const std::vector<double> f = dvs::class_frequencies(map.apply(train.labels), map.num_classes());
   dvs::Network<TinyStreetNet> best(map.num_classes(), 1);
   dvs::load_checkpoint(best, run + "/best.safetensors");
-  dvs::ClassifyConfig cc;  // dvs classify's default refinement, 0.5 and 0.25 m
-  cc.cell = config.prior_cell;
-  cc.input_cell = config.subsample_cell;
-  cc.threads = config.threads;
-  cc.batch_size = config.batch_size;
+  dvs::ClassifyConfig cc = classify_config_like(config, config.prior_cell);  // refined at 0.5 and 0.25 m
   const dvs::PriorChoice again = dvs::choose_prior_by_regret(best, config.val_files, {}, map, f, cc);
   CHECK(again.comparison.regret == choice.comparison.regret);
   CHECK(again.comparison.chosen == choice.comparison.chosen);
@@ -422,11 +425,7 @@ TEST_CASE("validation refines as dvs classify does unless val_refine is off; old
     CHECK(dvs::read_run_config(run).val_refine == refine);
     dvs::Network<TinyStreetNet> net(map.num_classes(), 1);
     dvs::load_checkpoint(net, run + "/last.safetensors");
-    dvs::ClassifyConfig cc;  // refined at 0.5 and 0.25 m by default
-    cc.cell = config.val_cell;
-    cc.input_cell = config.subsample_cell;
-    cc.threads = config.threads;
-    cc.batch_size = config.batch_size;
+    dvs::ClassifyConfig cc = classify_config_like(config, config.val_cell);  // refined at 0.5 and 0.25 m
     const dvs::Classification refined = dvs::classify_cloud(net, val, cc);
     cc.refine_cells.clear();
     const dvs::Classification coarse = dvs::classify_cloud(net, val, cc);
