@@ -1,6 +1,7 @@
-// Evaluation-mode fusion of Conv -> BatchNorm -> PReLU (Sequential, Run::fuse): the fused pass
-// gives the layer-by-layer numbers to float rounding, dense and with activity masks, on a small
-// network with non-trivial BatchNorm statistics and slopes and on the full MS1_DVS and MS3_DVS.
+// Evaluation-mode fusion (Sequential, Run::fuse): Conv -> BatchNorm -> PReLU in one pass gives
+// the layer-by-layer numbers to float rounding, SE scaled after the MaxPool or folded into the
+// Winograd Conv after it gives them bit for bit, dense and with activity masks, on small networks
+// with non-trivial BatchNorm statistics and slopes and on the full MS1_DVS and MS3_DVS.
 #include <doctest/doctest.h>
 
 #include <algorithm>
@@ -41,6 +42,20 @@ using Deferring = Sequential<Input<1, 10, 10, 10>,                  //
                              MaxPool<2>>;                           // 2 -> 1, a pool last
 static_assert(std::count(Deferring::fused_starts.begin(), Deferring::fused_starts.end(), true) == 0);
 static_assert(Deferring::deferred_scales[3] && Deferring::deferred_scales[8] && Deferring::has_fusions);
+
+/// Winograd-sized convolutions (16 channels) after each SE and no BatchNorm: folding the SEs
+/// into the convolutions after them is the only difference between the fused and the
+/// layer-by-layer pass.
+using Folding = Sequential<Input<1, 12, 12, 12>,            //
+                           Conv<16, 3>, PReLU, SE<4>,       // 12 -> 10 (direct: one input channel)
+                           Conv<16, 3>, ReLU, SE<4>,        // 10 -> 8
+                           Conv<16, 3>>;                    // 8 -> 6, a convolution last
+static_assert(Folding::folded_scales[2] && Folding::folded_scales[5] && Folding::has_fusions);
+static_assert(std::count(Folding::fused_starts.begin(), Folding::fused_starts.end(), true) == 0);
+static_assert(std::count(Folding::deferred_scales.begin(), Folding::deferred_scales.end(), true) == 0);
+// The extractor's two SEs before a convolution (32 and 64 channels) are folded into it.
+static_assert(std::count(DVSExtractor<>::folded_scales.begin(), DVSExtractor<>::folded_scales.end(), true) == 2);
+static_assert(!Sequential<Input<1, 6, 6, 6>, Conv<3, 3>, SE<1>, Conv<3, 3>>::has_fusions);
 
 /// An evaluation pass of `batch` samples over these buffers (Sequential's own arena plan).
 Run evaluation_run(index_t batch, AlignedBuffer<float>& params, AlignedBuffer<float>& state, AlignedBuffer<std::byte>& arena) {
@@ -174,6 +189,63 @@ TEST_CASE("SE before MaxPool, scaled after it in evaluation: the layer-by-layer 
   CHECK(std::vector<float>(y, y + batch * Deferring::out_shape::size) == layer_by_layer);
   CHECK(std::isnan(*reinterpret_cast<const float*>(arena.data() + plan.output[3])));
   CHECK(std::isnan(*reinterpret_cast<const float*>(arena.data() + plan.output[8])));
+}
+
+TEST_CASE("SE before a Winograd Conv, folded into it in evaluation: the layer-by-layer outputs bit for bit, dense and sparse") {
+  constexpr index_t batch = 3;
+  Network<Folding> net(11);
+  Rng rng(12);
+  randomize_norms_and_slopes(net.tensors(), net.parameters().data(), net.state().data(), rng);
+  for (const bool winograd : {true, false}) {  // without Winograd nothing is folded
+    for (const bool sparse : {false, true}) {
+      CAPTURE(winograd);
+      CAPTURE(sparse);
+      net.set_winograd(winograd);
+      net.set_sparse(sparse);
+      std::vector<float> input;
+      if (sparse) {
+        input = test::occupancy_grids(1, batch, 12, 13, 2);  // sample 1 empty
+      } else {
+        input.resize(static_cast<std::size_t>(batch * Folding::in_shape::size));
+        for (auto& v : input) v = static_cast<float>(rng.normal());
+      }
+      net.set_fuse(false);
+      const float* y = net.forward(input.data(), batch, Mode::eval);
+      const std::vector<float> layer_by_layer(y, y + batch * Folding::out_shape::size);
+      net.set_fuse(true);  // with Network's evaluation plan
+      y = net.forward(input.data(), batch, Mode::eval);
+      const std::vector<float> folded(y, y + batch * Folding::out_shape::size);
+      CHECK(folded == layer_by_layer);
+      CHECK(std::any_of(folded.begin(), folded.end(), [](float v) { return v != 0.0f; }));
+      CHECK_FALSE(std::equal(folded.begin(), folded.begin() + 16, folded.begin() + 32));
+    }
+  }
+
+  // The evaluation plan of a folding pass moves the second convolution's output out of the
+  // buffer of its input (the PReLU's, output 1), where output 3's parity would put it.
+  const auto layer_by_layer_plan = Folding::arena_plan(batch, false, true, false, false);
+  const auto folding_plan = Folding::arena_plan(batch, false, true, false, true);
+  CHECK(layer_by_layer_plan.output[3] == layer_by_layer_plan.output[1]);
+  CHECK(folding_plan.output[3] != folding_plan.output[1]);
+  CHECK(folding_plan.output[6] != folding_plan.output[4]);
+  CHECK(folding_plan.total == layer_by_layer_plan.total);
+
+  // Sequential's own arena (no evaluation plan): the SEs' outputs are left unwritten.
+  AlignedBuffer<float> params(Folding::num_params), state(Folding::num_state);
+  Folding::init(params.data(), state.data(), rng);
+  AlignedBuffer<std::byte> arena(Folding::arena_bytes(batch));
+  const auto plan = Folding::arena_plan(batch);
+  Run run = evaluation_run(batch, params, state, arena);
+  const auto input = test::occupancy_grids(1, batch, 12, 4, 2);
+  run.fuse = false;
+  const float* y = Folding::forward(input.data(), run);
+  const std::vector<float> layer_by_layer(y, y + batch * Folding::out_shape::size);
+  std::memset(arena.data(), 0xFF, static_cast<std::size_t>(arena.size()));
+  run.fuse = true;
+  y = Folding::forward(input.data(), run);
+  CHECK(std::vector<float>(y, y + batch * Folding::out_shape::size) == layer_by_layer);
+  CHECK(std::isnan(*reinterpret_cast<const float*>(arena.data() + plan.output[2])));
+  CHECK(std::isnan(*reinterpret_cast<const float*>(arena.data() + plan.output[5])));
 }
 
 TEST_CASE("backward after a fused evaluation pass is refused; unfused it runs") {

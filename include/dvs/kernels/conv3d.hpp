@@ -16,6 +16,7 @@
 /// the convolution then runs in the same pass, without reading and writing the output again.
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <type_traits>
 #include <vector>
 
@@ -340,11 +341,12 @@ inline std::vector<double> tap_sums(const float* w, index_t in, index_t out, ind
 namespace detail {
 /// What a masked convolution writes at its inactive outputs: per sample, epilogue(b + sum over
 /// taps and input channels of background * w), the background being the value of the sample's
-/// inactive input voxels (has_background[n] = 0 for a sample without any).
+/// inactive input voxels (has_background[n] = 0 for a sample without any), times
+/// in_scale[n][i] when given (winograd::conv3d's in_scale).
 template <class Epilogue>
 void background_outputs(const ConvGeometry& g, const float* x, const float* w, const float* b, index_t batch,
                         const mask_t* in_mask, const Epilogue& epilogue, std::vector<float>& background_out,
-                        std::vector<char>& has_background) {
+                        std::vector<char>& has_background, const float* in_scale = nullptr) {
   const index_t ci_n = g.in_channels, out = g.out_channels, taps = g.kernel * g.kernel * g.kernel;
   const index_t in_voxels = g.in_d * g.in_h * g.in_w;
   const std::vector<double> tap_sum = tap_sums(w, ci_n, out, taps);
@@ -354,10 +356,17 @@ void background_outputs(const ConvGeometry& g, const float* x, const float* w, c
     const index_t q = first_inactive(in_mask + n * in_voxels, in_voxels);
     if (q < 0) continue;
     has_background[static_cast<std::size_t>(n)] = 1;
-    const float* bg = x + (n * in_voxels + q) * ci_n;
+    const float* at = x + (n * in_voxels + q) * ci_n;
+    std::vector<float> bg(at, at + ci_n);
+    if (in_scale != nullptr)  // as SE's scaling: fma(x, s, 0)
+      for (index_t ci = 0; ci < ci_n; ++ci) {
+        float& v = bg[static_cast<std::size_t>(ci)];
+        v = std::fma(v, in_scale[n * ci_n + ci], 0.0f);
+      }
     for (index_t o = 0; o < out; ++o) {
       double acc = b[o];
-      for (index_t ci = 0; ci < ci_n; ++ci) acc += static_cast<double>(bg[ci]) * tap_sum[static_cast<std::size_t>(ci * out + o)];
+      for (index_t ci = 0; ci < ci_n; ++ci)
+        acc += static_cast<double>(bg[static_cast<std::size_t>(ci)]) * tap_sum[static_cast<std::size_t>(ci * out + o)];
       background_out[static_cast<std::size_t>(n * out + o)] = epilogue(static_cast<float>(acc), o);
     }
   }

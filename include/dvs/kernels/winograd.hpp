@@ -118,22 +118,29 @@ inline void input_1d(V& x0, V& x1, V& x2, V& x3) {
 
 /// V[point][slot][i] for the tile whose first input voxel is (d0, h0, w0) (may lie outside the
 /// input: padding reads as 0). v points at slot 0 of point 0; point stride = block_tiles * In.
+/// With `scale` (In values), each input channel is first multiplied by its factor, as SE's
+/// sample_scale does (fma(x, s, 0): the same float), so an SE before the convolution need not
+/// write its output.
 template <class Arch, index_t In>
 inline void transform_input_tile(const ConvGeometry& g, const float* x, index_t n, index_t d0, index_t h0,
-                                 index_t w0, float* v, const mask_t* mask = nullptr, const float* background = nullptr) {
+                                 index_t w0, float* v, const mask_t* mask = nullptr, const float* background = nullptr,
+                                 const float* scale = nullptr) {
   using B = xsimd::batch<float, Arch>;
   constexpr index_t L = static_cast<index_t>(B::size);
   constexpr index_t point_stride = block_tiles * In;
   const bool inside = d0 >= 0 && h0 >= 0 && w0 >= 0 && d0 + 4 <= g.in_d && h0 + 4 <= g.in_h && w0 + 4 <= g.in_w;
   for (index_t c0 = 0; c0 < In; c0 += L) {
     B d[4][4][4];
+    const B factor = scale != nullptr ? B::load_unaligned(scale + c0) : B(1.0f);
     for (index_t a = 0; a < 4; ++a)
       for (index_t b = 0; b < 4; ++b)
         for (index_t c = 0; c < 4; ++c) {
           const index_t id = d0 + a, ih = h0 + b, iw = w0 + c;
           if (inside || (id >= 0 && id < g.in_d && ih >= 0 && ih < g.in_h && iw >= 0 && iw < g.in_w)) {
             const index_t voxel = ((n * g.in_d + id) * g.in_h + ih) * g.in_w + iw;
-            if (mask == nullptr)
+            if (scale != nullptr)
+              d[a][b][c] = xsimd::fma(B::load_unaligned(x + voxel * In + c0), factor, B(0.0f));
+            else if (mask == nullptr)
               d[a][b][c] = B::load_unaligned(x + voxel * In + c0);
             else  // the weight gradient's x - background: 0 at the inactive voxels
               d[a][b][c] = mask[voxel] != 0 ? B::load_unaligned(x + voxel * In + c0) - B::load_unaligned(background + c0)
@@ -308,11 +315,12 @@ inline constexpr bool fast_channels = vector_channels<In> && vector_channels<Out
 /// stride-1 geometry, from the transformed kernel u (transform_kernel). With out_mask (one byte
 /// per output voxel and sample), tiles without an active output are not computed, and inactive
 /// outputs get background_out[n][o] for the samples where has_background[n] is set (others are
-/// computed whole), as conv3d_forward_masked.
+/// computed whole), as conv3d_forward_masked. With in_scale ([batch][In]), x is read as
+/// x[n][voxel][i] * in_scale[n][i] (transform_input_tile).
 template <index_t In, index_t Out, class Epilogue = NoEpilogue>
 void conv3d(const ConvGeometry& g, const float* x, const float* u, const float* b, float* y, index_t batch,
             bool accumulate = false, const mask_t* out_mask = nullptr, const float* background_out = nullptr,
-            const char* has_background = nullptr, const Epilogue& epilogue = {}) {
+            const char* has_background = nullptr, const Epilogue& epilogue = {}, const float* in_scale = nullptr) {
   static_assert(fast_channels<In, Out>, "winograd::conv3d needs SIMD-friendly channel counts (check fast_channels)");
   DVS_ASSERT(applies(g) && g.in_channels == In && g.out_channels == Out);
   DVS_ASSERT(out_mask == nullptr || !accumulate);
@@ -382,7 +390,8 @@ void conv3d(const ConvGeometry& g, const float* x, const float* u, const float* 
       for (index_t slot = 0; slot < count; ++slot) {
         index_t n, d0, h0, w0;
         tile_at(slot, n, d0, h0, w0);
-        transform_input_tile<ArchIn, In>(g, x, n, d0 - g.pad, h0 - g.pad, w0 - g.pad, v + slot * In);
+        transform_input_tile<ArchIn, In>(g, x, n, d0 - g.pad, h0 - g.pad, w0 - g.pad, v + slot * In, nullptr, nullptr,
+                                         in_scale != nullptr ? in_scale + n * In : nullptr);
       }
       for (index_t p = 0; p < points; ++p)
         product_rows<ArchOut, In, Out, R>(v + p * block_tiles * In, u + p * In * Out, m + p * block_tiles * Out, 0, count);
@@ -399,22 +408,24 @@ void conv3d(const ConvGeometry& g, const float* x, const float* u, const float* 
 
 /// y = epilogue(conv(x, w) + b) through the Winograd domain, as conv3d_forward (the kernel is
 /// transformed on every call: a small cost next to the convolution, and the weights change
-/// every training step).
+/// every training step). in_scale: as conv3d.
 template <index_t In, index_t Out, class Epilogue = NoEpilogue>
 void forward(const ConvGeometry& g, const float* x, const float* w, const float* b, float* y, index_t batch,
-             const Epilogue& epilogue = {}) {
-  conv3d<In, Out>(g, x, transformed_kernel<In, Out>(w), b, y, batch, false, nullptr, nullptr, nullptr, epilogue);
+             const Epilogue& epilogue = {}, const float* in_scale = nullptr) {
+  conv3d<In, Out>(g, x, transformed_kernel<In, Out>(w), b, y, batch, false, nullptr, nullptr, nullptr, epilogue,
+                  in_scale);
 }
 
 /// As conv3d_forward_masked: tiles without an active output take the background output.
 template <index_t In, index_t Out, class Epilogue = NoEpilogue>
 void forward_masked(const ConvGeometry& g, const float* x, const float* w, const float* b, float* y, index_t batch,
-                    const mask_t* in_mask, const mask_t* out_mask, const Epilogue& epilogue = {}) {
+                    const mask_t* in_mask, const mask_t* out_mask, const Epilogue& epilogue = {},
+                    const float* in_scale = nullptr) {
   std::vector<float> background_out;
   std::vector<char> has_background;
-  kernels::detail::background_outputs(g, x, w, b, batch, in_mask, epilogue, background_out, has_background);
+  kernels::detail::background_outputs(g, x, w, b, batch, in_mask, epilogue, background_out, has_background, in_scale);
   conv3d<In, Out>(g, x, transformed_kernel<In, Out>(w), b, y, batch, false, out_mask, background_out.data(),
-                  has_background.data(), epilogue);
+                  has_background.data(), epilogue, in_scale);
 }
 
 /// dx += conv^T(dy, w) (dx = with overwrite) for stride 1: the correlation of dy, padded by

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <string_view>
 
+#include "dvs/core/assert.hpp"
 #include "dvs/kernels/conv3d.hpp"
 #include "dvs/kernels/winograd.hpp"
 #include "dvs/layers/layer.hpp"
@@ -77,8 +78,10 @@ struct ConvLayer
   /// BatchNorm transform x * scale[o] + shift[o] folded into the weights and bias, PReLU applied
   /// as the kernels store, so the convolution's output is written once, already activated.
   /// With masks, the inactive outputs' background goes through the same fold and PReLU.
+  /// in_scale: as convolve.
   static void forward_batch_norm_prelu(const float* x, float* y, const float* params, const float* scale,
-                                       const float* shift, const float* slopes, const LayerContext& ctx) {
+                                       const float* shift, const float* slopes, const LayerContext& ctx,
+                                       const float* in_scale = nullptr) {
     // Folded per call: K^3 * In * Out multiplies, against that many multiply-adds per output voxel.
     thread_local AlignedBuffer<float> folded;  // kept: a fresh buffer per call costs page faults
     if (folded.size() != num_params) folded.resize(num_params);
@@ -87,24 +90,27 @@ struct ConvLayer
     const float* bias = params + weight_count;
     float* folded_bias = folded.data() + weight_count;
     for (index_t o = 0; o < Out; ++o) folded_bias[o] = bias[o] * scale[o] + shift[o];
-    convolve(x, folded.data(), folded_bias, y, ctx, kernels::PReLUEpilogue{slopes});
+    convolve(x, folded.data(), folded_bias, y, ctx, kernels::PReLUEpilogue{slopes}, in_scale);
   }
 
-  /// y = epilogue(conv(x, w) + b): Winograd or direct, masked or dense.
+  /// y = epilogue(conv(x, w) + b): Winograd or direct, masked or dense. With in_scale
+  /// ([batch][In::channels], Winograd only: Sequential folds an SE before this layer into it in
+  /// evaluation), the input is read as x * in_scale per sample and channel.
   template <class Epilogue>
   static void convolve(const float* x, const float* w, const float* b, float* y, const LayerContext& ctx,
-                       const Epilogue& epilogue) {
+                       const Epilogue& epilogue, const float* in_scale = nullptr) {
     const bool masked = ctx.in_mask != nullptr && ctx.out_mask != nullptr;
     if constexpr (winograd_forward) {
       if (ctx.winograd) {
         if (masked)
           kernels::winograd::forward_masked<In::channels, Out>(geometry, x, w, b, y, ctx.batch, ctx.in_mask,
-                                                               ctx.out_mask, epilogue);
+                                                               ctx.out_mask, epilogue, in_scale);
         else
-          kernels::winograd::forward<In::channels, Out>(geometry, x, w, b, y, ctx.batch, epilogue);
+          kernels::winograd::forward<In::channels, Out>(geometry, x, w, b, y, ctx.batch, epilogue, in_scale);
         return;
       }
     }
+    DVS_ASSERT(in_scale == nullptr);
     if (masked)
       kernels::conv3d_forward_masked<Out>(geometry, x, w, b, y, ctx.batch, ctx.in_mask, ctx.out_mask, epilogue);
     else

@@ -39,8 +39,10 @@
 /// saved per block. An SE followed by a MaxPool is not applied before it: the pool runs on SE's
 /// input and its output, 1/8 the size, is scaled by SE's channel factors (not negative, so the
 /// maxima are the same bit for bit; the argmax may differ on ties, so not before a pool whose
-/// argmax a MaxUnPool reads). Those outputs are left unwritten, so backward refuses to follow
-/// such a pass.
+/// argmax a MaxUnPool reads). An SE followed by a Conv that takes the Winograd kernels is not
+/// applied either: the convolution multiplies SE's input by the factors as it loads it (the same
+/// floats SE would have written) and its background by them too. Those outputs are left
+/// unwritten, so backward refuses to follow such a pass.
 ///
 /// Checkpoint names: every Conv/DeConv/FC opens the next `block{j}` (j from 1); the layers that
 /// follow it take the names `block{j}.bn`, `block{j}.prelu`, `block{j}.se`.
@@ -247,6 +249,21 @@ constexpr bool se_before_max_pool_at(const std::array<index_t, N>& partners) {
   }
 }
 
+/// Layer I is SE and layer I + 1 a Conv that takes the Winograd kernels, which can read SE's
+/// input times its factors as they load it, so evaluation need not write SE's output.
+template <class Layers, std::size_t I>
+constexpr bool se_before_winograd_conv_at() {
+  if constexpr (I + 1 >= std::tuple_size_v<Layers>) {
+    return false;
+  } else {
+    using Next = std::tuple_element_t<I + 1, Layers>;
+    if constexpr (is_se_layer<std::tuple_element_t<I, Layers>>::value && is_conv_layer<Next>::value)
+      return Next::winograd_forward;
+    else
+      return false;
+  }
+}
+
 /// Layers I, I + 1, I + 2 are Conv, BatchNorm, PReLU and the convolution takes the fast kernels
 /// (the ones with a store epilogue worth fusing into).
 template <class Layers, std::size_t I>
@@ -373,8 +390,16 @@ class Sequential {
   static constexpr auto deferred_scales = []<std::size_t... I>(std::index_sequence<I...>) {
     return std::array<bool, sizeof...(I)>{detail::se_before_max_pool_at<layers, I>(partners)...};
   }(std::make_index_sequence<sizeof...(Specs)>{});
+  /// For each layer, whether it is an SE that evaluation with Winograd folds into the Conv after
+  /// it (that convolution scales its input as it reads it; see the file comment).
+  static constexpr auto folded_scales = []<std::size_t... I>(std::index_sequence<I...>) {
+    return std::array<bool, sizeof...(I)>{detail::se_before_winograd_conv_at<layers, I>()...};
+  }(std::make_index_sequence<sizeof...(Specs)>{});
+  static constexpr bool has_folded_scales =
+      std::find(folded_scales.begin(), folded_scales.end(), true) != folded_scales.end();
   static constexpr bool has_fusions = std::find(fused_starts.begin(), fused_starts.end(), true) != fused_starts.end() ||
-                                      std::find(deferred_scales.begin(), deferred_scales.end(), true) != deferred_scales.end();
+                                      std::find(deferred_scales.begin(), deferred_scales.end(), true) != deferred_scales.end() ||
+                                      has_folded_scales;
   static constexpr index_t num_params = param_offsets.back();
   static constexpr index_t num_state = state_offsets.back();
   static constexpr index_t max_size = std::max(*std::max_element(out_sizes.begin(), out_sizes.end()), in_shape::size);
@@ -465,9 +490,11 @@ class Sequential {
   /// with_gradients = false: the plan for a Run whose `gradients` points elsewhere.
   /// evaluation = true: the plan of an evaluation pass alone (Run::evaluation_plan), which holds
   /// no gradient buffers. recompute = true: the plan of Run::recompute.
+  /// folded_scales: the evaluation plan of a pass that folds SEs into the Conv after them (the
+  /// same size, its outputs in other buffers).
   static constexpr ArenaPlan arena_plan(index_t batch, bool with_gradients = true, bool evaluation = false,
-                                        bool recompute = false) {
-    if (evaluation) return evaluation_arena_plan(batch);
+                                        bool recompute = false, bool folded_scales = false) {
+    if (evaluation) return evaluation_arena_plan(batch, folded_scales);
     ArenaPlan plan;
     index_t at = 0;
     for (std::size_t i = 0; i < out_sizes.size(); ++i) {
@@ -534,7 +561,7 @@ class Sequential {
     if constexpr (has_fusions) {
       if (fuses(run))
         fail("Sequential::backward",
-             "the evaluation forward pass fused Conv, BatchNorm and PReLU (and SE with MaxPool) and left their own outputs unwritten; "
+             "the evaluation forward pass fused Conv, BatchNorm and PReLU (and SE into the MaxPool or Conv after it) and left their own outputs unwritten; "
              "run it with Run::fuse = false (Network::set_fuse(false)) to take gradients in evaluation mode");
     }
     const ArenaPlan plan = plan_of(run);
@@ -567,12 +594,38 @@ class Sequential {
   static constexpr bool read_by_partner(std::size_t i) {
     return std::find(partners.begin(), partners.end(), static_cast<index_t>(i) + 1) != partners.end();
   }
-  static constexpr ArenaPlan evaluation_arena_plan(index_t batch) {
+  /// Layer i is the BatchNorm or PReLU of a fused run: the pass at its Conv computes its output.
+  static constexpr bool fused_away_at(std::size_t i) {
+    return (i >= 1 && fused_starts[i - 1]) || (i >= 2 && fused_starts[i - 2]);
+  }
+  /// Which of the two ping-pong buffers holds each output in an evaluation pass. Output i is
+  /// written by layer i and read by layer i + 1 only, so buffer i % 2; a fused run (Conv at i
+  /// writes output i + 2, read by layer i + 3) keeps input and output apart in it too. A Conv
+  /// that an SE is folded into reads the output before the SE, of its own output's parity: with
+  /// folds, the buffers follow the outputs the pass writes, each taking the buffer its input
+  /// does not hold (the pool after a deferred SE writes a region of its own).
+  static constexpr std::array<index_t, sizeof...(Specs)> evaluation_buffers(bool folds) {
+    std::array<index_t, sizeof...(Specs)> buffer{};
+    for (std::size_t i = 0; i < buffer.size(); ++i) buffer[i] = static_cast<index_t>(i % 2);
+    if (!folds) return buffer;
+    index_t source = -1;  // the output the next layer reads; -1: the network's input or a region of its own
+    for (std::size_t i = 0; i < buffer.size(); ++i) {
+      if (fused_away_at(i) || deferred_scales[i] || folded_scales[i]) continue;  // writes nothing
+      const std::size_t written = fused_starts[i] ? i + 2 : i;
+      if (follows(deferred_scales, i)) {
+        source = -1;
+        continue;
+      }
+      if (source >= 0) buffer[written] = 1 - buffer[static_cast<std::size_t>(source)];
+      source = static_cast<index_t>(written);
+    }
+    return buffer;
+  }
+  static constexpr ArenaPlan evaluation_arena_plan(index_t batch, bool folds) {
     ArenaPlan plan;
-    // Output i is written by layer i and read by layer i + 1 only; a fused run (Conv at i writes
-    // output i + 2, read by layer i + 3) keeps input and output in different buffers too.
     const index_t buffer = gradient_buffer_bytes(batch);
-    for (std::size_t i = 0; i < out_sizes.size(); ++i) plan.output[i] = static_cast<index_t>(i % 2) * buffer;
+    const auto buffers = evaluation_buffers(folds);
+    for (std::size_t i = 0; i < out_sizes.size(); ++i) plan.output[i] = buffers[i] * buffer;
     index_t at = 2 * buffer;
     index_t scratch = 0;
     for (std::size_t i = 0; i < out_sizes.size(); ++i)
@@ -586,7 +639,7 @@ class Sequential {
     // A pool after a deferred SE reads the output before the SE, which lives in the buffer the
     // pool's own output would take: it gets a region of its own (1/8 of its input).
     for (std::size_t i = 1; i < out_sizes.size(); ++i) {
-      if (!deferred_scales[i - 1]) continue;
+      if (!follows(deferred_scales, i)) continue;
       plan.output[i] = at;
       at += detail::align_bytes(batch * out_sizes[i] * static_cast<index_t>(sizeof(float)));
     }
@@ -614,7 +667,7 @@ class Sequential {
   }
   static ArenaPlan plan_of(const Run& run) {
     const bool evaluation = run.evaluation_only();
-    return arena_plan(run.batch, run.gradients == nullptr, evaluation, run.recompute && !evaluation);
+    return arena_plan(run.batch, run.gradients == nullptr, evaluation, run.recompute && !evaluation, folds(run));
   }
   static std::byte* at(const Run& run, index_t offset) { return run.arena + offset; }
   /// Where layer i's output lives: in the arena, or among the backward buffers (recomputed).
@@ -704,16 +757,8 @@ class Sequential {
     return held_buffer(run, plan, static_cast<std::size_t>(source));
   }
   static bool fuses(const Run& run) { return run.fuse && run.mode == Mode::eval; }
-  /// Layer I is the BatchNorm or PReLU of a fused run: the pass at its Conv computes its output.
-  template <std::size_t I>
-  static constexpr bool fused_away() {
-    if constexpr (I == 0)
-      return false;
-    else if constexpr (I == 1)
-      return fused_starts[0];
-    else
-      return fused_starts[I - 1] || fused_starts[I - 2];
-  }
+  /// The pass folds each SE of folded_scales into the Winograd convolution after it.
+  static bool folds(const Run& run) { return has_folded_scales && fuses(run) && run.winograd; }
   static std::byte* gradient_at(const Run& run, const ArenaPlan& plan, std::size_t which) {
     return (plan.own_gradients ? run.arena : run.gradients) + plan.gradient[which];
   }
@@ -777,27 +822,53 @@ class Sequential {
     });
   }
 
-  /// Layer I is the MaxPool after a deferred SE.
+  /// Layer i follows one marked in `marks` (deferred_scales: it is the MaxPool after a deferred
+  /// SE; folded_scales: the Conv after a folded one).
+  static constexpr bool follows(const std::array<bool, sizeof...(Specs)>& marks, std::size_t i) {
+    return i > 0 && marks[i - 1];
+  }
+
+  /// The channel factors of the SE at layer I for every sample, [batch][C], from its input x
+  /// (the MaxPool or Conv after it applies them).
   template <std::size_t I>
-  static constexpr bool scales_deferred_output() {
-    if constexpr (I == 0)
-      return false;
-    else
-      return deferred_scales[I - 1];
+  static const float* se_factors(const float* x, const ArenaPlan& plan, const Run& run) {
+    using SE = layer<I>;
+    thread_local std::vector<float> areas, factors;  // the calling thread's; the workers get their addresses
+    areas.resize(static_cast<std::size_t>(run.batch * SE::floats_per_sample));
+    factors.resize(static_cast<std::size_t>(run.batch * SE::C));
+    float* const area = areas.data();
+    float* const out = factors.data();
+    LayerContext se = context<I>(plan, run);
+    se.workspace = reinterpret_cast<std::byte*>(area);
+    const float* se_params = run.params + param_offsets[I];
+    parallel_for(run.batch, [&](index_t first, index_t last, int) {
+      for (index_t n = first; n < last; ++n) {
+        SE::sample_factors(x, area + n * SE::floats_per_sample, se_params, se, n);
+        std::copy_n(area + n * SE::floats_per_sample + SE::factors_at, SE::C, out + n * SE::C);
+      }
+    });
+    return out;
   }
 
   template <std::size_t I>
   static const float* forward_one(const float* x, const ArenaPlan& plan, const Run& run) {
-    if constexpr (fused_away<I>()) {
+    if constexpr (fused_away_at(I)) {
       if (fuses(run)) return x;  // x is already this layer's output
     }
     if constexpr (deferred_scales[I]) {
       if (fuses(run)) return x;  // the MaxPool after it applies the scaling
     }
+    if constexpr (folded_scales[I]) {
+      if (folds(run)) return x;  // the Conv after it applies the scaling
+    }
     auto* y = reinterpret_cast<float*>(output_at(run, plan, I));
     const LayerContext ctx = context<I>(plan, run);
     if constexpr (out_masks[I] == static_cast<index_t>(I)) {
       if (run.sparse) compute_mask<I>(plan, run, ctx);
+    }
+    const float* in_scale = nullptr;  // x is the folded SE's input: its factors
+    if constexpr (follows(folded_scales, I)) {
+      if (folds(run)) in_scale = se_factors<I - 1>(x, plan, run);
     }
     if constexpr (fused_starts[I]) {
       if (fuses(run)) {
@@ -806,34 +877,31 @@ class Sequential {
         BN::eval_affine(run.params + param_offsets[I + 1], run.state + state_offsets[I + 1], scale, shift);
         auto* activated = reinterpret_cast<float*>(output_at(run, plan, I + 2));
         layer<I>::forward_batch_norm_prelu(x, activated, run.params + param_offsets[I], scale, shift,
-                                           run.params + param_offsets[I + 2], ctx);
+                                           run.params + param_offsets[I + 2], ctx, in_scale);
         return activated;
       }
     }
-    if constexpr (scales_deferred_output<I>()) {
+    if constexpr (follows(deferred_scales, I)) {
       if (fuses(run)) {
         // x is the SE's input: its factors, then the pool, then the factors on the pooled maps.
-        using SE = layer<I - 1>;
         using Out = typename layer<I>::out_shape;
-        thread_local std::vector<float> scratch;  // the calling thread's; the workers get its address
-        scratch.resize(static_cast<std::size_t>(run.batch * SE::floats_per_sample));
-        float* const area = scratch.data();
-        LayerContext se = context<I - 1>(plan, run);
-        se.workspace = reinterpret_cast<std::byte*>(area);
-        const float* se_params = run.params + param_offsets[I - 1];
+        const float* factors = se_factors<I - 1>(x, plan, run);
         layer<I>::forward(x, y, run.params + param_offsets[I], run.state + state_offsets[I], ctx);
         parallel_for(run.batch, [&](index_t first, index_t last, int) {
-          for (index_t n = first; n < last; ++n) {
-            float* factors = area + n * SE::floats_per_sample;
-            SE::sample_factors(x, factors, se_params, se, n);
-            kernels::sample_scale<Out::channels>(y + n * Out::size, y + n * Out::size, Out::voxels, factors + SE::factors_at,
-                                                 nullptr, true);
-          }
+          for (index_t n = first; n < last; ++n)
+            kernels::sample_scale<Out::channels>(y + n * Out::size, y + n * Out::size, Out::voxels,
+                                                 factors + n * Out::channels, nullptr, true);
         });
         return y;
       }
     }
-    layer<I>::forward(x, y, run.params + param_offsets[I], run.state + state_offsets[I], ctx);
+    if constexpr (follows(folded_scales, I)) {
+      using C = layer<I>;
+      const float* w = run.params + param_offsets[I];
+      C::convolve(x, w, w + C::weight_count, y, ctx, kernels::NoEpilogue{}, in_scale);
+    } else {
+      layer<I>::forward(x, y, run.params + param_offsets[I], run.state + state_offsets[I], ctx);
+    }
     if constexpr (compactable[I]) {
       if (plan.compacted[I])
         run.compact->store(run.compact_key + static_cast<index_t>(I), y, run.batch, out_voxels[I],
