@@ -6,7 +6,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
+#include <cstdint>
 #include <cstring>
+#include <initializer_list>
 #include <vector>
 
 #include "dvs/core/aligned_buffer.hpp"
@@ -146,6 +149,60 @@ TEST_CASE("fused Conv, BatchNorm, PReLU equals the layer-by-layer evaluation: de
   }
 }
 
+namespace {
+
+/// The evaluation of `batch` samples (sides `side`; sparse: occupancy grids, sample 1 empty)
+/// through Network's fused pass and its evaluation plan equals the layer-by-layer one bit for bit.
+template <class Net>
+void check_fused_network_bit_for_bit(Network<Net>& net, index_t batch, index_t side, std::uint64_t grid_seed, bool sparse,
+                                     Rng& rng) {
+  net.set_sparse(sparse);
+  std::vector<float> input;
+  if (sparse) {
+    input = test::occupancy_grids(1, batch, side, grid_seed, 2);
+  } else {
+    input.resize(static_cast<std::size_t>(batch * Net::in_shape::size));
+    for (auto& v : input) v = static_cast<float>(rng.normal());
+  }
+  net.set_fuse(false);
+  const float* y = net.forward(input.data(), batch, Mode::eval);
+  const std::vector<float> layer_by_layer(y, y + batch * Net::out_shape::size);
+  net.set_fuse(true);
+  y = net.forward(input.data(), batch, Mode::eval);
+  const std::vector<float> fused(y, y + batch * Net::out_shape::size);
+  CHECK(fused == layer_by_layer);
+  // The outputs are not all zero and differ from voxel to voxel: the check has something to see.
+  constexpr auto channels = static_cast<std::ptrdiff_t>(Net::out_shape::channels);
+  CHECK(std::any_of(fused.begin(), fused.end(), [](float v) { return v != 0.0f; }));
+  CHECK_FALSE(std::equal(fused.begin(), fused.begin() + channels, fused.begin() + 2 * channels));
+}
+
+/// The same in Sequential's own arena (no evaluation plan), filled with NaN before the fused
+/// pass: the outputs listed in `unwritten` stay NaN.
+template <class Net>
+void check_fused_sequential_leaves_unwritten(index_t batch, index_t side, Rng& rng,
+                                             std::initializer_list<std::size_t> unwritten) {
+  AlignedBuffer<float> params(Net::num_params), state(Net::num_state);
+  Net::init(params.data(), state.data(), rng);
+  AlignedBuffer<std::byte> arena(Net::arena_bytes(batch));
+  const auto plan = Net::arena_plan(batch);
+  Run run = evaluation_run(batch, params, state, arena);
+  const auto input = test::occupancy_grids(1, batch, side, 4, 2);
+  run.fuse = false;
+  const float* y = Net::forward(input.data(), run);
+  const std::vector<float> layer_by_layer(y, y + batch * Net::out_shape::size);
+  std::memset(arena.data(), 0xFF, static_cast<std::size_t>(arena.size()));
+  run.fuse = true;
+  y = Net::forward(input.data(), run);
+  CHECK(std::vector<float>(y, y + batch * Net::out_shape::size) == layer_by_layer);
+  for (const std::size_t i : unwritten) {
+    CAPTURE(i);
+    CHECK(std::isnan(*reinterpret_cast<const float*>(arena.data() + plan.output[i])));
+  }
+}
+
+}  // namespace
+
 TEST_CASE("SE before MaxPool, scaled after it in evaluation: the layer-by-layer outputs bit for bit, dense and sparse") {
   constexpr index_t batch = 3;
   Network<Deferring> net(7);
@@ -153,42 +210,9 @@ TEST_CASE("SE before MaxPool, scaled after it in evaluation: the layer-by-layer 
   randomize_norms_and_slopes(net.tensors(), net.parameters().data(), net.state().data(), rng);
   for (const bool sparse : {false, true}) {
     CAPTURE(sparse);
-    net.set_sparse(sparse);
-    std::vector<float> input;
-    if (sparse) {
-      input = test::occupancy_grids(1, batch, 10, 9, 2);  // sample 1 empty
-    } else {
-      input.resize(static_cast<std::size_t>(batch * Deferring::in_shape::size));
-      for (auto& v : input) v = static_cast<float>(rng.normal());
-    }
-    net.set_fuse(false);
-    const float* y = net.forward(input.data(), batch, Mode::eval);
-    const std::vector<float> layer_by_layer(y, y + batch * Deferring::out_shape::size);
-    net.set_fuse(true);  // with Network's evaluation plan
-    y = net.forward(input.data(), batch, Mode::eval);
-    const std::vector<float> deferred(y, y + batch * Deferring::out_shape::size);
-    CHECK(deferred == layer_by_layer);
-    // The outputs differ between samples and are not all zero: the check has something to see.
-    CHECK(std::any_of(deferred.begin(), deferred.end(), [](float v) { return v != 0.0f; }));
-    CHECK_FALSE(std::equal(deferred.begin(), deferred.begin() + 5, deferred.begin() + 10));
+    check_fused_network_bit_for_bit(net, batch, 10, 9, sparse, rng);
   }
-
-  // Sequential's own arena (no evaluation plan): the SE's output is left unwritten.
-  AlignedBuffer<float> params(Deferring::num_params), state(Deferring::num_state);
-  Deferring::init(params.data(), state.data(), rng);
-  AlignedBuffer<std::byte> arena(Deferring::arena_bytes(batch));
-  const auto plan = Deferring::arena_plan(batch);
-  Run run = evaluation_run(batch, params, state, arena);
-  const auto input = test::occupancy_grids(1, batch, 10, 4, 2);
-  run.fuse = false;
-  const float* y = Deferring::forward(input.data(), run);
-  const std::vector<float> layer_by_layer(y, y + batch * Deferring::out_shape::size);
-  std::memset(arena.data(), 0xFF, static_cast<std::size_t>(arena.size()));
-  run.fuse = true;
-  y = Deferring::forward(input.data(), run);
-  CHECK(std::vector<float>(y, y + batch * Deferring::out_shape::size) == layer_by_layer);
-  CHECK(std::isnan(*reinterpret_cast<const float*>(arena.data() + plan.output[3])));
-  CHECK(std::isnan(*reinterpret_cast<const float*>(arena.data() + plan.output[8])));
+  check_fused_sequential_leaves_unwritten<Deferring>(batch, 10, rng, {3, 8});  // the SEs' outputs
 }
 
 TEST_CASE("SE before a Winograd Conv, folded into it in evaluation: the layer-by-layer outputs bit for bit, dense and sparse") {
@@ -201,23 +225,7 @@ TEST_CASE("SE before a Winograd Conv, folded into it in evaluation: the layer-by
       CAPTURE(winograd);
       CAPTURE(sparse);
       net.set_winograd(winograd);
-      net.set_sparse(sparse);
-      std::vector<float> input;
-      if (sparse) {
-        input = test::occupancy_grids(1, batch, 12, 13, 2);  // sample 1 empty
-      } else {
-        input.resize(static_cast<std::size_t>(batch * Folding::in_shape::size));
-        for (auto& v : input) v = static_cast<float>(rng.normal());
-      }
-      net.set_fuse(false);
-      const float* y = net.forward(input.data(), batch, Mode::eval);
-      const std::vector<float> layer_by_layer(y, y + batch * Folding::out_shape::size);
-      net.set_fuse(true);  // with Network's evaluation plan
-      y = net.forward(input.data(), batch, Mode::eval);
-      const std::vector<float> folded(y, y + batch * Folding::out_shape::size);
-      CHECK(folded == layer_by_layer);
-      CHECK(std::any_of(folded.begin(), folded.end(), [](float v) { return v != 0.0f; }));
-      CHECK_FALSE(std::equal(folded.begin(), folded.begin() + 16, folded.begin() + 32));
+      check_fused_network_bit_for_bit(net, batch, 12, 13, sparse, rng);
     }
   }
 
@@ -230,22 +238,7 @@ TEST_CASE("SE before a Winograd Conv, folded into it in evaluation: the layer-by
   CHECK(folding_plan.output[6] != folding_plan.output[4]);
   CHECK(folding_plan.total == layer_by_layer_plan.total);
 
-  // Sequential's own arena (no evaluation plan): the SEs' outputs are left unwritten.
-  AlignedBuffer<float> params(Folding::num_params), state(Folding::num_state);
-  Folding::init(params.data(), state.data(), rng);
-  AlignedBuffer<std::byte> arena(Folding::arena_bytes(batch));
-  const auto plan = Folding::arena_plan(batch);
-  Run run = evaluation_run(batch, params, state, arena);
-  const auto input = test::occupancy_grids(1, batch, 12, 4, 2);
-  run.fuse = false;
-  const float* y = Folding::forward(input.data(), run);
-  const std::vector<float> layer_by_layer(y, y + batch * Folding::out_shape::size);
-  std::memset(arena.data(), 0xFF, static_cast<std::size_t>(arena.size()));
-  run.fuse = true;
-  y = Folding::forward(input.data(), run);
-  CHECK(std::vector<float>(y, y + batch * Folding::out_shape::size) == layer_by_layer);
-  CHECK(std::isnan(*reinterpret_cast<const float*>(arena.data() + plan.output[2])));
-  CHECK(std::isnan(*reinterpret_cast<const float*>(arena.data() + plan.output[5])));
+  check_fused_sequential_leaves_unwritten<Folding>(batch, 12, rng, {2, 5});  // the SEs' outputs
 }
 
 TEST_CASE("backward after a fused evaluation pass is refused; unfused it runs") {
