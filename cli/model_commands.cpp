@@ -87,11 +87,14 @@ int train(const TrainCommand& command, const dvs::TrainConfig& config) {
     std::snprintf(extra, sizeof extra, "  loss %.4f", p.loss);
     bar.update(p.samples_done, p.samples, extra);
   };
-  bool val_started = false;
+  // A validation's total grows as its refine passes add centres, so a new validation is told by
+  // its count starting again, not by the count reaching the total (the rate would restart at
+  // each refine pass with the centres before it counted in).
+  dvs::index_t val_done = -1;
   hooks.on_validation = [&](dvs::index_t done, dvs::index_t total) {
-    if (!val_started) val_bar.restart("  validation"), val_started = true;
+    if (val_done < 0 || done < val_done) val_bar.restart("  validation");
+    val_done = done;
     val_bar.update(done, total);
-    if (done >= total) val_started = false;
   };
   hooks.on_epoch = [&](const dvs::EpochRecord& r) { std::printf("%s\n", epoch_line(r, total_epochs).c_str()), std::fflush(stdout); };
   const dvs::TrainResult result = command.resume_dir.empty()

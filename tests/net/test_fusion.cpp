@@ -58,7 +58,19 @@ static_assert(std::count(Folding::fused_starts.begin(), Folding::fused_starts.en
 static_assert(std::count(Folding::deferred_scales.begin(), Folding::deferred_scales.end(), true) == 0);
 // The extractor's two SEs before a convolution (32 and 64 channels) are folded into it.
 static_assert(std::count(DVSExtractor<>::folded_scales.begin(), DVSExtractor<>::folded_scales.end(), true) == 2);
+// Its second and fourth convolutions feed an SE and a MaxPool<2> only: their idle tiles get one voxel.
+static_assert(DVSExtractor<>::pooled_fused_outputs[4] && DVSExtractor<>::pooled_fused_outputs[13]);
+static_assert(std::count(DVSExtractor<>::pooled_fused_outputs.begin(), DVSExtractor<>::pooled_fused_outputs.end(), true) == 2);
 static_assert(!Sequential<Input<1, 6, 6, 6>, Conv<3, 3>, SE<1>, Conv<3, 3>>::has_fusions);
+
+/// A fused Winograd run (the second convolution) whose output only a deferred SE and a MaxPool<2>
+/// read: its idle tiles get their first voxel alone.
+using Pooling = Sequential<Input<1, 12, 12, 12>,                    //
+                           Conv<16, 3>, PReLU,                      // 12 -> 10 (direct)
+                           Conv<16, 3>, BatchNorm, PReLU, SE<4>,    // 10 -> 8 (Winograd, fused)
+                           MaxPool<2>>;                             // 8 -> 4
+static_assert(Pooling::fused_starts[2] && Pooling::deferred_scales[5] && Pooling::pooled_fused_outputs[2]);
+static_assert(!Small::pooled_fused_outputs[0] && !Small::pooled_fused_outputs[4]);  // a Conv and the output read them
 
 /// An evaluation pass of `batch` samples over these buffers (Sequential's own arena plan).
 Run evaluation_run(index_t batch, AlignedBuffer<float>& params, AlignedBuffer<float>& state, AlignedBuffer<std::byte>& arena) {
@@ -239,6 +251,44 @@ TEST_CASE("SE before a Winograd Conv, folded into it in evaluation: the layer-by
   CHECK(folding_plan.total == layer_by_layer_plan.total);
 
   check_fused_sequential_leaves_unwritten<Folding>(batch, 12, rng, {2, 5});  // the SEs' outputs
+}
+
+TEST_CASE("a fused convolution read only by MaxPool<2> writes one voxel of each idle tile, and the pool's outputs do not change") {
+  constexpr index_t batch = 3;
+  AlignedBuffer<float> params(Pooling::num_params), state(Pooling::num_state);
+  Rng rng(21);
+  Pooling::init(params.data(), state.data(), rng);
+  TensorList tensors;
+  Pooling::describe("", tensors);
+  randomize_norms_and_slopes(tensors, params.data(), state.data(), rng);
+  AlignedBuffer<std::byte> arena(Pooling::arena_bytes(batch));
+  const auto plan = Pooling::arena_plan(batch);
+  Run run = evaluation_run(batch, params, state, arena);
+  const auto input = test::occupancy_grids(1, batch, 12, 6, 2);  // sample 1 empty
+  run.fuse = false;
+  const float* y = Pooling::forward(input.data(), run);
+  const std::vector<float> layer_by_layer(y, y + batch * Pooling::out_shape::size);
+
+  // The arena full of NaN, then full of zeros: what the pool reads was written by the pass.
+  run.fuse = true;
+  std::vector<float> fused[2];
+  for (const int fill : {0xFF, 0x00}) {
+    std::memset(arena.data(), fill, static_cast<std::size_t>(arena.size()));
+    y = Pooling::forward(input.data(), run);
+    fused[fill == 0 ? 1 : 0].assign(y, y + batch * Pooling::out_shape::size);
+  }
+  CHECK(fused[0] == fused[1]);
+  CHECK(std::none_of(fused[0].begin(), fused[0].end(), [](float v) { return std::isnan(v); }));
+  CHECK(worst_scaled_error(fused[0], layer_by_layer) <= 1e-4);  // BatchNorm folded: to rounding
+
+  // After the NaN-filled pass the convolution's map (the PReLU's output, 8^3 x 16 per sample)
+  // holds NaN at the other voxels of idle tiles: the empty sample's voxel (1, 1, 1) is one.
+  std::memset(arena.data(), 0xFF, static_cast<std::size_t>(arena.size()));
+  Pooling::forward(input.data(), run);
+  const auto* map = reinterpret_cast<const float*>(arena.data() + plan.output[4]);
+  const index_t sample = 8 * 8 * 8 * 16;
+  CHECK_FALSE(std::isnan(map[1 * sample]));                                   // (0, 0, 0): written
+  CHECK(std::isnan(map[1 * sample + ((1 * 8 + 1) * 8 + 1) * 16]));             // (1, 1, 1): left
 }
 
 TEST_CASE("backward after a fused evaluation pass is refused; unfused it runs") {

@@ -316,11 +316,16 @@ inline constexpr bool fast_channels = vector_channels<In> && vector_channels<Out
 /// per output voxel and sample), tiles without an active output are not computed, and inactive
 /// outputs get background_out[n][o] for the samples where has_background[n] is set (others are
 /// computed whole), as conv3d_forward_masked. With in_scale ([batch][In]), x is read as
-/// x[n][voxel][i] * in_scale[n][i] (transform_input_tile).
+/// x[n][voxel][i] * in_scale[n][i] (transform_input_tile). With idle_origins_only, a tile without
+/// an active output gets the background at its first voxel alone (the others are left as they
+/// were): enough for a consumer that reads, of a 2x2x2 window at even coordinates whose outputs
+/// are all inactive, the first voxel only (MaxPool<2> under its mask) and the background at the
+/// first inactive voxel (SE's sums), which is the first voxel of its tile when that tile is idle.
 template <index_t In, index_t Out, class Epilogue = NoEpilogue>
 void conv3d(const ConvGeometry& g, const float* x, const float* u, const float* b, float* y, index_t batch,
             bool accumulate = false, const mask_t* out_mask = nullptr, const float* background_out = nullptr,
-            const char* has_background = nullptr, const Epilogue& epilogue = {}, const float* in_scale = nullptr) {
+            const char* has_background = nullptr, const Epilogue& epilogue = {}, const float* in_scale = nullptr,
+            bool idle_origins_only = false) {
   static_assert(fast_channels<In, Out>, "winograd::conv3d needs SIMD-friendly channel counts (check fast_channels)");
   DVS_ASSERT(applies(g) && g.in_channels == In && g.out_channels == Out);
   DVS_ASSERT(out_mask == nullptr || !accumulate);
@@ -363,9 +368,10 @@ void conv3d(const ConvGeometry& g, const float* x, const float* u, const float* 
         const index_t n = idle_tiles[i] / tiles_per_sample;
         index_t d0, h0, w0;
         tile_origin(idle_tiles[i] % tiles_per_sample, d0, h0, w0);
-        for (index_t od = d0; od < std::min(d0 + 2, g.out_d); ++od)
-          for (index_t oh = h0; oh < std::min(h0 + 2, g.out_h); ++oh)
-            for (index_t ow = w0; ow < std::min(w0 + 2, g.out_w); ++ow)
+        const index_t side = idle_origins_only ? 1 : 2;
+        for (index_t od = d0; od < std::min(d0 + side, g.out_d); ++od)
+          for (index_t oh = h0; oh < std::min(h0 + side, g.out_h); ++oh)
+            for (index_t ow = w0; ow < std::min(w0 + side, g.out_w); ++ow)
               std::copy_n(background_out + n * Out, Out, y + (((n * g.out_d + od) * g.out_h + oh) * g.out_w + ow) * Out);
       }
     });
@@ -416,16 +422,17 @@ void forward(const ConvGeometry& g, const float* x, const float* w, const float*
                   in_scale);
 }
 
-/// As conv3d_forward_masked: tiles without an active output take the background output.
+/// As conv3d_forward_masked: tiles without an active output take the background output
+/// (idle_origins_only: at their first voxel alone, see conv3d).
 template <index_t In, index_t Out, class Epilogue = NoEpilogue>
 void forward_masked(const ConvGeometry& g, const float* x, const float* w, const float* b, float* y, index_t batch,
                     const mask_t* in_mask, const mask_t* out_mask, const Epilogue& epilogue = {},
-                    const float* in_scale = nullptr) {
+                    const float* in_scale = nullptr, bool idle_origins_only = false) {
   std::vector<float> background_out;
   std::vector<char> has_background;
   kernels::detail::background_outputs(g, x, w, b, batch, in_mask, epilogue, background_out, has_background, in_scale);
   conv3d<In, Out>(g, x, transformed_kernel<In, Out>(w), b, y, batch, false, out_mask, background_out.data(),
-                  has_background.data(), epilogue, in_scale);
+                  has_background.data(), epilogue, in_scale, idle_origins_only);
 }
 
 /// dx += conv^T(dy, w) (dx = with overwrite) for stride 1: the correlation of dy, padded by

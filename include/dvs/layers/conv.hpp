@@ -78,10 +78,10 @@ struct ConvLayer
   /// BatchNorm transform x * scale[o] + shift[o] folded into the weights and bias, PReLU applied
   /// as the kernels store, so the convolution's output is written once, already activated.
   /// With masks, the inactive outputs' background goes through the same fold and PReLU.
-  /// in_scale: as convolve.
+  /// in_scale, idle_origins_only: as convolve.
   static void forward_batch_norm_prelu(const float* x, float* y, const float* params, const float* scale,
                                        const float* shift, const float* slopes, const LayerContext& ctx,
-                                       const float* in_scale = nullptr) {
+                                       const float* in_scale = nullptr, bool idle_origins_only = false) {
     // Folded per call: K^3 * In * Out multiplies, against that many multiply-adds per output voxel.
     thread_local AlignedBuffer<float> folded;  // kept: a fresh buffer per call costs page faults
     if (folded.size() != num_params) folded.resize(num_params);
@@ -90,21 +90,23 @@ struct ConvLayer
     const float* bias = params + weight_count;
     float* folded_bias = folded.data() + weight_count;
     for (index_t o = 0; o < Out; ++o) folded_bias[o] = bias[o] * scale[o] + shift[o];
-    convolve(x, folded.data(), folded_bias, y, ctx, kernels::PReLUEpilogue{slopes}, in_scale);
+    convolve(x, folded.data(), folded_bias, y, ctx, kernels::PReLUEpilogue{slopes}, in_scale, idle_origins_only);
   }
 
   /// y = epilogue(conv(x, w) + b): Winograd or direct, masked or dense. With in_scale
   /// ([batch][In::channels], Winograd only: Sequential folds an SE before this layer into it in
-  /// evaluation), the input is read as x * in_scale per sample and channel.
+  /// evaluation), the input is read as x * in_scale per sample and channel. idle_origins_only
+  /// (masked Winograd only; winograd::conv3d): of the 2x2x2 tiles without an active output only
+  /// the first voxel is written, for a MaxPool<2> that reads no more of them.
   template <class Epilogue>
   static void convolve(const float* x, const float* w, const float* b, float* y, const LayerContext& ctx,
-                       const Epilogue& epilogue, const float* in_scale = nullptr) {
+                       const Epilogue& epilogue, const float* in_scale = nullptr, bool idle_origins_only = false) {
     const bool masked = ctx.in_mask != nullptr && ctx.out_mask != nullptr;
     if constexpr (winograd_forward) {
       if (ctx.winograd) {
         if (masked)
           kernels::winograd::forward_masked<In::channels, Out>(geometry, x, w, b, y, ctx.batch, ctx.in_mask,
-                                                               ctx.out_mask, epilogue, in_scale);
+                                                               ctx.out_mask, epilogue, in_scale, idle_origins_only);
         else
           kernels::winograd::forward<In::channels, Out>(geometry, x, w, b, y, ctx.batch, epilogue, in_scale);
         return;

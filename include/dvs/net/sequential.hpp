@@ -264,6 +264,21 @@ constexpr bool se_before_winograd_conv_at() {
   }
 }
 
+/// Layer J is a MaxPool with an even window: under its mask it reads, of an inactive window, the
+/// first voxel alone, which lies at even coordinates (the first voxel of a Winograd tile).
+template <class Layers, std::size_t J>
+constexpr bool even_max_pool_at() {
+  if constexpr (J >= std::tuple_size_v<Layers>) {
+    return false;
+  } else {
+    using L = std::tuple_element_t<J, Layers>;
+    if constexpr (is_max_pool_layer<L>::value)
+      return L::window % 2 == 0;
+    else
+      return false;
+  }
+}
+
 /// Layers I, I + 1, I + 2 are Conv, BatchNorm, PReLU and the convolution takes the fast kernels
 /// (the ones with a store epilogue worth fusing into).
 template <class Layers, std::size_t I>
@@ -389,6 +404,14 @@ class Sequential {
   /// MaxPool after it (see the file comment).
   static constexpr auto deferred_scales = []<std::size_t... I>(std::index_sequence<I...>) {
     return std::array<bool, sizeof...(I)>{detail::se_before_max_pool_at<layers, I>(partners)...};
+  }(std::make_index_sequence<sizeof...(Specs)>{});
+  /// For each layer, whether it starts a fused run whose output only an even MaxPool reads (after
+  /// a deferred SE, which reads the active voxels and the first inactive one): the masked
+  /// Winograd pass then writes one voxel of each idle tile (winograd::conv3d, idle_origins_only).
+  static constexpr auto pooled_fused_outputs = []<std::size_t... I>(std::index_sequence<I...>) {
+    return std::array<bool, sizeof...(I)>{(fused_starts[I] && (detail::even_max_pool_at<layers, I + 3>() ||
+                                                              (I + 3 < sizeof...(I) && deferred_scales[I + 3] &&
+                                                               detail::even_max_pool_at<layers, I + 4>())))...};
   }(std::make_index_sequence<sizeof...(Specs)>{});
   /// For each layer, whether it is an SE that evaluation with Winograd folds into the Conv after
   /// it (that convolution scales its input as it reads it; see the file comment).
@@ -877,7 +900,7 @@ class Sequential {
         BN::eval_affine(run.params + param_offsets[I + 1], run.state + state_offsets[I + 1], scale, shift);
         auto* activated = reinterpret_cast<float*>(output_at(run, plan, I + 2));
         layer<I>::forward_batch_norm_prelu(x, activated, run.params + param_offsets[I], scale, shift,
-                                           run.params + param_offsets[I + 2], ctx, in_scale);
+                                           run.params + param_offsets[I + 2], ctx, in_scale, pooled_fused_outputs[I]);
         return activated;
       }
     }
