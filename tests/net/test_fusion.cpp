@@ -113,20 +113,32 @@ void randomize_norms_and_slopes(const TensorList& tensors, float* params, float*
   }
 }
 
+/// A network's parameters (BatchNorm and PReLU away from their initial values), state and arena
+/// (Sequential's own plan), with an evaluation Run over them.
+template <class Net>
+struct RandomizedEvaluation {
+  AlignedBuffer<float> params{Net::num_params}, state{Net::num_state};
+  AlignedBuffer<std::byte> arena;
+  typename Net::ArenaPlan plan;
+  Run run;
+  RandomizedEvaluation(index_t batch, Rng& rng) : arena(Net::arena_bytes(batch)), plan(Net::arena_plan(batch)) {
+    Net::init(params.data(), state.data(), rng);
+    TensorList tensors;
+    Net::describe("", tensors);
+    randomize_norms_and_slopes(tensors, params.data(), state.data(), rng);
+    run = evaluation_run(batch, params, state, arena);
+  }
+};
 
 }  // namespace
 
 TEST_CASE("fused Conv, BatchNorm, PReLU equals the layer-by-layer evaluation: dense and sparse") {
   constexpr index_t batch = 3;
-  AlignedBuffer<float> params(Small::num_params), state(Small::num_state);
   Rng rng(5);
-  Small::init(params.data(), state.data(), rng);
-  TensorList tensors;
-  Small::describe("", tensors);
-  randomize_norms_and_slopes(tensors, params.data(), state.data(), rng);
-  AlignedBuffer<std::byte> arena(Small::arena_bytes(batch));
-  const auto plan = Small::arena_plan(batch);
-  Run run = evaluation_run(batch, params, state, arena);
+  RandomizedEvaluation<Small> net(batch, rng);
+  auto& arena = net.arena;
+  const auto& plan = net.plan;
+  Run& run = net.run;
 
   // Both convolution paths take the epilogue: the direct kernels and Winograd.
   for (const bool winograd : {false, true}) {
@@ -255,15 +267,11 @@ TEST_CASE("SE before a Winograd Conv, folded into it in evaluation: the layer-by
 
 TEST_CASE("a fused convolution read only by MaxPool<2> writes one voxel of each idle tile, and the pool's outputs do not change") {
   constexpr index_t batch = 3;
-  AlignedBuffer<float> params(Pooling::num_params), state(Pooling::num_state);
   Rng rng(21);
-  Pooling::init(params.data(), state.data(), rng);
-  TensorList tensors;
-  Pooling::describe("", tensors);
-  randomize_norms_and_slopes(tensors, params.data(), state.data(), rng);
-  AlignedBuffer<std::byte> arena(Pooling::arena_bytes(batch));
-  const auto plan = Pooling::arena_plan(batch);
-  Run run = evaluation_run(batch, params, state, arena);
+  RandomizedEvaluation<Pooling> net(batch, rng);
+  auto& arena = net.arena;
+  const auto& plan = net.plan;
+  Run& run = net.run;
   const auto input = test::occupancy_grids(1, batch, 12, 6, 2);  // sample 1 empty
   run.fuse = false;
   const float* y = Pooling::forward(input.data(), run);
