@@ -527,3 +527,26 @@ TEST_CASE("Winograd F(2x2x2, 3x3x3) equals the direct reference: paper shapes, p
   compare_winograd<16, 32>(2, 7, 8, 5, 1);     // padding 1, odd sizes
   compare_winograd<8, 16>(1, 5, 5, 5, 2);      // narrow channels (AVX2 / SSE widths)
 }
+
+#include "dvs/layers/se.hpp"
+
+TEST_CASE("SE's interleaved dot product in double equals the one-sum definition") {
+  using SE = dvs::SELayer<dvs::Shape<1024, 1, 1, 1>, 0, 16>;
+  dvs::Rng rng(31);
+  for (const dvs::index_t n : {1, 7, 8, 9, 64, 1024, 1031}) {
+    CAPTURE(n);
+    std::vector<float> a(static_cast<std::size_t>(n)), b(a.size()), ints_a(a.size()), ints_b(a.size());
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      a[i] = static_cast<float>(rng.normal());
+      b[i] = static_cast<float>(rng.uniform(0.0, 3.0));
+      ints_a[i] = static_cast<float>(static_cast<int>(i % 17) - 8);
+      ints_b[i] = static_cast<float>(static_cast<int>(i % 5));
+    }
+    const double fast = SE::dot_in_double(a.data(), b.data(), n), ref = SE::dot_in_double_ref(a.data(), b.data(), n);
+    double magnitude = 0.0;
+    for (std::size_t i = 0; i < a.size(); ++i) magnitude += std::fabs(double{a[i]} * b[i]);
+    CHECK(std::fabs(fast - ref) <= 1e-14 * magnitude);
+    // Small integers: every partial sum is exact, so the two agree to the last bit.
+    CHECK(SE::dot_in_double(ints_a.data(), ints_b.data(), n) == SE::dot_in_double_ref(ints_a.data(), ints_b.data(), n));
+  }
+}

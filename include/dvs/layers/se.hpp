@@ -57,6 +57,26 @@ struct SELayer : LayerBase<In, In> {
     kernels::sample_scale<C>(x + n * In::size, y + n * In::size, In::voxels, area + factors_at, nullptr, true);
   }
 
+  /// sum a[i] b[i] in double, over `lanes` interleaved partial sums added in a fixed order: one
+  /// running sum was a chain of dependent additions, 2.3 % of MS3 inference for the SE after
+  /// the FC (1024 channels) alone. dot_in_double_ref is the one-sum definition.
+  static constexpr index_t lanes = 8;
+  static double dot_in_double(const float* a, const float* b, index_t n) {
+    double partial[lanes] = {};
+    index_t i = 0;
+    for (; i + lanes <= n; i += lanes)
+      for (index_t l = 0; l < lanes; ++l) partial[l] += static_cast<double>(a[i + l]) * b[i + l];
+    for (; i < n; ++i) partial[0] += static_cast<double>(a[i]) * b[i];
+    double total = 0.0;
+    for (const double p : partial) total += p;
+    return total;
+  }
+  static double dot_in_double_ref(const float* a, const float* b, index_t n) {
+    double total = 0.0;
+    for (index_t i = 0; i < n; ++i) total += static_cast<double>(a[i]) * b[i];
+    return total;
+  }
+
   /// Where a sample's channel factors s lie in its floats_per_sample of workspace.
   static constexpr index_t factors_at = C + H;
 
@@ -83,14 +103,11 @@ struct SELayer : LayerBase<In, In> {
         kernels::sample_sums<C>(xn, nullptr, In::voxels, sum);
       }
       for (index_t c = 0; c < C; ++c) pooled[c] = static_cast<float>(sum[c] / In::voxels);
-      for (index_t h = 0; h < H; ++h) {
-        double acc = params[b1 + h];
-        for (index_t c = 0; c < C; ++c) acc += static_cast<double>(params[w1 + h * C + c]) * pooled[c];
-        z[h] = static_cast<float>(acc);
-      }
+      for (index_t h = 0; h < H; ++h) z[h] = static_cast<float>(params[b1 + h] + dot_in_double(params + w1 + h * C, pooled, C));
+      float active[H];
+      for (index_t h = 0; h < H; ++h) active[h] = std::max(z[h], 0.0f);
       for (index_t c = 0; c < C; ++c) {
-        double acc = params[b2 + c];
-        for (index_t h = 0; h < H; ++h) acc += static_cast<double>(params[w2 + c * H + h]) * std::max(z[h], 0.0f);
+        const double acc = params[b2 + c] + dot_in_double(params + w2 + c * H, active, H);
         s[c] = static_cast<float>(1.0 / (1.0 + std::exp(-acc)));
       }
     }
