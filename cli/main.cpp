@@ -503,6 +503,11 @@ int main(int argc, char** argv) {
   auto* o_eps = t->add_option("--adam-eps", tc.adam_epsilon, "Adam epsilon (default 1e-8)");
   auto* o_decay = t->add_option("--lr-decay", tc.lr_decay, "learning rate factor per epoch (default 1: none; with --resume: from now on)");
   auto* o_noaug = t->add_flag("--no-augment", no_augment, "switch the six augmentations off");
+  double sparsify_min_keep = 0.0;
+  auto* o_sparsify = t->add_option("--sparsify", sparsify_min_keep,
+                                   "a seventh augmentation, not the paper's: with probability 0.5 (config key "
+                                   "augmentation.sparsify_probability) keep a share of each training neighbourhood's points "
+                                   "drawn log-uniformly in [K, 1], as a farther scan sees the same surfaces (default: off)");
   bool keep_activations = false;
   auto* o_keep = t->add_flag("--keep-activations", keep_activations,
                              "keep every layer's output for the backward pass: 2-15 % faster MS3 training (measured), 3-4x the "
@@ -691,7 +696,7 @@ int main(int argc, char** argv) {
       if (!train.resume_dir.empty()) {
         // Any other setting would be ignored silently: refuse it, naming it.
         for (const CLI::Option* o : {o_out, o_config, o_model, o_map, o_train, o_val, o_ppc, o_sexp, o_batch, o_lr, o_eps, o_noaug, o_cell,
-                                     o_vs, o_valcell, o_noref, o_prior, o_prule, o_pcell, o_seed, o_threads, o_field, o_cols, o_keep})
+                                     o_sparsify, o_vs, o_valcell, o_noref, o_prior, o_prule, o_pcell, o_seed, o_threads, o_field, o_cols, o_keep})
           if (o->count() > 0)
             dvs::fail("dvs train", "--resume takes its settings from the run folder; give only --epochs and --lr-decay, not " +
                                        o->get_name());
@@ -739,6 +744,13 @@ int main(int argc, char** argv) {
         tc.model = model_type_from_name(train_model);
       }
       if (o_noaug->count() > 0) tc.augment = false;
+      if (o_sparsify->count() > 0) {
+        if (o_noaug->count() > 0) dvs::fail("--sparsify", "is an augmentation; --no-augment switches them all off");
+        if (!(sparsify_min_keep > 0.0 && sparsify_min_keep <= 1.0))
+          dvs::fail("--sparsify", "the least share kept must lie in (0, 1], got " + format_weights({sparsify_min_keep}));
+        tc.augmentation.sparsify = true;
+        tc.augmentation.sparsify_min_keep = sparsify_min_keep;
+      }
       if (o_keep->count() > 0) tc.keep_activations = true;
       if (o_noref->count() > 0) tc.val_refine = false;
       if (o_vs->count() > 0) tc.voxel_sizes = voxel_sizes;

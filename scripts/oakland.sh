@@ -33,6 +33,9 @@
 #                         With the default split validation runs on ai, itself a scoring file, so
 #                         "best" picks the epoch on test data (an optimistic score); it is there to
 #                         compare, not to report, unless --val names a file outside --score.
+#   --sparsify K          train: the augmentation dvs train --sparsify K (not the paper's): half
+#                         of the training neighbourhoods thinned to a share of their points drawn
+#                         log-uniformly in [K, 1], as a farther scan sees them (default: off)
 #   --val-cell S          train: validation classifies one centre per cell of S metres (default:
 #                         dvs train's, the finest voxel size; each epoch then classifies all of ai)
 #   --prior-exponent A    correct the class-balanced network's probabilities for the class
@@ -80,6 +83,7 @@ refine=""
 prior=""
 adapt=""
 threads=""
+sparsify=""
 train_names=ac,ad,ae,ag,ah
 val_name=ai
 score_names=ai,aj,ak,al,ao
@@ -105,6 +109,7 @@ while [ $# -gt 0 ]; do
     --prior-exponent) prior=${2:?--prior-exponent needs a number or tune}; shift 2 ;;
     --adapt-priors) adapt=${2:?--adapt-priors needs an exponent}; shift 2 ;;
     --threads) threads=${2:?--threads needs a number}; shift 2 ;;
+    --sparsify) sparsify=${2:?--sparsify needs the least share kept, in (0, 1]}; shift 2 ;;
     --dvs) dvs=${2:?--dvs needs the program}; shift 2 ;;
     --train) train_names=${2:?--train needs part2 names, comma-separated}; shift 2 ;;
     --val) val_name=${2:?--val needs a part2 name}; shift 2 ;;
@@ -121,6 +126,9 @@ fi
 if [ -n "$adapt" ]; then
   [ -z "$prior" ] || die "--adapt-priors: give it or --prior-exponent, not both"
   awk -v a="$adapt" 'BEGIN { exit !(a + 0 == a && a >= 0) }' || die "--adapt-priors: expected a number >= 0, got '$adapt'"
+fi
+if [ -n "$sparsify" ]; then
+  awk -v k="$sparsify" 'BEGIN { exit !(k + 0 == k && k > 0 && k <= 1) }' || die "--sparsify: expected a share in (0, 1], got '$sparsify'"
 fi
 case "$model" in
   ms3) model_type=MS3_DVS ;; ms1) model_type=MS1_DVS ;; voxnet) model_type=VoxNet ;;
@@ -177,12 +185,24 @@ if [ -f "$out/run/state.json" ]; then
   if [ "$have_files" != "$(printf '%s\n' "${train_files[@]}")" ]; then
     die "$out/run was trained on other files ($(echo $have_files)); choose another --out"
   fi
+  # ... or with another augmentation (a run from before the key has none).
+  have_sparsify=none
+  if grep -q '^    "sparsify": true' "$out/run/config.json"; then
+    have_sparsify=$(sed -n 's/^    "sparsify_min_keep": \([0-9.e+-]*\),*$/\1/p' "$out/run/config.json")
+  fi
+  if [ "$have_sparsify" != none ] && [ -n "$sparsify" ]; then
+    awk -v a="$have_sparsify" -v b="$sparsify" 'BEGIN { exit !(a + 0 == b + 0) }' || \
+      die "$out/run was trained with --sparsify $have_sparsify, not $sparsify; choose another --out"
+  elif [ "$have_sparsify" != "${sparsify:-none}" ]; then
+    die "$out/run was trained with --sparsify $have_sparsify, not ${sparsify:-none}; choose another --out"
+  fi
   echo "== resuming $out/run"
   "$dvs" train --resume "$out/run" --epochs "$epochs"  # the run keeps its own --threads
 else
   # No state.json: no epoch finished (a fresh folder, or one killed in its first epoch): start over.
   val_args=()
   [ -n "$val_cell" ] && val_args=(--val-cell "$val_cell")
+  [ -n "$sparsify" ] && val_args+=(--sparsify "$sparsify")
   "$dvs" train --model "$model" --class-map oakland3d-5 --train "${train_files[@]}" --val "$(file_of "$val_name")" \
     --epochs "$epochs" --points-per-class "$points" --seed "$seed" "${val_args[@]}" "${thread_args[@]}" --out "$out/run"
 fi
@@ -329,6 +349,7 @@ settings_text() {
   echo "score $score_names"
   echo "epochs $epochs"
   echo "points_per_class $points"
+  echo "sparsify ${sparsify:-none}"
   echo "val_cell ${val_cell:-default}"
   echo "cell ${cell:-default}"
   echo "input_cell ${input_cell:-default}"

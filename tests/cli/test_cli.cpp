@@ -165,6 +165,20 @@ TEST_CASE("dvs train writes a run folder; dvs info reads its checkpoint; dvs plo
   CHECK_FALSE(fs::exists(at("none.png")));
 }
 
+TEST_CASE("dvs train --sparsify is recorded, said, and changes the training") {
+  prepare();
+  REQUIRE(run_dvs(std::string(train_args) + " --out dense").status == 0);
+  const Result r = run_dvs(std::string(train_args) + " --sparsify 0.25 --out sparse");
+  REQUIRE_MESSAGE(r.status == 0, r.err);
+  CHECK(contains(r.err, "augmentation: sparsify, with probability 0.5 a share of each neighbourhood's points drawn "
+                        "log-uniformly in [0.25, 1]"));
+  const auto sparse = nlohmann::json::parse(slurp(at("sparse/config.json"))).at("augmentation");
+  CHECK(sparse.at("sparsify").get<bool>());
+  CHECK(sparse.at("sparsify_min_keep").get<double>() == 0.25);
+  CHECK_FALSE(nlohmann::json::parse(slurp(at("dense/config.json"))).at("augmentation").at("sparsify").get<bool>());
+  CHECK(slurp(at("sparse/last.safetensors")) != slurp(at("dense/last.safetensors")));
+}
+
 TEST_CASE("dvs train --stop-after 1 then --resume gives the uninterrupted run's weights") {
   prepare();
   REQUIRE(run_dvs(std::string(train_args) + " --out whole").status == 0);
@@ -199,6 +213,7 @@ TEST_CASE("dvs train --stop-after 1 then --resume gives the uninterrupted run's 
   check_one_line_failure(run_dvs("train --resume cut --epochs 5 --lr 0.01"), "give only --epochs and --lr-decay, not --lr");
   check_one_line_failure(run_dvs("train --resume cut --epochs 5 --seed 3"), "not --seed");
   check_one_line_failure(run_dvs("train --resume cut --epochs 5 --sampling-exponent 0.5"), "not --sampling-exponent");
+  check_one_line_failure(run_dvs("train --resume cut --epochs 5 --sparsify 0.5"), "not --sparsify");
   check_one_line_failure(run_dvs("train --resume cut --epochs 5 --lr-decay 2"), "--lr-decay: must lie in (0, 1]");
   CHECK_FALSE(contains(slurp(at("cut/metrics.csv")), "\n5,"));
 }
@@ -727,6 +742,9 @@ TEST_CASE("bad arguments and bad files: one line naming the problem, exit 1, no 
   check_one_line_failure(run_dvs("train --model voxnet --train train.ply --sampling-exponent 2 --out r5"),
                          "sampling_exponent must lie in [0, 1]");
   CHECK_FALSE(fs::exists(at("r5")));
+  check_one_line_failure(run_dvs(std::string(train_args) + " --sparsify 0 --out r6"), "--sparsify: the least share kept must lie in (0, 1], got 0");
+  check_one_line_failure(run_dvs(std::string(train_args) + " --sparsify 0.5 --no-augment --out r6"), "--no-augment switches them all off");
+  CHECK_FALSE(fs::exists(at("r6")));
 
   check_one_line_failure(run_dvs("eval --pred train.ply --truth val.ply --class-map synthetic_street"), "points");
   check_one_line_failure(run_dvs("info nothing.ply"), "nothing.ply");

@@ -1,6 +1,7 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include "data/helpers.hpp"
@@ -33,6 +34,7 @@ TEST_CASE("augment: defaults are the paper's; none() leaves points alone") {
   CHECK(d.max_remove_fraction == 0.05);
   CHECK(d.max_insert_fraction == 0.05);
   CHECK(d.noise_sigma == 0.01);
+  CHECK_FALSE(d.sparsify);  // not the paper's
   const auto p = random_points(100, 1);
   auto q = p;
   dvs::Rng rng(0);
@@ -130,6 +132,60 @@ TEST_CASE("augment: removal keeps a subset of at least 95%, insertion adds up to
   }
   CHECK(fewest < 960);
   CHECK(most > 1040);
+}
+
+TEST_CASE("augment: sparsify keeps a random subset, its share log-uniform in [min_keep, 1], with its probability") {
+  const auto p = random_points(2000, 13);
+  std::vector<std::array<float, 3>> all(p.size() / 3);
+  for (std::size_t i = 0; i < all.size(); ++i) all[i] = {p[3 * i], p[3 * i + 1], p[3 * i + 2]};
+  std::sort(all.begin(), all.end());
+  auto config = only(&dvs::AugmentConfig::sparsify);
+  config.sparsify_probability = 1.0;
+  config.sparsify_min_keep = 0.1;
+  dvs::Rng rng(14);
+  const int trials = 1000;
+  int below_root = 0, below_fifth = 0;
+  for (int t = 0; t < trials; ++t) {
+    auto q = p;
+    dvs::augment(q, 1.0f, config, rng);
+    const double share = static_cast<double>(q.size() / 3) / 2000.0;
+    CHECK(share >= 0.1 - 0.0005);
+    CHECK(share <= 1.0);
+    std::vector<std::array<float, 3>> kept(q.size() / 3);
+    for (std::size_t i = 0; i < kept.size(); ++i) kept[i] = {q[3 * i], q[3 * i + 1], q[3 * i + 2]};
+    std::sort(kept.begin(), kept.end());
+    CHECK(std::adjacent_find(kept.begin(), kept.end()) == kept.end());  // no point twice
+    CHECK(std::includes(all.begin(), all.end(), kept.begin(), kept.end()));
+    below_root += share < std::sqrt(0.1);
+    below_fifth += share < 0.2;
+  }
+  // Log-uniform on [0.1, 1]: P(share < sqrt(0.1)) = 1/2, P(share < 0.2) = log10(2) = 0.301
+  // (uniform would give 0.24 and 0.11); 1000 trials, about 3.5 standard deviations of slack.
+  CHECK(below_root / double(trials) == doctest::Approx(0.5).epsilon(0.11));
+  CHECK(below_fifth / double(trials) == doctest::Approx(0.301).epsilon(0.17));
+  config.sparsify_probability = 0.5;
+  int untouched = 0;
+  for (int t = 0; t < trials; ++t) {
+    auto q = p;
+    dvs::augment(q, 1.0f, config, rng);
+    untouched += q == p;
+  }
+  CHECK(untouched / double(trials) == doctest::Approx(0.5).epsilon(0.11));
+  std::vector<float> one{0.1f, 0.2f, 0.3f};
+  config.sparsify_probability = 1.0;
+  config.sparsify_min_keep = 1e-6;
+  for (int t = 0; t < 20; ++t) {
+    auto q = one;
+    dvs::augment(q, 1.0f, config, rng);
+    CHECK(q == one);  // a lone point is kept
+  }
+  for (const double bad : {0.0, -0.1, 1.5}) {
+    config.sparsify_min_keep = bad;
+    CHECK_THROWS_WITH_AS(dvs::augment(one, 1.0f, config, rng), doctest::Contains("sparsify_min_keep"), dvs::error);
+  }
+  config.sparsify_min_keep = 0.5;
+  config.sparsify_probability = 1.5;
+  CHECK_THROWS_WITH_AS(dvs::augment(one, 1.0f, config, rng), doctest::Contains("sparsify_probability"), dvs::error);
 }
 
 TEST_CASE("augment: noise has the configured sigma") {

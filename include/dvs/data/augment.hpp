@@ -4,12 +4,14 @@
 /// centre point (the centre is the origin, z is up). Each step is switchable and configurable;
 /// every draw comes from the caller's Rng, so (config, rng state, input) fixes the output.
 ///
-/// Order (each step only if enabled): remove a uniform fraction in [0, max_remove] of the points;
+/// Order (each step only if enabled): thin the points to a lower density (sparsify, off by default:
+/// not the paper's); remove a uniform fraction in [0, max_remove] of the points;
 /// flip x, flip y (each with flip_probability); rotate about z by a uniform angle in [0, 2 pi);
 /// scale by a uniform factor in [scale_min, scale_max]; add Gaussian noise (sigma) to every
-/// coordinate; insert a uniform fraction in [0, max_insert] (of the input count) of points uniform
+/// coordinate; insert a uniform fraction in [0, max_insert] (of the count after thinning) of points uniform
 /// in the cube of the given half-size. Insertion comes last so the added clutter is uniform in the
 /// final frame. Removal reorders the points (swap with the last); callers never rely on order.
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <numbers>
@@ -36,11 +38,20 @@ struct AugmentConfig {
   double max_insert_fraction = 0.05;
   bool noise = true;
   double noise_sigma = 0.01;  ///< metres
+  /// With probability sparsify_probability, keep a random subset of the points whose share is drawn
+  /// log-uniformly in [sparsify_min_keep, 1]: the same surfaces as a scanner sees them from farther
+  /// away. Why: far from the scanner the ground of a mobile scan thins to a few scan lines a metre
+  /// apart, which a network trained at close-range density alone takes for wires (measured on
+  /// Oakland 3-D: docs/results.md). Log-uniform, so a tenth of the density is drawn as often as a
+  /// third.
+  bool sparsify = false;
+  double sparsify_probability = 0.5;
+  double sparsify_min_keep = 0.1;
 
   /// Every step off (augment() then leaves the points untouched).
   static AugmentConfig none() {
     AugmentConfig c;
-    c.flip = c.rotate = c.scale = c.remove = c.insert = c.noise = false;
+    c.flip = c.rotate = c.scale = c.remove = c.insert = c.noise = c.sparsify = false;
     return c;
   }
 
@@ -52,6 +63,8 @@ struct AugmentConfig {
     if (!(max_remove_fraction >= 0.0 && max_remove_fraction <= 1.0)) bad("max_remove_fraction must lie in [0, 1]");
     if (!(max_insert_fraction >= 0.0 && max_insert_fraction <= 1.0)) bad("max_insert_fraction must lie in [0, 1]");
     if (!(noise_sigma >= 0.0)) bad("noise_sigma must be non-negative");
+    if (!(sparsify_probability >= 0.0 && sparsify_probability <= 1.0)) bad("sparsify_probability must lie in [0, 1]");
+    if (!(sparsify_min_keep > 0.0 && sparsify_min_keep <= 1.0)) bad("sparsify_min_keep must lie in (0, 1]");
   }
 };
 
@@ -62,15 +75,25 @@ DVS_INLINE void augment(std::vector<float>& xyz, float half_size, const AugmentC
 DVS_INLINE void augment(std::vector<float>& xyz, float half_size, const AugmentConfig& config, Rng& rng) {
   config.check();
   if (xyz.size() % 3 != 0) fail("augment", "positions must hold 3 floats per point");
+  // Keeps a uniformly random subset of `count` points: each step drops a random one of the first
+  // n points by moving the n-th over it.
+  const auto keep_random_subset = [&](std::size_t count) {
+    for (std::size_t n = xyz.size() / 3; n > count; --n) {
+      const auto j = static_cast<std::size_t>(rng.below(n));
+      for (int a = 0; a < 3; ++a) xyz[3 * j + a] = xyz[3 * (n - 1) + a];
+    }
+    xyz.resize(3 * count);
+  };
+  if (config.sparsify && !xyz.empty() && rng.bernoulli(config.sparsify_probability)) {
+    const double share = std::exp(rng.uniform(std::log(config.sparsify_min_keep), 0.0));
+    const auto count = static_cast<double>(xyz.size() / 3);
+    keep_random_subset(static_cast<std::size_t>(std::max(1.0, std::round(share * count))));
+  }
   const std::size_t input_count = xyz.size() / 3;
   if (config.remove && input_count > 0) {
     const double fraction = rng.uniform(0.0, config.max_remove_fraction);
     const auto remove = static_cast<std::size_t>(std::llround(fraction * static_cast<double>(input_count)));
-    for (std::size_t n = input_count; n > input_count - remove; --n) {
-      const auto j = static_cast<std::size_t>(rng.below(n));  // replaced by the current last point
-      for (int a = 0; a < 3; ++a) xyz[3 * j + a] = xyz[3 * (n - 1) + a];
-    }
-    xyz.resize(3 * (input_count - remove));
+    keep_random_subset(input_count - remove);
   }
   const std::size_t n = xyz.size() / 3;
   // Flip, rotation and scale compose into one 2x2 map of (x, y) and a factor on z.

@@ -119,7 +119,10 @@ DVS_INLINE nlohmann::json to_json(const AugmentConfig& a) {
           {"insert", a.insert},
           {"max_insert_fraction", a.max_insert_fraction},
           {"noise", a.noise},
-          {"noise_sigma", a.noise_sigma}};
+          {"noise_sigma", a.noise_sigma},
+          {"sparsify", a.sparsify},
+          {"sparsify_probability", a.sparsify_probability},
+          {"sparsify_min_keep", a.sparsify_min_keep}};
 }
 #endif  // DVS_BODIES
 
@@ -197,6 +200,9 @@ DVS_INLINE void update_from_json(AugmentConfig& a, const nlohmann::json& j, cons
   detail::read_key(j, "max_insert_fraction", a.max_insert_fraction, source);
   detail::read_key(j, "noise", a.noise, source);
   detail::read_key(j, "noise_sigma", a.noise_sigma, source);
+  detail::read_key(j, "sparsify", a.sparsify, source);
+  detail::read_key(j, "sparsify_probability", a.sparsify_probability, source);
+  detail::read_key(j, "sparsify_min_keep", a.sparsify_min_keep, source);
 }
 #endif  // DVS_BODIES
 

@@ -300,6 +300,13 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
       draws += " " + map.names()[static_cast<std::size_t>(c)] + " " + std::to_string(sampler.draws(c));
     message(draws);
   }
+  if (config.augment && config.augmentation.sparsify) {
+    char line[160];
+    std::snprintf(line, sizeof line, "augmentation: sparsify, with probability %g a share of each neighbourhood's points "
+                  "drawn log-uniformly in [%g, 1]", config.augmentation.sparsify_probability,
+                  config.augmentation.sparsify_min_keep);
+    message(line);
+  }
   const std::vector<double>& sizes = net.info().voxel_sizes;
   VoxelizerConfig vc;
   vc.voxel_sizes.assign(sizes.begin(), sizes.end());
