@@ -1,0 +1,132 @@
+#!/usr/bin/env python3
+"""Where the errors of a classified Oakland 3-D file are: each file's confusion matrix under the
+5-class protocol, and how often ground is labelled otherwise by the density of its 1 m column.
+
+    tools/oakland_errors.py [--data DIR] [--eval OUT/eval.json] OUT/classified/oakland_part2_*.ply
+
+Each PLY is a `dvs classify` output (its `class` property) for the part2 file of the same name in
+DIR (default $DVS_DATA_DIR/oakland3d); the truth is mapped with DIR/classmap-5.csv, the table
+behind `--class-map oakland3d-5`. With --eval, the summed matrix must equal that `dvs eval`
+output's (the run's own scoring), else the script fails: the two readings agree or nothing is
+printed as a finding. Needs numpy.
+"""
+import argparse
+import csv
+import json
+import os
+import sys
+
+import numpy as np
+
+CLASSES = ["ground", "facade", "vegetation", "pole", "wire"]
+# Columns of 1 m x 1 m by their point count: the ground of a mobile scan thins with the distance
+# from the scanner (a median column holds 100-150 points near it).
+DENSITY_BINS = [(0, 20), (20, 50), (50, 100), (100, None)]
+PLY_TYPES = {"double": "<f8", "float": "<f4", "uchar": "u1", "int": "<i4", "uint": "<u4",
+             "short": "<i2", "ushort": "<u2", "char": "i1", "float32": "<f4", "float64": "<f8",
+             "uint8": "u1", "int32": "<i4", "uint32": "<u4"}
+
+
+def read_classes(path):
+    with open(path, "rb") as f:
+        if f.readline().strip() != b"ply":
+            sys.exit(f"{path}: not a PLY file")
+        fmt, count, props = None, None, []
+        while True:
+            line = f.readline()
+            if not line:
+                sys.exit(f"{path}: header without end_header")
+            words = line.decode("ascii", "replace").split()
+            if not words:
+                continue
+            if words[0] == "format":
+                fmt = words[1]
+            elif words[0] == "element":
+                if count is not None:
+                    break  # properties of a later element are not read
+                if words[1] != "vertex":
+                    sys.exit(f"{path}: first element is '{words[1]}', expected vertex")
+                count = int(words[2])
+            elif words[0] == "property" and count is not None:
+                if words[1] == "list":
+                    sys.exit(f"{path}: list property '{words[-1]}' in the vertex element is not supported")
+                props.append((words[2], PLY_TYPES[words[1]]))
+            elif words[0] == "end_header":
+                break
+        if fmt != "binary_little_endian":
+            sys.exit(f"{path}: format {fmt}, expected binary_little_endian (as dvs classify writes)")
+        if "class" not in [p[0] for p in props]:
+            sys.exit(f"{path}: no 'class' property; classify with dvs classify")
+        dtype = np.dtype(props)
+        data = np.frombuffer(f.read(count * dtype.itemsize), dtype=dtype, count=count)
+    return data["class"].astype(np.int64)
+
+
+def read_truth(path, fine_to_class):
+    table = np.loadtxt(path, comments="#")
+    labels = table[:, 3].astype(np.int64)
+    unknown = sorted(set(labels.tolist()) - set(fine_to_class))
+    if unknown:
+        sys.exit(f"{path}: label ids {unknown[:5]} not in classmap-5.csv")
+    truth = np.array([fine_to_class[i] for i in labels.tolist()], dtype=np.int64)
+    return table[:, :3], truth
+
+
+def column_counts(xyz):
+    cells = np.floor(xyz[:, :2]).astype(np.int64)
+    _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+    return counts[inverse.reshape(-1)]
+
+
+def print_matrix(matrix):
+    print("  truth \\ predicted " + "".join(f"{c:>11}" for c in CLASSES))
+    for c, row in zip(CLASSES, matrix):
+        print(f"  {c:<18}" + "".join(f"{v:>11}" for v in row))
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("predictions", nargs="+", help="dvs classify outputs named oakland_part2_XX.ply")
+    parser.add_argument("--data", help="folder of the part2 files and classmap-5.csv")
+    parser.add_argument("--eval", help="the dvs eval JSON of the same files, whose matrix must match")
+    args = parser.parse_args()
+    data = args.data or os.path.join(os.environ.get("DVS_DATA_DIR", "../shared/data"), "oakland3d")
+    with open(os.path.join(data, "classmap-5.csv"), newline="") as f:
+        fine_to_class = {int(r["fine_id"]): int(r["class_index"]) for r in csv.DictReader(f)}
+
+    total = np.zeros((5, 5), dtype=np.int64)
+    by_density = np.zeros((len(DENSITY_BINS), 5), dtype=np.int64)
+    for pred in args.predictions:
+        name = os.path.basename(pred)[: -len(".ply")]
+        xyz, truth = read_truth(os.path.join(data, name + ".xyz_label_conf"), fine_to_class)
+        predicted = read_classes(pred)
+        if len(predicted) != len(truth):
+            sys.exit(f"{pred}: {len(predicted)} points, its truth file {len(truth)}")
+        scored = truth >= 0
+        matrix = np.zeros((5, 5), dtype=np.int64)
+        np.add.at(matrix, (truth[scored], predicted[scored]), 1)
+        total += matrix
+        counts = column_counts(xyz)
+        ground = truth == 0
+        for b, (lo, hi) in enumerate(DENSITY_BINS):
+            in_bin = ground & (counts >= lo) & (counts < (hi if hi is not None else np.inf))
+            np.add.at(by_density[b], predicted[in_bin], 1)
+        print(f"{name}: {int(scored.sum())} scored points")
+        print_matrix(matrix)
+    print(f"all {len(args.predictions)} file(s):")
+    print_matrix(total)
+    print("ground points by the point count of their 1 m column, and what they were labelled:")
+    print("  points in column   ground points" + "".join(f"{c:>11}" for c in CLASSES))
+    for (lo, hi), row in zip(DENSITY_BINS, by_density):
+        span = f"{lo}-{hi - 1}" if hi is not None else f"{lo} or more"
+        print(f"  {span:<16} {int(row.sum()):>15}" + "".join(f"{v:>11}" for v in row))
+    if args.eval:
+        with open(args.eval) as f:
+            expected = np.array(json.load(f)["matrix"], dtype=np.int64)
+        if expected.shape != total.shape or not np.array_equal(expected, total):
+            sys.exit(f"the summed matrix differs from {args.eval}'s:\n{expected}")
+        print(f"the summed matrix equals {args.eval}'s")
+
+
+if __name__ == "__main__":
+    main()
