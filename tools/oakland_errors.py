@@ -4,8 +4,8 @@
 
     tools/oakland_errors.py [--data DIR] [--eval OUT/eval.json] OUT/classified/oakland_part2_*.ply
 
-Each PLY is a `dvs classify` output (its `class` property) for the part2 file of the same name in
-DIR (default $DVS_DATA_DIR/oakland3d); the truth is mapped with DIR/classmap-5.csv, the table
+Each PLY is a `dvs classify` (or `dvs reweight`, NAME.prior.ply) output, its `class` property,
+for the part2 file whose name it begins with, in DIR (default $DVS_DATA_DIR/oakland3d); the truth is mapped with DIR/classmap-5.csv, the table
 behind `--class-map oakland3d-5`. With --eval, the summed matrix must equal that `dvs eval`
 output's (the run's own scoring), else the script fails: the two readings agree or nothing is
 printed as a finding. Needs numpy.
@@ -14,6 +14,7 @@ import argparse
 import csv
 import json
 import os
+import re
 import sys
 
 import numpy as np
@@ -97,7 +98,10 @@ def main():
     total = np.zeros((5, 5), dtype=np.int64)
     by_density = np.zeros((len(DENSITY_BINS), 5), dtype=np.int64)
     for pred in args.predictions:
-        name = os.path.basename(pred)[: -len(".ply")]
+        match = re.match(r"(oakland_part2_[a-z]+)", os.path.basename(pred))
+        if not match:
+            sys.exit(f"{pred}: expected a name beginning with oakland_part2_XX")
+        name = match.group(1)
         xyz, truth = read_truth(os.path.join(data, name + ".xyz_label_conf"), fine_to_class)
         predicted = read_classes(pred)
         if len(predicted) != len(truth):
