@@ -129,6 +129,7 @@ if [ -n "$adapt" ]; then
 fi
 if [ -n "$sparsify" ]; then
   awk -v k="$sparsify" 'BEGIN { exit !(k + 0 == k && k > 0 && k <= 1) }' || die "--sparsify: expected a share in (0, 1], got '$sparsify'"
+  sparsify=$(awk -v k="$sparsify" 'BEGIN { printf "%g", k }')  # one spelling, compared below with the run's
 fi
 case "$model" in
   ms3) model_type=MS3_DVS ;; ms1) model_type=MS1_DVS ;; voxnet) model_type=VoxNet ;;
@@ -188,14 +189,11 @@ if [ -f "$out/run/state.json" ]; then
   # ... or with another augmentation (a run from before the key has none).
   have_sparsify=none
   if grep -q '^    "sparsify": true' "$out/run/config.json"; then
-    have_sparsify=$(sed -n 's/^    "sparsify_min_keep": \([0-9.e+-]*\),*$/\1/p' "$out/run/config.json")
+    have_sparsify=$(sed -n 's/^    "sparsify_min_keep": \([0-9.e+-]*\),*$/\1/p' "$out/run/config.json" | awk '{ printf "%g", $1 }')
   fi
-  if [ "$have_sparsify" != none ] && [ -n "$sparsify" ]; then
-    awk -v a="$have_sparsify" -v b="$sparsify" 'BEGIN { exit !(a + 0 == b + 0) }' || \
-      die "$out/run was trained with --sparsify $have_sparsify, not $sparsify; choose another --out"
-  elif [ "$have_sparsify" != "${sparsify:-none}" ]; then
+  [ "$have_sparsify" = "${sparsify:-none}" ] || \
     die "$out/run was trained with --sparsify $have_sparsify, not ${sparsify:-none}; choose another --out"
-  fi
+
   echo "== resuming $out/run"
   "$dvs" train --resume "$out/run" --epochs "$epochs"  # the run keeps its own --threads
 else

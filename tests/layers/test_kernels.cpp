@@ -9,6 +9,7 @@
 #include "dvs/core/random.hpp"
 #include "dvs/kernels/matmul.hpp"
 #include "dvs/layers/max_pool.hpp"
+#include "dvs/layers/se.hpp"
 #include "support/fixture.hpp"
 
 using namespace dvs;
@@ -527,8 +528,6 @@ TEST_CASE("Winograd F(2x2x2, 3x3x3) equals the direct reference: paper shapes, p
   compare_winograd<16, 32>(2, 7, 8, 5, 1);     // padding 1, odd sizes
   compare_winograd<8, 16>(1, 5, 5, 5, 2);      // narrow channels (AVX2 / SSE widths)
 }
-
-#include "dvs/layers/se.hpp"
 
 TEST_CASE("SE's interleaved dot product in double equals the one-sum definition") {
   using SE = dvs::SELayer<dvs::Shape<1024, 1, 1, 1>, 0, 16>;
