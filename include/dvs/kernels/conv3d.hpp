@@ -352,12 +352,13 @@ void background_outputs(const ConvGeometry& g, const float* x, const float* w, c
   const std::vector<double> tap_sum = tap_sums(w, ci_n, out, taps);
   background_out.assign(static_cast<std::size_t>(batch * out), 0.0f);
   has_background.assign(static_cast<std::size_t>(batch), 0);
+  std::vector<float> bg(static_cast<std::size_t>(ci_n));  // one sample's background, reused
   for (index_t n = 0; n < batch; ++n) {
     const index_t q = first_inactive(in_mask + n * in_voxels, in_voxels);
     if (q < 0) continue;
     has_background[static_cast<std::size_t>(n)] = 1;
     const float* at = x + (n * in_voxels + q) * ci_n;
-    std::vector<float> bg(at, at + ci_n);
+    std::copy(at, at + ci_n, bg.begin());
     if (in_scale != nullptr)  // as SE's scaling: fma(x, s, 0)
       for (index_t ci = 0; ci < ci_n; ++ci) {
         float& v = bg[static_cast<std::size_t>(ci)];
