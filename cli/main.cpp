@@ -508,6 +508,11 @@ int main(int argc, char** argv) {
                                    "a seventh augmentation, not the paper's: with probability 0.5 (config key "
                                    "augmentation.sparsify_probability) keep a share of each training neighbourhood's points "
                                    "drawn log-uniformly in [K, 1], as a farther scan sees the same surfaces (default: off)");
+  double mix_probability = 0.0;
+  auto* o_mix = t->add_option("--mix", mix_probability,
+                              "an eighth augmentation, not the paper's: with probability P add to a training neighbourhood the "
+                              "surroundings of another training point, turned at random, beyond 0.25 m of the centre (config key "
+                              "augmentation.mix_clear_radius): context the training files never put beside a class (default: off)");
   bool keep_activations = false;
   auto* o_keep = t->add_flag("--keep-activations", keep_activations,
                              "keep every layer's output for the backward pass: 2-15 % faster MS3 training (measured), 3-4x the "
@@ -696,7 +701,7 @@ int main(int argc, char** argv) {
       if (!train.resume_dir.empty()) {
         // Any other setting would be ignored silently: refuse it, naming it.
         for (const CLI::Option* o : {o_out, o_config, o_model, o_map, o_train, o_val, o_ppc, o_sexp, o_batch, o_lr, o_eps, o_noaug, o_cell,
-                                     o_sparsify, o_vs, o_valcell, o_noref, o_prior, o_prule, o_pcell, o_seed, o_threads, o_field, o_cols, o_keep})
+                                     o_sparsify, o_mix, o_vs, o_valcell, o_noref, o_prior, o_prule, o_pcell, o_seed, o_threads, o_field, o_cols, o_keep})
           if (o->count() > 0)
             dvs::fail("dvs train", "--resume takes its settings from the run folder; give only --epochs and --lr-decay, not " +
                                        o->get_name());
@@ -750,6 +755,12 @@ int main(int argc, char** argv) {
           dvs::fail("--sparsify", "the least share kept must lie in (0, 1], got " + format_weights({sparsify_min_keep}));
         tc.augmentation.sparsify = true;
         tc.augmentation.sparsify_min_keep = sparsify_min_keep;
+      }
+      if (o_mix->count() > 0) {
+        if (o_noaug->count() > 0) dvs::fail("--mix", "is an augmentation; --no-augment switches them all off");
+        if (!(mix_probability > 0.0 && mix_probability <= 1.0))
+          dvs::fail("--mix", "the probability must lie in (0, 1], got " + format_weights({mix_probability}));
+        tc.augmentation.mix_probability = mix_probability;
       }
       if (o_keep->count() > 0) tc.keep_activations = true;
       if (o_noref->count() > 0) tc.val_refine = false;

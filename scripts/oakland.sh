@@ -36,6 +36,9 @@
 #   --sparsify K          train: the augmentation dvs train --sparsify K (not the paper's): half
 #                         of the training neighbourhoods thinned to a share of their points drawn
 #                         log-uniformly in [K, 1], as a farther scan sees them (default: off)
+#   --mix P               train: the augmentation dvs train --mix P (not the paper's): with
+#                         probability P a training neighbourhood gets the surroundings of another
+#                         training point added, beyond 0.25 m of its centre (default: off)
 #   --val-cell S          train: validation classifies one centre per cell of S metres (default:
 #                         dvs train's, the finest voxel size; each epoch then classifies all of ai)
 #   --prior-exponent A    correct the class-balanced network's probabilities for the class
@@ -84,6 +87,7 @@ prior=""
 adapt=""
 threads=""
 sparsify=""
+mix=""
 train_names=ac,ad,ae,ag,ah
 val_name=ai
 score_names=ai,aj,ak,al,ao
@@ -110,6 +114,7 @@ while [ $# -gt 0 ]; do
     --adapt-priors) adapt=${2:?--adapt-priors needs an exponent}; shift 2 ;;
     --threads) threads=${2:?--threads needs a number}; shift 2 ;;
     --sparsify) sparsify=${2:?--sparsify needs the least share kept, in (0, 1]}; shift 2 ;;
+    --mix) mix=${2:?--mix needs a probability, in (0, 1]}; shift 2 ;;
     --dvs) dvs=${2:?--dvs needs the program}; shift 2 ;;
     --train) train_names=${2:?--train needs part2 names, comma-separated}; shift 2 ;;
     --val) val_name=${2:?--val needs a part2 name}; shift 2 ;;
@@ -130,6 +135,10 @@ fi
 if [ -n "$sparsify" ]; then
   awk -v k="$sparsify" 'BEGIN { exit !(k + 0 == k && k > 0 && k <= 1) }' || die "--sparsify: expected a share in (0, 1], got '$sparsify'"
   sparsify=$(awk -v k="$sparsify" 'BEGIN { printf "%g", k }')  # one spelling, compared below with the run's
+fi
+if [ -n "$mix" ]; then
+  awk -v p="$mix" 'BEGIN { exit !(p + 0 == p && p > 0 && p <= 1) }' || die "--mix: expected a probability in (0, 1], got '$mix'"
+  mix=$(awk -v p="$mix" 'BEGIN { printf "%g", p }')
 fi
 case "$model" in
   ms3) model_type=MS3_DVS ;; ms1) model_type=MS1_DVS ;; voxnet) model_type=VoxNet ;;
@@ -193,6 +202,9 @@ if [ -f "$out/run/state.json" ]; then
   fi
   [ "$have_sparsify" = "${sparsify:-none}" ] || \
     die "$out/run was trained with --sparsify $have_sparsify, not ${sparsify:-none}; choose another --out"
+  have_mix=$(sed -n 's/^    "mix_probability": \([0-9.e+-]*\),*$/\1/p' "$out/run/config.json" | awk '{ printf "%g", $1 }')
+  [ -n "$have_mix" ] && [ "$have_mix" != 0 ] || have_mix=none
+  [ "$have_mix" = "${mix:-none}" ] || die "$out/run was trained with --mix $have_mix, not ${mix:-none}; choose another --out"
 
   echo "== resuming $out/run"
   "$dvs" train --resume "$out/run" --epochs "$epochs"  # the run keeps its own --threads
@@ -201,6 +213,7 @@ else
   val_args=()
   [ -n "$val_cell" ] && val_args=(--val-cell "$val_cell")
   [ -n "$sparsify" ] && val_args+=(--sparsify "$sparsify")
+  [ -n "$mix" ] && val_args+=(--mix "$mix")
   "$dvs" train --model "$model" --class-map oakland3d-5 --train "${train_files[@]}" --val "$(file_of "$val_name")" \
     --epochs "$epochs" --points-per-class "$points" --seed "$seed" "${val_args[@]}" "${thread_args[@]}" --out "$out/run"
 fi
@@ -348,6 +361,7 @@ settings_text() {
   echo "epochs $epochs"
   echo "points_per_class $points"
   echo "sparsify ${sparsify:-none}"
+  echo "mix ${mix:-none}"
   echo "val_cell ${val_cell:-default}"
   echo "cell ${cell:-default}"
   echo "input_cell ${input_cell:-default}"

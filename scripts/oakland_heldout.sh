@@ -42,7 +42,7 @@
 #   --val-cell S          the epochs' validation classifies one centre per cell of S metres
 #                         (default 1, as dvs classify's cells: at the finest voxel size each epoch of
 #                         MS1 took 14 minutes of this 2-core machine for ah alone)
-#   --model, --seed, --epochs, --points-per-class, --sparsify, --threads, --data, --dvs: as for
+#   --model, --seed, --epochs, --points-per-class, --sparsify, --mix, --threads, --data, --dvs: as for
 #                         scripts/oakland.sh (defaults ms3, 1, 9, 1000)
 #   --out DIR             output folder (default oakland_heldout_out)
 #
@@ -68,6 +68,7 @@ points=1000
 val_cell=1
 threads=""
 sparsify=""
+mix=""
 data=""
 dvs="$root/build/cli/dvs"
 out=oakland_heldout_out
@@ -88,6 +89,7 @@ while [ $# -gt 0 ]; do
     --val-cell) val_cell=${2:?--val-cell needs metres}; shift 2 ;;
     --threads) threads=${2:?--threads needs a number}; shift 2 ;;
     --sparsify) sparsify=${2:?--sparsify needs the least share kept, in (0, 1]}; shift 2 ;;
+    --mix) mix=${2:?--mix needs a probability, in (0, 1]}; shift 2 ;;
     --data) data=${2:?--data needs a folder}; shift 2 ;;
     --dvs) dvs=${2:?--dvs needs the program}; shift 2 ;;
     --out) out=${2:?--out needs a folder}; shift 2 ;;
@@ -122,6 +124,7 @@ common=(--data "$data" --dvs "$dvs" --model "$model" --seed "$seed" --epochs "$e
         --points-per-class "$points" --train "$train" --val "$val" --val-cell "$val_cell")
 [ -n "$threads" ] && common+=(--threads "$threads")
 [ -n "$sparsify" ] && common+=(--sparsify "$sparsify")
+[ -n "$mix" ] && common+=(--mix "$mix")
 val_file="$data/oakland_part2_$val.xyz_label_conf"
 train_files=()
 for s in ${train//,/ }; do train_files+=("$data/oakland_part2_$s.xyz_label_conf"); done
@@ -135,7 +138,7 @@ run_folder() {
 }
 IFS=';' read -r -a settings <<< "$candidates"
 [ ${#settings[@]} -gt 0 ] || die "--candidates: no setting"
-choice=("fold $fold: train $train, validate $val, score $score; $model seed $seed, $epochs epochs x $points points/class${sparsify:+, --sparsify $sparsify}")
+choice=("fold $fold: train $train, validate $val, score $score; $model seed $seed, $epochs epochs x $points points/class${sparsify:+, --sparsify $sparsify}${mix:+, --mix $mix}")
 
 # validate CK: for checkpoint CK (best or last), steps 1 and 2 on the validation file; sets
 # ck_prior_args, ck_prior_text, ck_k (the chosen candidate) and ck_miou (its mIoU there). The

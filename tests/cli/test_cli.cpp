@@ -165,18 +165,31 @@ TEST_CASE("dvs train writes a run folder; dvs info reads its checkpoint; dvs plo
   CHECK_FALSE(fs::exists(at("none.png")));
 }
 
-TEST_CASE("dvs train --sparsify is recorded, said, and changes the training") {
+TEST_CASE("dvs train --sparsify and --mix are recorded, said, and change the training") {
   prepare();
-  REQUIRE(run_dvs(std::string(train_args) + " --out dense").status == 0);
-  const Result r = run_dvs(std::string(train_args) + " --sparsify 0.25 --out sparse");
-  REQUIRE_MESSAGE(r.status == 0, r.err);
-  CHECK(contains(r.err, "augmentation: sparsify, with probability 0.5 a share of each neighbourhood's points drawn "
-                        "log-uniformly in [0.25, 1]"));
-  const auto sparse = nlohmann::json::parse(slurp(at("sparse/config.json"))).at("augmentation");
-  CHECK(sparse.at("sparsify").get<bool>());
-  CHECK(sparse.at("sparsify_min_keep").get<double>() == 0.25);
-  CHECK_FALSE(nlohmann::json::parse(slurp(at("dense/config.json"))).at("augmentation").at("sparsify").get<bool>());
-  CHECK(slurp(at("sparse/last.safetensors")) != slurp(at("dense/last.safetensors")));
+  REQUIRE(run_dvs(std::string(train_args) + " --out plain_aug").status == 0);
+  const auto plain = nlohmann::json::parse(slurp(at("plain_aug/config.json"))).at("augmentation");
+  CHECK_FALSE(plain.at("sparsify").get<bool>());
+  CHECK(plain.at("mix_probability").get<double>() == 0.0);
+  struct Case {
+    const char* option;
+    const char* said;
+    const char* key;
+    double value;
+  };
+  for (const Case& c : {Case{"--sparsify 0.25", "augmentation: sparsify, with probability 0.5 a share of each neighbourhood's "
+                                                "points drawn log-uniformly in [0.25, 1]", "sparsify_min_keep", 0.25},
+                        Case{"--mix 0.5", "augmentation: mix, with probability 0.5 the surroundings of another training "
+                                          "point added to a neighbourhood, beyond 0.25 m of its centre", "mix_probability", 0.5}}) {
+    CAPTURE(c.option);
+    fs::remove_all(at("extra_aug"));
+    const Result r = run_dvs(std::string(train_args) + " " + c.option + " --out extra_aug");
+    REQUIRE_MESSAGE(r.status == 0, r.err);
+    CHECK(contains(r.err, c.said));
+    CHECK(nlohmann::json::parse(slurp(at("extra_aug/config.json"))).at("augmentation").at(c.key).get<double>() == c.value);
+    CHECK(slurp(at("extra_aug/last.safetensors")) != slurp(at("plain_aug/last.safetensors")));
+  }
+  CHECK(nlohmann::json::parse(slurp(at("extra_aug/config.json"))).at("augmentation").at("sparsify") == false);
 }
 
 TEST_CASE("dvs train --stop-after 1 then --resume gives the uninterrupted run's weights") {
@@ -214,6 +227,7 @@ TEST_CASE("dvs train --stop-after 1 then --resume gives the uninterrupted run's 
   check_one_line_failure(run_dvs("train --resume cut --epochs 5 --seed 3"), "not --seed");
   check_one_line_failure(run_dvs("train --resume cut --epochs 5 --sampling-exponent 0.5"), "not --sampling-exponent");
   check_one_line_failure(run_dvs("train --resume cut --epochs 5 --sparsify 0.5"), "not --sparsify");
+  check_one_line_failure(run_dvs("train --resume cut --epochs 5 --mix 0.5"), "not --mix");
   check_one_line_failure(run_dvs("train --resume cut --epochs 5 --lr-decay 2"), "--lr-decay: must lie in (0, 1]");
   CHECK_FALSE(contains(slurp(at("cut/metrics.csv")), "\n5,"));
 }
@@ -744,6 +758,8 @@ TEST_CASE("bad arguments and bad files: one line naming the problem, exit 1, no 
   CHECK_FALSE(fs::exists(at("r5")));
   check_one_line_failure(run_dvs(std::string(train_args) + " --sparsify 0 --out r6"), "--sparsify: the least share kept must lie in (0, 1], got 0");
   check_one_line_failure(run_dvs(std::string(train_args) + " --sparsify 0.5 --no-augment --out r6"), "--no-augment switches them all off");
+  check_one_line_failure(run_dvs(std::string(train_args) + " --mix 0 --out r6"), "--mix: the probability must lie in (0, 1], got 0");
+  check_one_line_failure(run_dvs(std::string(train_args) + " --mix 0.5 --no-augment --out r6"), "--no-augment switches them all off");
   CHECK_FALSE(fs::exists(at("r6")));
 
   check_one_line_failure(run_dvs("eval --pred train.ply --truth val.ply --class-map synthetic_street"), "points");

@@ -35,6 +35,7 @@ TEST_CASE("augment: defaults are the paper's; none() leaves points alone") {
   CHECK(d.max_insert_fraction == 0.05);
   CHECK(d.noise_sigma == 0.01);
   CHECK_FALSE(d.sparsify);  // not the paper's
+  CHECK(d.mix_probability == 0.0);  // nor this
   const auto p = random_points(100, 1);
   auto q = p;
   dvs::Rng rng(0);

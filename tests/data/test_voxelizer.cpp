@@ -126,6 +126,60 @@ TEST_CASE("Voxelizer: augmentation is seeded per sample, independent of threads"
   CHECK(ratio < 1.5);
 }
 
+TEST_CASE("Voxelizer: mixing adds another point's surroundings, beyond the clear radius, with its probability") {
+  // A line (a wire, 5 m up) and, 20 m away, out of the line's reach, a ball of 2,000 points (a crown).
+  std::vector<float> xyz;
+  for (int i = 0; i <= 200; ++i) xyz.insert(xyz.end(), {-3.0f + 0.03f * static_cast<float>(i), 0.0f, 5.0f});
+  dvs::Rng draw(5);
+  while (xyz.size() < 3 * 2201) {
+    const auto x = static_cast<float>(draw.uniform(-1, 1)), y = static_cast<float>(draw.uniform(-1, 1)),
+               z = static_cast<float>(draw.uniform(-1, 1));
+    if (x * x + y * y + z * z <= 1.0f) xyz.insert(xyz.end(), {20.0f + x, y, 5.0f + z});
+  }
+  const dvs::SpatialIndex index(xyz, 0.4f);
+  const std::vector<std::array<float, 3>> centres(400, {0.015f, 0.0f, 5.0f});
+  dvs::VoxelizerConfig config;
+  config.voxel_sizes = {0.1f};
+  config.augment = true;
+  config.augmentation = dvs::AugmentConfig::none();
+  config.augmentation.mix_probability = 1.0;
+  config.augmentation.mix_clear_radius = 0.25;
+  config.threads = 1;
+  const auto mixed = dvs::Voxelizer(index, config).occupied(std::span<const std::array<float, 3>>(centres));
+  config.threads = 3;
+  CHECK(dvs::Voxelizer(index, config).occupied(std::span<const std::array<float, 3>>(centres)) == mixed);
+  config.augment = false;
+  const auto plain = dvs::Voxelizer(index, config).occupied(std::span<const std::array<float, 3>>(centres)).front();
+  REQUIRE(plain.size() == 32);  // the line crosses the grid
+  // Voxels wholly inside the clear ball (centre nearer than 0.25 - half the diagonal) keep the
+  // sample's own occupancy.
+  const auto inside_clear_ball = [](std::int32_t v) {
+    const auto c = [](int i) { return (static_cast<float>(i - 16) + 0.5f) * 0.1f; };  // relative to the centre
+    const float x = c(v / 1024), y = c(v / 32 % 32), z = c(v % 32);
+    return std::sqrt(x * x + y * y + z * z) < 0.25f - 0.0867f;
+  };
+  int differing = 0;
+  for (const auto& grid : mixed) {
+    CHECK(std::includes(grid.begin(), grid.end(), plain.begin(), plain.end()));  // its own points all kept
+    std::vector<std::int32_t> added;
+    std::set_difference(grid.begin(), grid.end(), plain.begin(), plain.end(), std::back_inserter(added));
+    CHECK(std::none_of(added.begin(), added.end(), inside_clear_ball));
+    differing += !added.empty();
+  }
+  CHECK(differing >= 380);  // a turned line or a ball beside the line: new voxels nearly always
+  config.augment = true;
+  config.augmentation.mix_probability = 0.5;
+  differing = 0;
+  for (const auto& grid : dvs::Voxelizer(index, config).occupied(std::span<const std::array<float, 3>>(centres)))
+    differing += grid != plain;
+  CHECK(differing / 400.0 == doctest::Approx(0.5).epsilon(0.16));  // about 3 standard deviations
+  config.augmentation.mix_probability = 1.5;
+  CHECK_THROWS_WITH_AS(dvs::Voxelizer(index, config), doctest::Contains("mix_probability"), dvs::error);
+  config.augmentation.mix_probability = 0.5;
+  config.augmentation.mix_clear_radius = -1.0;
+  CHECK_THROWS_WITH_AS(dvs::Voxelizer(index, config), doctest::Contains("mix_clear_radius"), dvs::error);
+}
+
 TEST_CASE("Voxelizer: a sure x and y flip mirrors the grid") {
   const auto cloud = dvs_test::clustered_cloud(20000, 6.0, 41, 0.6);
   const auto xyz = cloud.local_positions();

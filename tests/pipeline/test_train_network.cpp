@@ -217,16 +217,21 @@ TEST_CASE("TrainConfig: JSON round trip, partial files, unknown keys and bad val
   c.sampling_exponent = 0.3;
   c.augmentation.sparsify = true;
   c.augmentation.sparsify_min_keep = 0.2;
+  c.augmentation.mix_probability = 0.3;
+  c.augmentation.mix_clear_radius = 0.5;
   dvs::TrainConfig d;
   dvs::update_from_json(d, dvs::to_json(c), "test");
   CHECK(dvs::to_json(d) == dvs::to_json(c));
   CHECK(d.augmentation.sparsify);
   CHECK(d.augmentation.sparsify_min_keep == 0.2);
+  CHECK(d.augmentation.mix_probability == 0.3);
+  CHECK(d.augmentation.mix_clear_radius == 0.5);
   dvs::TrainConfig e;
   dvs::update_from_json(e, nlohmann::json{{"batch_size", 32}, {"augmentation", {{"rotate", false}}}}, "test");
   CHECK(e.batch_size == 32);
   CHECK_FALSE(e.augmentation.rotate);
   CHECK_FALSE(e.augmentation.sparsify);  // a run's config.json from before the key reads as before
+  CHECK(e.augmentation.mix_probability == 0.0);
   CHECK(e.points_per_class == 1000);  // the paper's default is kept
   CHECK_THROWS_WITH_AS(dvs::update_from_json(e, nlohmann::json{{"epoch", 3}}, "cfg.json"),
                        doctest::Contains("cfg.json: unknown setting 'epoch'"), dvs::error);

@@ -4,6 +4,9 @@
 /// centre point (the centre is the origin, z is up). Each step is switchable and configurable;
 /// every draw comes from the caller's Rng, so (config, rng state, input) fixes the output.
 ///
+/// Mixing in a second neighbourhood (AugmentConfig::mix_probability) needs the cloud: the Voxelizer
+/// does it, before these steps.
+///
 /// Order (each step only if enabled): thin the points to a lower density (sparsify, off by default:
 /// not the paper's); remove a uniform fraction in [0, max_remove] of the points;
 /// flip x, flip y (each with flip_probability); rotate about z by a uniform angle in [0, 2 pi);
@@ -47,11 +50,22 @@ struct AugmentConfig {
   bool sparsify = false;
   double sparsify_probability = 0.5;
   double sparsify_min_keep = 0.1;
+  /// With probability mix_probability (0: off, the default; not the paper's), the Voxelizer adds to
+  /// a training neighbourhood the points around another point of the training cloud, drawn
+  /// uniformly, turned by a uniform angle about z and centred where the sample's centre is, less
+  /// those within mix_clear_radius metres of it so the centre's own shape stays its own; the other
+  /// steps then apply to both together. Why: a class met only in one context is learned with that
+  /// context; on Oakland 3-D the scoring files' wires run within a grid's reach of tree crowns
+  /// where no training wire does (docs/results.md). Out-of-context mixing as in Mix3D (Nekrasov et
+  /// al., 3DV 2021), which mixes whole scenes; here the label is the centre's alone.
+  double mix_probability = 0.0;
+  double mix_clear_radius = 0.25;
 
   /// Every step off (augment() then leaves the points untouched).
   static AugmentConfig none() {
     AugmentConfig c;
     c.flip = c.rotate = c.scale = c.remove = c.insert = c.noise = c.sparsify = false;
+    c.mix_probability = 0.0;
     return c;
   }
 
@@ -65,6 +79,8 @@ struct AugmentConfig {
     if (!(noise_sigma >= 0.0)) bad("noise_sigma must be non-negative");
     if (!(sparsify_probability >= 0.0 && sparsify_probability <= 1.0)) bad("sparsify_probability must lie in [0, 1]");
     if (!(sparsify_min_keep > 0.0 && sparsify_min_keep <= 1.0)) bad("sparsify_min_keep must lie in (0, 1]");
+    if (!(mix_probability >= 0.0 && mix_probability <= 1.0)) bad("mix_probability must lie in [0, 1]");
+    if (!(mix_clear_radius >= 0.0 && std::isfinite(mix_clear_radius))) bad("mix_clear_radius must be finite and non-negative");
   }
 };
 

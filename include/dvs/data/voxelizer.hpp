@@ -14,7 +14,8 @@
 /// the SpatialIndex. With augmentation on, the gathered cube is widened (sqrt 2 for the rotation,
 /// 1/scale_min for the scale) so the grid's corners still see real points after the transform;
 /// the sample's Rng is Rng(seed).split(first_sample + b), so the output does not depend on the
-/// thread count. Cost per sample ~ the gathered points times K.
+/// thread count. With AugmentConfig::mix_probability, a drawn share of the samples also gets
+/// another point's surroundings (mix_in). Cost per sample ~ the gathered points times K.
 #include <algorithm>
 #include <array>
 #include <atomic>
@@ -157,8 +158,30 @@ class Voxelizer {
     });
     if (config_.augment) {
       Rng rng = Rng(config_.seed).split(sample);
+      // Drawn only when enabled, so that without mixing the augmentation's draws are as before.
+      if (config_.augmentation.mix_probability > 0.0 && rng.bernoulli(config_.augmentation.mix_probability))
+        mix_in(rng, rel);
       augment(rel, half_size_, config_.augmentation, rng);
     }
+  }
+
+  /// Appends to rel the points around a uniformly drawn point of the cloud, relative to it and
+  /// turned about z by a uniform angle, less those within mix_clear_radius of the origin. The cube
+  /// gathered is sqrt 2 wider than a sample's so that, turned, it still covers the sample's cube.
+  void mix_in(Rng& rng, std::vector<float>& rel) const {
+    if (index_->size() == 0) return;
+    const auto other = index_->point(static_cast<index_t>(rng.below(static_cast<std::uint64_t>(index_->size()))));
+    const double angle = rng.uniform(0.0, 2.0 * std::numbers::pi);
+    const auto c = static_cast<float>(std::cos(angle)), s = static_cast<float>(std::sin(angle));
+    const auto clear = static_cast<float>(config_.augmentation.mix_clear_radius);
+    index_->for_each_in_cube(other, gather_half_size_ * std::numbers::sqrt2_v<float>, [&](index_t, const float* p) {
+      const float dx = p[0] - other[0], dy = p[1] - other[1], dz = p[2] - other[2];
+      const float x = c * dx - s * dy, y = s * dx + c * dy;
+      if (x * x + y * y + dz * dz < clear * clear) return;
+      rel.push_back(x);
+      rel.push_back(y);
+      rel.push_back(dz);
+    });
   }
 
   template <class Mark>

@@ -122,7 +122,9 @@ DVS_INLINE nlohmann::json to_json(const AugmentConfig& a) {
           {"noise_sigma", a.noise_sigma},
           {"sparsify", a.sparsify},
           {"sparsify_probability", a.sparsify_probability},
-          {"sparsify_min_keep", a.sparsify_min_keep}};
+          {"sparsify_min_keep", a.sparsify_min_keep},
+          {"mix_probability", a.mix_probability},
+          {"mix_clear_radius", a.mix_clear_radius}};
 }
 #endif  // DVS_BODIES
 
@@ -203,6 +205,8 @@ DVS_INLINE void update_from_json(AugmentConfig& a, const nlohmann::json& j, cons
   detail::read_key(j, "sparsify", a.sparsify, source);
   detail::read_key(j, "sparsify_probability", a.sparsify_probability, source);
   detail::read_key(j, "sparsify_min_keep", a.sparsify_min_keep, source);
+  detail::read_key(j, "mix_probability", a.mix_probability, source);
+  detail::read_key(j, "mix_clear_radius", a.mix_clear_radius, source);
 }
 #endif  // DVS_BODIES
 

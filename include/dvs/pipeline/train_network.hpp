@@ -307,6 +307,13 @@ TrainResult run_training(const TrainConfig& config, const std::string& run_dir, 
                   config.augmentation.sparsify_min_keep);
     message(line);
   }
+  if (config.augment && config.augmentation.mix_probability > 0.0) {
+    char line[200];
+    std::snprintf(line, sizeof line, "augmentation: mix, with probability %g the surroundings of another training point "
+                  "added to a neighbourhood, beyond %g m of its centre", config.augmentation.mix_probability,
+                  config.augmentation.mix_clear_radius);
+    message(line);
+  }
   const std::vector<double>& sizes = net.info().voxel_sizes;
   VoxelizerConfig vc;
   vc.voxel_sizes.assign(sizes.begin(), sizes.end());
