@@ -1,14 +1,18 @@
 #!/usr/bin/env python3
 """Where the errors of a classified Oakland 3-D file are: each file's confusion matrix under the
-5-class protocol, and how often ground is labelled otherwise by the density of its 1 m column.
+5-class protocol, how often ground is labelled otherwise by the density of its 1 m column, and
+what wire is labelled by how near the nearest vegetation is.
 
-    tools/oakland_errors.py [--data DIR] [--eval OUT/eval.json] OUT/classified/oakland_part2_*.ply
+    tools/oakland_errors.py [--data DIR] [--eval OUT/eval.json] [--wire-context ac,ad,...]
+                            [OUT/classified/oakland_part2_*.ply ...]
 
 Each PLY is a `dvs classify` (or `dvs reweight`, NAME.prior.ply) output, its `class` property,
 for the part2 file whose name it begins with, in DIR (default $DVS_DATA_DIR/oakland3d); the truth is mapped with DIR/classmap-5.csv, the table
 behind `--class-map oakland3d-5`. With --eval, the summed matrix must equal that `dvs eval`
 output's (the run's own scoring), else the script fails: the two readings agree or nothing is
-printed as a finding. Needs numpy.
+printed as a finding. --wire-context lists, for the named part2 files (their truth alone, e.g.
+the training files), how many wire points have vegetation within each of the MS3 grids' reach.
+Needs numpy.
 """
 import argparse
 import csv
@@ -23,6 +27,9 @@ CLASSES = ["ground", "facade", "vegetation", "pole", "wire"]
 # Columns of 1 m x 1 m by their point count: the ground of a mobile scan thins with the distance
 # from the scanner (a median column holds 100-150 points near it).
 DENSITY_BINS = [(0, 20), (20, 50), (50, 100), (100, None)]
+# Wire points by the Chebyshev distance to the nearest vegetation point: within the half-width of
+# MS3's 32-voxel grids at 5, 10 and 15 cm (0.8, 1.6, 2.4 m), so in that grid's view, or beyond.
+REACH_BINS = [(0.0, 0.8), (0.8, 1.6), (1.6, 2.4), (2.4, None)]
 PLY_TYPES = {"double": "<f8", "float": "<f4", "uchar": "u1", "int": "<i4", "uint": "<u4",
              "short": "<i2", "ushort": "<u2", "char": "i1", "float32": "<f4", "float64": "<f8",
              "uint8": "u1", "int32": "<i4", "uint32": "<u4"}
@@ -79,6 +86,24 @@ def column_counts(xyz):
     return counts[inverse.reshape(-1)]
 
 
+def nearest_vegetation(xyz, truth):
+    """Chebyshev distance from each wire point to the nearest vegetation point (inf if none)."""
+    wire, vegetation = xyz[truth == 4], xyz[truth == 2]
+    out = np.full(len(wire), np.inf)
+    if len(vegetation):
+        for i in range(0, len(wire), 256):
+            out[i:i + 256] = np.abs(wire[i:i + 256, None, :] - vegetation[None, :, :]).max(axis=2).min(axis=1)
+    return out
+
+
+def reach_bin(distance):
+    return [int(np.sum((distance >= lo) & (distance < (hi if hi is not None else np.inf)))) for lo, hi in REACH_BINS]
+
+
+def reach_header():
+    return "".join(f"{f'{lo:g}-{hi:g} m' if hi is not None else f'{lo:g} m or more':>15}" for lo, hi in REACH_BINS)
+
+
 def print_matrix(matrix):
     print("  truth \\ predicted " + "".join(f"{c:>11}" for c in CLASSES))
     for c, row in zip(CLASSES, matrix):
@@ -87,16 +112,29 @@ def print_matrix(matrix):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("predictions", nargs="+", help="dvs classify outputs named oakland_part2_XX.ply")
+    parser.add_argument("predictions", nargs="*", help="dvs classify outputs named oakland_part2_XX.ply")
     parser.add_argument("--data", help="folder of the part2 files and classmap-5.csv")
     parser.add_argument("--eval", help="the dvs eval JSON of the same files, whose matrix must match")
+    parser.add_argument("--wire-context", help="part2 names (ac,ad,...) whose wire is listed by the nearest vegetation")
     args = parser.parse_args()
+    if not args.predictions and not args.wire_context:
+        parser.error("give classified files, --wire-context, or both")
     data = args.data or os.path.join(os.environ.get("DVS_DATA_DIR", "../shared/data"), "oakland3d")
     with open(os.path.join(data, "classmap-5.csv"), newline="") as f:
         fine_to_class = {int(r["fine_id"]): int(r["class_index"]) for r in csv.DictReader(f)}
+    if args.wire_context:
+        print("wire points by the distance (Chebyshev) to the nearest vegetation point, truth only:")
+        print("  file      wire" + reach_header())
+        for name in args.wire_context.split(","):
+            xyz, truth = read_truth(os.path.join(data, f"oakland_part2_{name}.xyz_label_conf"), fine_to_class)
+            counts = reach_bin(nearest_vegetation(xyz, truth))
+            print(f"  {name:<6}{sum(counts):>8}" + "".join(f"{v:>15}" for v in counts))
+    if not args.predictions:
+        return
 
     total = np.zeros((5, 5), dtype=np.int64)
     by_density = np.zeros((len(DENSITY_BINS), 5), dtype=np.int64)
+    wire_by_reach = np.zeros((len(REACH_BINS), 5), dtype=np.int64)
     for pred in args.predictions:
         match = re.match(r"(oakland_part2_[a-z]+)", os.path.basename(pred))
         if not match:
@@ -115,6 +153,10 @@ def main():
         for b, (lo, hi) in enumerate(DENSITY_BINS):
             in_bin = ground & (counts >= lo) & (counts < (hi if hi is not None else np.inf))
             np.add.at(by_density[b], predicted[in_bin], 1)
+        reach = nearest_vegetation(xyz, truth)
+        wire_predicted = predicted[truth == 4]
+        for b, (lo, hi) in enumerate(REACH_BINS):
+            np.add.at(wire_by_reach[b], wire_predicted[(reach >= lo) & (reach < (hi if hi is not None else np.inf))], 1)
         print(f"{name}: {int(scored.sum())} scored points")
         print_matrix(matrix)
     print(f"all {len(args.predictions)} file(s):")
@@ -124,6 +166,11 @@ def main():
     for (lo, hi), row in zip(DENSITY_BINS, by_density):
         span = f"{lo}-{hi - 1}" if hi is not None else f"{lo} or more"
         print(f"  {span:<16} {int(row.sum()):>15}" + "".join(f"{v:>11}" for v in row))
+    print("wire points by the distance (Chebyshev) to the nearest vegetation point, and what they were labelled:")
+    print("  vegetation within   wire points" + "".join(f"{c:>11}" for c in CLASSES))
+    for (lo, hi), row in zip(REACH_BINS, wire_by_reach):
+        span = f"{lo:g}-{hi:g} m" if hi is not None else f"{lo:g} m or more"
+        print(f"  {span:<16} {int(row.sum()):>14}" + "".join(f"{v:>11}" for v in row))
     if args.eval:
         with open(args.eval) as f:
             expected = np.array(json.load(f)["matrix"], dtype=np.int64)
