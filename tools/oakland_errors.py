@@ -132,6 +132,11 @@ def main():
     if not args.predictions:
         return
 
+    names = [re.match(r"(oakland_part2_[a-z]+)", os.path.basename(p)) for p in args.predictions]
+    seen = [m.group(1) for m in names if m]
+    twice = sorted({n for n in seen if seen.count(n) > 1})
+    if twice:  # e.g. NAME.ply and NAME.prior.ply of one run: each file's points would count twice
+        sys.exit(f"{', '.join(twice)}: given more than once; pass one classification per file")
     total = np.zeros((5, 5), dtype=np.int64)
     by_density = np.zeros((len(DENSITY_BINS), 5), dtype=np.int64)
     wire_by_reach = np.zeros((len(REACH_BINS), 5), dtype=np.int64)
