@@ -132,14 +132,13 @@ if [ -n "$adapt" ]; then
   [ -z "$prior" ] || die "--adapt-priors: give it or --prior-exponent, not both"
   awk -v a="$adapt" 'BEGIN { exit !(a + 0 == a && a >= 0) }' || die "--adapt-priors: expected a number >= 0, got '$adapt'"
 fi
-if [ -n "$sparsify" ]; then
-  awk -v k="$sparsify" 'BEGIN { exit !(k + 0 == k && k > 0 && k <= 1) }' || die "--sparsify: expected a share in (0, 1], got '$sparsify'"
-  sparsify=$(awk -v k="$sparsify" 'BEGIN { printf "%g", k }')  # one spelling, compared below with the run's
-fi
-if [ -n "$mix" ]; then
-  awk -v p="$mix" 'BEGIN { exit !(p + 0 == p && p > 0 && p <= 1) }' || die "--mix: expected a probability in (0, 1], got '$mix'"
-  mix=$(awk -v p="$mix" 'BEGIN { printf "%g", p }')
-fi
+# unit_fraction OPTION WHAT VALUE: VALUE in (0, 1] in one spelling (%g), compared below with the run's.
+unit_fraction() {
+  awk -v v="$3" 'BEGIN { exit !(v + 0 == v && v > 0 && v <= 1) }' || die "$1: expected $2 in (0, 1], got '$3'"
+  awk -v v="$3" 'BEGIN { printf "%g", v }'
+}
+[ -z "$sparsify" ] || sparsify=$(unit_fraction --sparsify "a share" "$sparsify")
+[ -z "$mix" ] || mix=$(unit_fraction --mix "a probability" "$mix")
 case "$model" in
   ms3) model_type=MS3_DVS ;; ms1) model_type=MS1_DVS ;; voxnet) model_type=VoxNet ;;
   *) die "--model: unknown model '$model' (expected ms3, ms1 or voxnet)" ;;

@@ -96,12 +96,13 @@ def nearest_vegetation(xyz, truth):
     return out
 
 
-def reach_bin(distance):
-    return [int(np.sum((distance >= lo) & (distance < (hi if hi is not None else np.inf)))) for lo, hi in REACH_BINS]
+def in_bin(values, lo, hi):
+    """Mask of values in [lo, hi); hi None: no upper end."""
+    return (values >= lo) & (values < (hi if hi is not None else np.inf))
 
 
-def reach_header():
-    return "".join(f"{f'{lo:g}-{hi:g} m' if hi is not None else f'{lo:g} m or more':>15}" for lo, hi in REACH_BINS)
+def reach_label(lo, hi):
+    return f"{lo:g}-{hi:g} m" if hi is not None else f"{lo:g} m or more"
 
 
 def print_matrix(matrix):
@@ -124,27 +125,28 @@ def main():
         fine_to_class = {int(r["fine_id"]): int(r["class_index"]) for r in csv.DictReader(f)}
     if args.wire_context:
         print("wire points by the distance (Chebyshev) to the nearest vegetation point, truth only:")
-        print("  file      wire" + reach_header())
+        print("  file      wire" + "".join(f"{reach_label(lo, hi):>15}" for lo, hi in REACH_BINS))
         for name in args.wire_context.split(","):
             xyz, truth = read_truth(os.path.join(data, f"oakland_part2_{name}.xyz_label_conf"), fine_to_class)
-            counts = reach_bin(nearest_vegetation(xyz, truth))
+            reach = nearest_vegetation(xyz, truth)
+            counts = [int(np.sum(in_bin(reach, lo, hi))) for lo, hi in REACH_BINS]
             print(f"  {name:<6}{sum(counts):>8}" + "".join(f"{v:>15}" for v in counts))
     if not args.predictions:
         return
 
-    names = [re.match(r"(oakland_part2_[a-z]+)", os.path.basename(p)) for p in args.predictions]
-    seen = [m.group(1) for m in names if m]
-    twice = sorted({n for n in seen if seen.count(n) > 1})
+    names = []
+    for pred in args.predictions:
+        match = re.match(r"(oakland_part2_[a-z]+)", os.path.basename(pred))
+        if not match:
+            sys.exit(f"{pred}: expected a name beginning with oakland_part2_XX")
+        names.append(match.group(1))
+    twice = sorted({n for n in names if names.count(n) > 1})
     if twice:  # e.g. NAME.ply and NAME.prior.ply of one run: each file's points would count twice
         sys.exit(f"{', '.join(twice)}: given more than once; pass one classification per file")
     total = np.zeros((5, 5), dtype=np.int64)
     by_density = np.zeros((len(DENSITY_BINS), 5), dtype=np.int64)
     wire_by_reach = np.zeros((len(REACH_BINS), 5), dtype=np.int64)
-    for pred in args.predictions:
-        match = re.match(r"(oakland_part2_[a-z]+)", os.path.basename(pred))
-        if not match:
-            sys.exit(f"{pred}: expected a name beginning with oakland_part2_XX")
-        name = match.group(1)
+    for pred, name in zip(args.predictions, names):
         xyz, truth = read_truth(os.path.join(data, name + ".xyz_label_conf"), fine_to_class)
         predicted = read_classes(pred)
         if len(predicted) != len(truth):
@@ -156,12 +158,11 @@ def main():
         counts = column_counts(xyz)
         ground = truth == 0
         for b, (lo, hi) in enumerate(DENSITY_BINS):
-            in_bin = ground & (counts >= lo) & (counts < (hi if hi is not None else np.inf))
-            np.add.at(by_density[b], predicted[in_bin], 1)
+            np.add.at(by_density[b], predicted[ground & in_bin(counts, lo, hi)], 1)
         reach = nearest_vegetation(xyz, truth)
         wire_predicted = predicted[truth == 4]
         for b, (lo, hi) in enumerate(REACH_BINS):
-            np.add.at(wire_by_reach[b], wire_predicted[(reach >= lo) & (reach < (hi if hi is not None else np.inf))], 1)
+            np.add.at(wire_by_reach[b], wire_predicted[in_bin(reach, lo, hi)], 1)
         print(f"{name}: {int(scored.sum())} scored points")
         print_matrix(matrix)
     print(f"all {len(args.predictions)} file(s):")
@@ -174,8 +175,7 @@ def main():
     print("wire points by the distance (Chebyshev) to the nearest vegetation point, and what they were labelled:")
     print("  vegetation within   wire points" + "".join(f"{c:>11}" for c in CLASSES))
     for (lo, hi), row in zip(REACH_BINS, wire_by_reach):
-        span = f"{lo:g}-{hi:g} m" if hi is not None else f"{lo:g} m or more"
-        print(f"  {span:<16} {int(row.sum()):>14}" + "".join(f"{v:>11}" for v in row))
+        print(f"  {reach_label(lo, hi):<16} {int(row.sum()):>14}" + "".join(f"{v:>11}" for v in row))
     if args.eval:
         with open(args.eval) as f:
             expected = np.array(json.load(f)["matrix"], dtype=np.int64)
