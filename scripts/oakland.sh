@@ -8,7 +8,9 @@
 #   --data DIR            the oakland_part2_*.xyz_label_conf files (default $DVS_DATA_DIR/oakland3d,
 #                         else ../shared/data/oakland3d beside the repository)
 #   --train A,B,..        the training files, by their part2 name (default ac,ad,ae,ag,ah)
-#   --val A               the validation file of the training run (default ai, a scoring file)
+#   --val A               the validation file of the training run (default ai, a scoring file;
+#                         none: no validation, as when a held-out choice is refitted on the whole
+#                         training half; the best checkpoint is then the epoch of least loss)
 #   --score A,B,..        the files classified and scored (default ai,aj,ak,al,ao)
 #   --model M             ms3, ms1 or voxnet (default ms3)
 #   --seed S              training seed (default 1)
@@ -167,7 +169,9 @@ for s in "${names[@]}"; do score_files+=("$(file_of "$s")"); done
 for s in ${train_names//,/ }; do
   case ",$val_name," in ",$s,") die "--val $val_name is also a training file" ;; esac
 done
-for f in "${train_files[@]}" "${score_files[@]}" "$(file_of "$val_name")"; do [ -f "$f" ] || die "$f: missing"; done
+val_files=()
+[ "$val_name" = none ] || val_files=("$(file_of "$val_name")")
+for f in "${train_files[@]}" "${score_files[@]}" "${val_files[@]}"; do [ -f "$f" ] || die "$f: missing"; done
 
 # Stage timings, in seconds; the file is written once all stages are done.
 timings=()
@@ -213,7 +217,8 @@ else
   [ -n "$val_cell" ] && val_args=(--val-cell "$val_cell")
   [ -n "$sparsify" ] && val_args+=(--sparsify "$sparsify")
   [ -n "$mix" ] && val_args+=(--mix "$mix")
-  "$dvs" train --model "$model" --class-map oakland3d-5 --train "${train_files[@]}" --val "$(file_of "$val_name")" \
+  [ ${#val_files[@]} -gt 0 ] && val_args+=(--val "${val_files[@]}")
+  "$dvs" train --model "$model" --class-map oakland3d-5 --train "${train_files[@]}" \
     --epochs "$epochs" --points-per-class "$points" --seed "$seed" "${val_args[@]}" "${thread_args[@]}" --out "$out/run"
 fi
 stage_done train "$t"

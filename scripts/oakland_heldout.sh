@@ -42,6 +42,14 @@
 #   --val-cell S          the epochs' validation classifies one centre per cell of S metres
 #                         (default 1, as dvs classify's cells: at the finest voxel size each epoch of
 #                         MS1 took 14 minutes of this 2-core machine for ah alone)
+#   --refit               after scoring the held-out network, train it again on the training half
+#                         and the validation file together, with every choice kept (the chosen
+#                         checkpoint's number of epochs: all of --epochs for "last", the best
+#                         epoch's for "best"; the chosen correction, f^A then of the five files'
+#                         frequencies; the chosen candidate) and no validation, and score the other
+#                         half once with it: OUT/refit/. Why: the choices need a file the network
+#                         never saw, the final network does not; on fold 1 the validation file
+#                         holds 411 of the half's 588 wire points
 #   --model, --seed, --epochs, --points-per-class, --sparsify, --mix, --threads, --data, --dvs: as for
 #                         scripts/oakland.sh (defaults ms3, 1, 9, 1000)
 #   --out DIR             output folder (default oakland_heldout_out)
@@ -50,7 +58,7 @@
 # its mIoU there, and what was chosen), OUT/prior_shift.{txt,csv} (the corrections under shifted
 # class mixes), OUT/val_K/ (scripts/oakland.sh's outputs for candidate K on
 # the validation file) and OUT/score/ (the one scoring run: eval.{txt,json,csv}, per-file lines
-# and the metrics of the five files together). Run again with the same --out to continue: training
+# and the metrics of the five files together; with --refit also OUT/refit/, the refitted run's). Run again with the same --out to continue: training
 # resumes, files classified already with the same checkpoint and settings are not classified again.
 set -euo pipefail
 
@@ -69,6 +77,7 @@ val_cell=1
 threads=""
 sparsify=""
 mix=""
+refit=0
 data=""
 dvs="$root/build/cli/dvs"
 out=oakland_heldout_out
@@ -90,6 +99,7 @@ while [ $# -gt 0 ]; do
     --threads) threads=${2:?--threads needs a number}; shift 2 ;;
     --sparsify) sparsify=${2:?--sparsify needs the least share kept, in (0, 1]}; shift 2 ;;
     --mix) mix=${2:?--mix needs a probability, in (0, 1]}; shift 2 ;;
+    --refit) refit=1; shift ;;
     --data) data=${2:?--data needs a folder}; shift 2 ;;
     --dvs) dvs=${2:?--dvs needs the program}; shift 2 ;;
     --out) out=${2:?--out needs a folder}; shift 2 ;;
@@ -215,6 +225,14 @@ for ck in $checkpoints; do
   fi
 done
 choice+=("chosen: the $best_ck checkpoint, candidate $((best_k + 1)) (${settings[$best_k]}), $prior_text ($val mIoU $best_miou)")
+if [ "$refit" = 1 ]; then
+  refit_epochs=$epochs
+  if [ "$best_ck" = best ]; then
+    refit_epochs=$(sed -n 's/^ *"best_epoch": *\([0-9]*\).*/\1/p' "$out/run/state.json")
+    [ -n "$refit_epochs" ] && [ "$refit_epochs" -gt 0 ] || die "$out/run/state.json: no best_epoch"
+  fi
+  choice+=("refit: trained again on $train,$val for $refit_epochs epochs, no validation, then the same candidate and correction (refit/)")
+fi
 printf '%s\n' "${choice[@]}" > "$out/choice.txt"
 echo "== chosen: the $best_ck checkpoint, ${settings[$best_k]}, $prior_text ($val mIoU $best_miou)"
 
@@ -222,4 +240,18 @@ echo "== chosen: the $best_ck checkpoint, ${settings[$best_k]}, $prior_text ($va
 read -r -a setting <<< "${settings[$best_k]}"
 "$root/scripts/oakland.sh" "${common[@]}" --checkpoint "$best_ck" --score "$score" --out "$(run_folder score)" "${setting[@]}" \
   "${prior_args[@]}"
-echo "== done: $out/choice.txt, $out/score/eval.txt"
+if [ "$refit" = 1 ]; then
+  # The same options as the held-out run but the training files, the epochs and no validation
+  # file; the prior correction's training-file frequencies are then the five files'.
+  refit_common=(--data "$data" --dvs "$dvs" --model "$model" --seed "$seed" --epochs "$refit_epochs"
+                --points-per-class "$points" --train "$train,$val" --val none)
+  [ -n "$threads" ] && refit_common+=(--threads "$threads")
+  [ -n "$sparsify" ] && refit_common+=(--sparsify "$sparsify")
+  [ -n "$mix" ] && refit_common+=(--mix "$mix")
+  echo "== refit on $train,$val, $refit_epochs epochs"
+  "$root/scripts/oakland.sh" "${refit_common[@]}" --checkpoint last --score "$score" --out "$out/refit" "${setting[@]}" \
+    "${prior_args[@]}"
+  echo "== done: $out/choice.txt, $out/score/eval.txt, $out/refit/eval.txt"
+else
+  echo "== done: $out/choice.txt, $out/score/eval.txt"
+fi
