@@ -41,6 +41,8 @@
 #   --mix P               train: the augmentation dvs train --mix P (not the paper's): with
 #                         probability P a training neighbourhood gets the surroundings of another
 #                         training point added, beyond 0.25 m of its centre (default: off)
+#   --lr-decay F          train: the learning rate times F after each epoch (dvs train --lr-decay;
+#                         default: none, a constant rate)
 #   --val-cell S          train: validation classifies one centre per cell of S metres (default:
 #                         dvs train's, the finest voxel size; each epoch then classifies all of ai)
 #   --prior-exponent A    correct the class-balanced network's probabilities for the class
@@ -90,6 +92,7 @@ adapt=""
 threads=""
 sparsify=""
 mix=""
+lr_decay=""
 train_names=ac,ad,ae,ag,ah
 val_name=ai
 score_names=ai,aj,ak,al,ao
@@ -117,6 +120,7 @@ while [ $# -gt 0 ]; do
     --threads) threads=${2:?--threads needs a number}; shift 2 ;;
     --sparsify) sparsify=${2:?--sparsify needs the least share kept, in (0, 1]}; shift 2 ;;
     --mix) mix=${2:?--mix needs a probability, in (0, 1]}; shift 2 ;;
+    --lr-decay) lr_decay=${2:?--lr-decay needs a factor, in (0, 1]}; shift 2 ;;
     --dvs) dvs=${2:?--dvs needs the program}; shift 2 ;;
     --train) train_names=${2:?--train needs part2 names, comma-separated}; shift 2 ;;
     --val) val_name=${2:?--val needs a part2 name}; shift 2 ;;
@@ -141,6 +145,7 @@ unit_fraction() {
 }
 [ -z "$sparsify" ] || sparsify=$(unit_fraction --sparsify "a share" "$sparsify")
 [ -z "$mix" ] || mix=$(unit_fraction --mix "a probability" "$mix")
+[ -z "$lr_decay" ] || lr_decay=$(unit_fraction --lr-decay "a factor" "$lr_decay")
 case "$model" in
   ms3) model_type=MS3_DVS ;; ms1) model_type=MS1_DVS ;; voxnet) model_type=VoxNet ;;
   *) die "--model: unknown model '$model' (expected ms3, ms1 or voxnet)" ;;
@@ -208,6 +213,11 @@ if [ -f "$out/run/state.json" ]; then
   have_mix=$(sed -n 's/^    "mix_probability": \([0-9.e+-]*\),*$/\1/p' "$out/run/config.json" | awk '{ printf "%g", $1 }')
   [ -n "$have_mix" ] && [ "$have_mix" != 0 ] || have_mix=none
   [ "$have_mix" = "${mix:-none}" ] || die "$out/run was trained with --mix $have_mix, not ${mix:-none}; choose another --out"
+  have_decay=$(sed -n 's/^  "lr_decay": \([0-9.e+-]*\),*$/\1/p' "$out/run/config.json" | awk '{ printf "%g", $1 }')
+  [ -n "$have_decay" ] && [ "$have_decay" != 1 ] || have_decay=none
+  want_decay=${lr_decay:-none}
+  [ "$want_decay" != 1 ] || want_decay=none
+  [ "$have_decay" = "$want_decay" ] || die "$out/run was trained with --lr-decay $have_decay, not $want_decay; choose another --out"
 
   echo "== resuming $out/run"
   "$dvs" train --resume "$out/run" --epochs "$epochs"  # the run keeps its own --threads
@@ -217,6 +227,7 @@ else
   [ -n "$val_cell" ] && val_args=(--val-cell "$val_cell")
   [ -n "$sparsify" ] && val_args+=(--sparsify "$sparsify")
   [ -n "$mix" ] && val_args+=(--mix "$mix")
+  [ -n "$lr_decay" ] && val_args+=(--lr-decay "$lr_decay")
   [ ${#val_files[@]} -gt 0 ] && val_args+=(--val "${val_files[@]}")
   "$dvs" train --model "$model" --class-map oakland3d-5 --train "${train_files[@]}" \
     --epochs "$epochs" --points-per-class "$points" --seed "$seed" "${val_args[@]}" "${thread_args[@]}" --out "$out/run"
@@ -366,6 +377,7 @@ settings_text() {
   echo "points_per_class $points"
   echo "sparsify ${sparsify:-none}"
   echo "mix ${mix:-none}"
+  echo "lr_decay ${lr_decay:-none}"
   echo "val_cell ${val_cell:-default}"
   echo "cell ${cell:-default}"
   echo "input_cell ${input_cell:-default}"

@@ -50,7 +50,7 @@
 #                         half once with it: OUT/refit/. Why: the choices need a file the network
 #                         never saw, the final network does not; on fold 1 the validation file
 #                         holds 411 of the half's 588 wire points
-#   --model, --seed, --epochs, --points-per-class, --sparsify, --mix, --threads, --data, --dvs: as for
+#   --model, --seed, --epochs, --points-per-class, --sparsify, --mix, --lr-decay, --threads, --data, --dvs: as for
 #                         scripts/oakland.sh (defaults ms3, 1, 9, 1000)
 #   --out DIR             output folder (default oakland_heldout_out)
 #
@@ -77,6 +77,7 @@ val_cell=1
 threads=""
 sparsify=""
 mix=""
+lr_decay=""
 refit=0
 data=""
 dvs="$root/build/cli/dvs"
@@ -99,6 +100,7 @@ while [ $# -gt 0 ]; do
     --threads) threads=${2:?--threads needs a number}; shift 2 ;;
     --sparsify) sparsify=${2:?--sparsify needs the least share kept, in (0, 1]}; shift 2 ;;
     --mix) mix=${2:?--mix needs a probability, in (0, 1]}; shift 2 ;;
+    --lr-decay) lr_decay=${2:?--lr-decay needs a factor, in (0, 1]}; shift 2 ;;
     --refit) refit=1; shift ;;
     --data) data=${2:?--data needs a folder}; shift 2 ;;
     --dvs) dvs=${2:?--dvs needs the program}; shift 2 ;;
@@ -135,6 +137,7 @@ common=(--data "$data" --dvs "$dvs" --model "$model" --seed "$seed" --epochs "$e
 [ -n "$threads" ] && common+=(--threads "$threads")
 [ -n "$sparsify" ] && common+=(--sparsify "$sparsify")
 [ -n "$mix" ] && common+=(--mix "$mix")
+[ -n "$lr_decay" ] && common+=(--lr-decay "$lr_decay")
 val_file="$data/oakland_part2_$val.xyz_label_conf"
 train_files=()
 for s in ${train//,/ }; do train_files+=("$data/oakland_part2_$s.xyz_label_conf"); done
@@ -148,7 +151,7 @@ run_folder() {
 }
 IFS=';' read -r -a settings <<< "$candidates"
 [ ${#settings[@]} -gt 0 ] || die "--candidates: no setting"
-choice=("fold $fold: train $train, validate $val, score $score; $model seed $seed, $epochs epochs x $points points/class${sparsify:+, --sparsify $sparsify}${mix:+, --mix $mix}")
+choice=("fold $fold: train $train, validate $val, score $score; $model seed $seed, $epochs epochs x $points points/class${sparsify:+, --sparsify $sparsify}${mix:+, --mix $mix}${lr_decay:+, --lr-decay $lr_decay}")
 
 # validate CK: for checkpoint CK (best or last), steps 1 and 2 on the validation file; sets
 # ck_prior_args, ck_prior_text, ck_k (the chosen candidate) and ck_miou (its mIoU there). The
@@ -248,6 +251,7 @@ if [ "$refit" = 1 ]; then
   [ -n "$threads" ] && refit_common+=(--threads "$threads")
   [ -n "$sparsify" ] && refit_common+=(--sparsify "$sparsify")
   [ -n "$mix" ] && refit_common+=(--mix "$mix")
+  [ -n "$lr_decay" ] && refit_common+=(--lr-decay "$lr_decay")
   echo "== refit on $train,$val, $refit_epochs epochs"
   "$root/scripts/oakland.sh" "${refit_common[@]}" --checkpoint last --score "$score" --out "$out/refit" "${setting[@]}" \
     "${prior_args[@]}"
