@@ -49,17 +49,20 @@
 #                         frequencies; the chosen candidate) and no validation, and score the other
 #                         half once with it: OUT/refit/. Why: the choices need a file the network
 #                         never saw, the final network does not; on fold 1 the validation file
-#                         holds 411 of the half's 588 wire points
-#   --model, --seed, --epochs, --points-per-class, --sparsify, --mix, --lr-decay, --threads, --data, --dvs: as for
-#                         scripts/oakland.sh (defaults ms3, 1, 9, 1000)
+#                         holds 411 of the half's 588 wire points. At a constant rate the refitted
+#                         network's epoch is a draw and every one measured scored lower
+#                         (docs/results.md); with --lr-decay the epochs agree
+#   --model, --seed, --epochs, --points-per-class, --sparsify, --mix, --lr-decay, --threads, --data,
+#   --dvs                 as for scripts/oakland.sh (defaults ms3, 1, 9, 1000)
 #   --out DIR             output folder (default oakland_heldout_out)
 #
 # Writes OUT/run/ (the training run), OUT/choice.txt (every setting tried on the validation file,
 # its mIoU there, and what was chosen), OUT/prior_shift.{txt,csv} (the corrections under shifted
 # class mixes), OUT/val_K/ (scripts/oakland.sh's outputs for candidate K on
 # the validation file) and OUT/score/ (the one scoring run: eval.{txt,json,csv}, per-file lines
-# and the metrics of the five files together; with --refit also OUT/refit/, the refitted run's). Run again with the same --out to continue: training
-# resumes, files classified already with the same checkpoint and settings are not classified again.
+# and the metrics of the five files together; with --refit also OUT/refit/, the refitted run's).
+# Run again with the same --out to continue: training resumes, files classified already with the
+# same checkpoint and settings are not classified again.
 set -euo pipefail
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
