@@ -210,14 +210,17 @@ if [ -f "$out/run/state.json" ]; then
   fi
   [ "$have_sparsify" = "${sparsify:-none}" ] || \
     die "$out/run was trained with --sparsify $have_sparsify, not ${sparsify:-none}; choose another --out"
-  have_mix=$(sed -n 's/^    "mix_probability": \([0-9.e+-]*\),*$/\1/p' "$out/run/config.json" | awk '{ printf "%g", $1 }')
-  [ -n "$have_mix" ] && [ "$have_mix" != 0 ] || have_mix=none
-  [ "$have_mix" = "${mix:-none}" ] || die "$out/run was trained with --mix $have_mix, not ${mix:-none}; choose another --out"
-  have_decay=$(sed -n 's/^  "lr_decay": \([0-9.e+-]*\),*$/\1/p' "$out/run/config.json" | awk '{ printf "%g", $1 }')
-  [ -n "$have_decay" ] && [ "$have_decay" != 1 ] || have_decay=none
-  want_decay=${lr_decay:-none}
-  [ "$want_decay" != 1 ] || want_decay=none
-  [ "$have_decay" = "$want_decay" ] || die "$out/run was trained with --lr-decay $have_decay, not $want_decay; choose another --out"
+  # same_as_run OPTION KEY OFF WANTED: config.json's "KEY": value (%g; absent or OFF: none) must be
+  # WANTED (empty or OFF: none).
+  same_as_run() {
+    local have want=${4:-none}
+    have=$(sed -n "s/^ *\"$2\": \([0-9.e+-]*\),*\$/\1/p" "$out/run/config.json" | awk '{ printf "%g", $1 }')
+    [ -n "$have" ] && [ "$have" != "$3" ] || have=none
+    [ "$want" != "$3" ] || want=none
+    [ "$have" = "$want" ] || die "$out/run was trained with $1 $have, not $want; choose another --out"
+  }
+  same_as_run --mix mix_probability 0 "$mix"
+  same_as_run --lr-decay lr_decay 1 "$lr_decay"
 
   echo "== resuming $out/run"
   "$dvs" train --resume "$out/run" --epochs "$epochs"  # the run keeps its own --threads

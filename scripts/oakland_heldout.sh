@@ -135,12 +135,13 @@ if [ -z "$data" ]; then
 fi
 mkdir -p "$out/run"
 out=$(cd "$out" && pwd)
-common=(--data "$data" --dvs "$dvs" --model "$model" --seed "$seed" --epochs "$epochs"
-        --points-per-class "$points" --train "$train" --val "$val" --val-cell "$val_cell")
-[ -n "$threads" ] && common+=(--threads "$threads")
-[ -n "$sparsify" ] && common+=(--sparsify "$sparsify")
-[ -n "$mix" ] && common+=(--mix "$mix")
-[ -n "$lr_decay" ] && common+=(--lr-decay "$lr_decay")
+# The training options of the held-out run and of the refit alike; each adds its files and epochs.
+training=(--data "$data" --dvs "$dvs" --model "$model" --seed "$seed" --points-per-class "$points")
+[ -n "$threads" ] && training+=(--threads "$threads")
+[ -n "$sparsify" ] && training+=(--sparsify "$sparsify")
+[ -n "$mix" ] && training+=(--mix "$mix")
+[ -n "$lr_decay" ] && training+=(--lr-decay "$lr_decay")
+common=("${training[@]}" --epochs "$epochs" --train "$train" --val "$val" --val-cell "$val_cell")
 val_file="$data/oakland_part2_$val.xyz_label_conf"
 train_files=()
 for s in ${train//,/ }; do train_files+=("$data/oakland_part2_$s.xyz_label_conf"); done
@@ -247,16 +248,9 @@ read -r -a setting <<< "${settings[$best_k]}"
 "$root/scripts/oakland.sh" "${common[@]}" --checkpoint "$best_ck" --score "$score" --out "$(run_folder score)" "${setting[@]}" \
   "${prior_args[@]}"
 if [ "$refit" = 1 ]; then
-  # The same options as the held-out run but the training files, the epochs and no validation
-  # file; the prior correction's training-file frequencies are then the five files'.
-  refit_common=(--data "$data" --dvs "$dvs" --model "$model" --seed "$seed" --epochs "$refit_epochs"
-                --points-per-class "$points" --train "$train,$val" --val none)
-  [ -n "$threads" ] && refit_common+=(--threads "$threads")
-  [ -n "$sparsify" ] && refit_common+=(--sparsify "$sparsify")
-  [ -n "$mix" ] && refit_common+=(--mix "$mix")
-  [ -n "$lr_decay" ] && refit_common+=(--lr-decay "$lr_decay")
+  # The prior correction's training-file frequencies are then the five files'.
   echo "== refit on $train,$val, $refit_epochs epochs"
-  "$root/scripts/oakland.sh" "${refit_common[@]}" --checkpoint last --score "$score" --out "$out/refit" "${setting[@]}" \
+  "$root/scripts/oakland.sh" "${training[@]}" --epochs "$refit_epochs" --train "$train,$val" --val none --checkpoint last --score "$score" --out "$out/refit" "${setting[@]}" \
     "${prior_args[@]}"
   echo "== done: $out/choice.txt, $out/score/eval.txt, $out/refit/eval.txt"
 else
