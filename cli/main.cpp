@@ -375,8 +375,8 @@ int info_checkpoint(const std::string& path) {
     std::printf("\n");
   }
   if (info.prior_adapt_exponent >= 0.0)
-    std::printf("prior:       the cloud's own class priors (EM) ^ %g (dvs classify's default correction; out of core: "
-                "class frequencies ^ %g)\n", info.prior_adapt_exponent, std::max(info.prior_exponent, 0.0));
+    std::printf("prior:       the cloud's own class priors (EM) ^ %g (dvs classify's default correction; the fixed one "
+                "of least regret: class frequencies ^ %g)\n", info.prior_adapt_exponent, std::max(info.prior_exponent, 0.0));
   else if (info.prior_exponent >= 0.0)
     std::printf("prior:       class frequencies ^ %g (dvs classify's default correction)\n", info.prior_exponent);
   else

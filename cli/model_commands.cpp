@@ -211,6 +211,15 @@ std::string out_of_core_reason(const ClassifyCommand& command) {
   return why;
 }
 
+/// The class priors EM estimated for the cloud, on stderr (nothing when none were adapted).
+inline void report_adapted_priors(const std::vector<std::string>& class_names, const std::vector<double>& priors) {
+  if (priors.empty()) return;
+  std::fprintf(stderr, "adapted class priors:");
+  for (std::size_t c = 0; c < priors.size(); ++c)
+    std::fprintf(stderr, " %s %.4f%%", c < class_names.size() ? class_names[c].c_str() : "?", 100.0 * priors[c]);
+  std::fprintf(stderr, "\n");
+}
+
 /// dvs classify on a file larger than memory: classify_out_of_core() through a work folder, then
 /// the output streamed from the input and the results on disk.
 template <class Arch>
@@ -247,7 +256,7 @@ int classify_out_of_core_command(const ClassifyCommand& command, dvs::Network<Ar
   std::string stage;
   const auto progress = [&](const std::string& s, dvs::index_t done, dvs::index_t total) {
     if (!leader) return;
-    if (s != stage) bar.emplace(stage = s, s.starts_with("pass") ? "tiles" : s == "merge" ? "points" : "bytes");
+    if (s != stage) bar.emplace(stage = s, s.starts_with("pass") || s == "priors" ? "tiles" : s == "merge" ? "points" : "bytes");
     bar->update(done, total);
   };
   const dvs::OutOfCoreResult r = dvs::classify_out_of_core(net, command.input, config, ooc, progress);
@@ -260,6 +269,7 @@ int classify_out_of_core_command(const ClassifyCommand& command, dvs::Network<Ar
   std::fprintf(stderr, "classified %lld centres (%lld of them refining %lld point labels) in %lld tiles of %g m; labelled %lld points\n",
                static_cast<long long>(r.centres), static_cast<long long>(r.refined_centres), static_cast<long long>(r.refined_points),
                static_cast<long long>(r.tiles), r.tile_size, static_cast<long long>(r.points));
+  report_adapted_priors(net.info().class_names, r.adapted_priors);
 
   const dvs::index_t classes = net.num_classes();
   dvs::OutOfCoreResults results(r.results_path);
@@ -382,16 +392,9 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   if (config.adapt_prior_exponent >= 0.0) {
     report("prior correction: the cloud's own class priors (EM after the coarse pass) ^ %g\n", config.adapt_prior_exponent);
   } else if (config.class_weights.empty() && command.prior_exponent < 0.0 && info.prior_adapt_exponent >= 0.0) {
-    // The recorded default adapts; out of core it cannot (EM needs the whole cloud's posteriors).
-    if (why_out_of_core.empty()) {
-      dvs::use_recorded_prior(info, config);
-      report("prior correction: the cloud's own class priors (EM after the coarse pass) ^ %g (chosen when the model was "
-             "trained; --prior-exponent A: the training files' f^A instead, 0: off)\n", config.adapt_prior_exponent);
-    } else {
-      dvs::use_recorded_prior(info, config, false);
-      report("prior correction: class frequencies of the training files ^ %g (out of core the priors cannot be adapted, "
-             "as the model records; this is the fixed correction chosen with it)\n", info.prior_exponent);
-    }
+    dvs::use_recorded_prior(info, config);
+    report("prior correction: the cloud's own class priors (EM after the coarse pass) ^ %g (chosen when the model was "
+           "trained; --prior-exponent A: the training files' f^A instead, 0: off)\n", config.adapt_prior_exponent);
   } else if (config.class_weights.empty()) {
     if (command.prior_exponent > 0.0 && info.class_frequencies.empty())
       dvs::fail("--prior-exponent", command.checkpoint + " records no class frequencies of its training files; give them "
@@ -432,13 +435,7 @@ int classify(const ClassifyCommand& command, const dvs::SafetensorsFile& file) {
   if (!config.refine_cells.empty())
     std::fprintf(stderr, "refined: %lld point labels made again near class boundaries, from %lld of the centres\n",
                  static_cast<long long>(result.refined_points), static_cast<long long>(result.refined_centres));
-  if (!result.adapted_priors.empty()) {
-    std::fprintf(stderr, "adapted class priors:");
-    for (std::size_t c = 0; c < result.adapted_priors.size(); ++c)
-      std::fprintf(stderr, " %s %.4f%%", c < net.info().class_names.size() ? net.info().class_names[c].c_str() : "?",
-                   100.0 * result.adapted_priors[c]);
-    std::fprintf(stderr, "\n");
-  }
+  report_adapted_priors(net.info().class_names, result.adapted_priors);
 
   // The output keeps every input attribute; input labels become the attribute `label` (or
   // `input_label`), the prediction is the integer field `class`.

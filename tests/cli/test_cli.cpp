@@ -66,8 +66,8 @@ void prepare() {
   done = true;
   REQUIRE(run_dvs("synth --seed 1 --small --length 10 -o train.ply").status == 0);
   REQUIRE(run_dvs("synth --seed 2 --small --length 10 -o val.ply").status == 0);
-  // The older prior rule records a fixed correction, which the out-of-core path applies as the
-  // in-memory one does (the default may record adapted priors; a test below covers them).
+  // The older prior rule records a fixed correction (the default may record adapted priors; a
+  // test below covers them).
   const Result r = run_dvs("train --model voxnet --class-map synthetic_street --train train.ply --val val.ply --out run "
                        "--epochs 2 --points-per-class 4 --batch-size 8 --val-cell 2 --seed 3 --threads 1 --prior-rule miou");
   REQUIRE_MESSAGE(r.status == 0, r.err);
@@ -553,12 +553,12 @@ void copy_checkpoint_with(const std::string& from, const std::string& to, const 
 
 }  // namespace
 
-TEST_CASE("a checkpoint that records adapted priors: dvs classify adapts by default, and out of core uses the fixed correction") {
+TEST_CASE("a checkpoint that records adapted priors: dvs classify adapts by default, in memory and out of core") {
   prepare();
   copy_checkpoint_with("run/best.safetensors", "adapting.safetensors", "prior_adapt_exponent", "1");
   const Result info = run_dvs("info adapting.safetensors");
-  CHECK(contains(info.out, "prior:       the cloud's own class priors (EM) ^ 1 (dvs classify's default correction; out of core: "
-                           "class frequencies ^ "));
+  CHECK(contains(info.out, "prior:       the cloud's own class priors (EM) ^ 1 (dvs classify's default correction; the fixed one of "
+                           "least regret: class frequencies ^ "));
   const Result r = run_dvs("classify --model adapting.safetensors val.ply -o adapting.ply --cell 1 --no-refine");
   REQUIRE_MESSAGE(r.status == 0, r.err);
   CHECK(contains(r.err, "prior correction: the cloud's own class priors (EM after the coarse pass) ^ 1 (chosen when the model "
@@ -572,12 +572,12 @@ TEST_CASE("a checkpoint that records adapted priors: dvs classify adapts by defa
   REQUIRE_MESSAGE(fixed.status == 0, fixed.err);
   CHECK(contains(fixed.err, "prior correction: off (--prior-exponent 0)"));
   CHECK_FALSE(contains(fixed.err, "adapted class priors"));
-  // Out of core: the fixed correction recorded with it, as run/best.safetensors (which records no adaptation) applies.
+  // Out of core: the same adaptation, the in-memory labels.
   const Result ooc = run_dvs("classify --model adapting.safetensors val.ply -o adapting_ooc.ply --cell 1 --no-refine --out-of-core");
   REQUIRE_MESSAGE(ooc.status == 0, ooc.err);
-  CHECK(contains(ooc.err, "out of core the priors cannot be adapted"));
-  REQUIRE(run_dvs("classify --model run/best.safetensors val.ply -o adapting_ooc_fixed.ply --cell 1 --no-refine --out-of-core").status == 0);
-  CHECK(dvs::read_ply(at("adapting_ooc.ply")).labels == dvs::read_ply(at("adapting_ooc_fixed.ply")).labels);
+  CHECK(contains(ooc.err, "prior correction: the cloud's own class priors (EM after the coarse pass) ^ 1"));
+  CHECK(contains(ooc.err, "adapted class priors: "));
+  CHECK(dvs::read_ply(at("adapting_ooc.ply")).labels == dvs::read_ply(at("adapting.ply")).labels);
 }
 
 namespace {

@@ -172,15 +172,18 @@ TEST_CASE("mpirun dvs classify --out-of-core on 2 and 3 ranks writes the one pro
   if (!fs::exists(at("alone/best.safetensors")))
     REQUIRE(run_dvs(0, train_args + " --out alone").status == 0);
   // The ranks share the work folder: rank 0 spills, each pass's tiles are dealt out, rank 0 writes.
-  const std::string args = "classify --model alone/best.safetensors val.ply --tile 3 --threads 1 --out-of-core -o ";
-  const Result alone = run_dvs(0, args + "ooc_alone.ply");
-  REQUIRE_MESSAGE(alone.status == 0, alone.err);
-  for (const int ranks : {2, 3}) {
+  // On 3 ranks the priors are adapted too: rank 0 runs the EM between the passes.
+  const std::string args = "classify --model alone/best.safetensors val.ply --tile 3 --threads 1 --out-of-core";
+  for (const auto& [ranks, extra] : {std::pair<int, std::string>{2, ""}, std::pair<int, std::string>{3, " --adapt-priors"}}) {
     CAPTURE(ranks);
+    const std::string alone_out = "ooc_alone" + std::to_string(ranks) + ".ply";
+    const Result alone = run_dvs(0, args + extra + " -o " + alone_out);
+    REQUIRE_MESSAGE(alone.status == 0, alone.err);
     const std::string out = "ooc_ranks" + std::to_string(ranks) + ".ply";
-    const Result r = run_dvs(ranks, args + out);
+    const Result r = run_dvs(ranks, args + extra + " -o " + out);
     REQUIRE_MESSAGE(r.status == 0, r.err);
     CHECK(contains(r.err, "out of core"));
+    if (!extra.empty()) CHECK(contains(r.err, "adapted class priors: "));
     // Rank 0 ran only its share of the tiles.
     const std::size_t at_share = r.err.find("rank 0 ran ");
     REQUIRE_MESSAGE(at_share != std::string::npos, r.err);
@@ -188,7 +191,7 @@ TEST_CASE("mpirun dvs classify --out-of-core on 2 and 3 ranks writes the one pro
     REQUIRE(std::sscanf(r.err.c_str() + at_share, "rank 0 ran %lld of the %lld", &share, &all) == 2);
     CHECK(share > 0);
     CHECK(share * ranks <= all + all / 4);
-    CHECK(slurp(at(out)) == slurp(at("ooc_alone.ply")));
+    CHECK(slurp(at(out)) == slurp(at(alone_out)));
     CHECK(r.out == alone.out);
     CHECK_FALSE(fs::exists(at(out + ".dvs-work")));
   }

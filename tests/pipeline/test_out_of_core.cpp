@@ -65,6 +65,18 @@ Labels read_results(const dvs::OutOfCoreResult& r) {
   return out;
 }
 
+/// The out-of-core results, checked against the in-memory ones: the same classes, confidences
+/// within float rounding.
+Labels check_same_labels(const dvs::OutOfCoreResult& r, const dvs::Classification& memory) {
+  Labels labels = read_results(r);
+  CHECK(labels.classes == memory.classes);
+  float worst = 0.0f;
+  for (std::size_t i = 0; i < labels.confidence.size(); ++i)
+    worst = std::max(worst, std::abs(labels.confidence[i] - memory.confidence[i]));
+  CHECK(worst <= 1e-5f);
+  return labels;
+}
+
 /// Small chunks and a small spill buffer: many appends to every tile file.
 dvs::OutOfCoreConfig spilling_config(const std::string& work) {
   dvs::OutOfCoreConfig ooc;
@@ -100,16 +112,29 @@ void check_equal_to_in_memory(const std::string& path) {
   CHECK(r.refined_centres == memory.refined_centres);
   CHECK(r.refined_points == memory.refined_points);
   CHECK(stages == std::vector<std::string>{"summary", "spill", "pass 1 of 2", "pass 2 of 2", "merge"});
-  const Labels labels = read_results(r);
-  CHECK(labels.classes == memory.classes);
-  float worst = 0.0f;
-  for (std::size_t i = 0; i < labels.confidence.size(); ++i)
-    worst = std::max(worst, std::abs(labels.confidence[i] - memory.confidence[i]));
-  CHECK(worst <= 1e-5f);
+  const Labels labels = check_same_labels(r, memory);
   std::set<std::int32_t> distinct(labels.classes.begin(), labels.classes.end());
   CHECK(distinct.size() > 1);  // so equal labels say something
   dvs::remove_out_of_core_work(work);
   CHECK(!std::filesystem::exists(work));
+}
+
+/// Runs classify_out_of_core and stops it, as a kill would, halfway through its second pass;
+/// returns the tiles of that pass done by then (at least one).
+dvs::index_t kill_halfway_through_pass_2(dvs::Network<TinyStreetNet>& net, const std::string& input,
+                                         const dvs::ClassifyConfig& config, const dvs::OutOfCoreConfig& ooc) {
+  struct Killed {};
+  dvs::index_t seen = 0;
+  CHECK_THROWS_AS(dvs::classify_out_of_core(net, input, config, ooc,
+                                            [&](const std::string& stage, dvs::index_t done, dvs::index_t total) {
+                                              if (stage == "pass 2 of 2" && done == total / 2) {
+                                                seen = done;
+                                                throw Killed{};
+                                              }
+                                            }),
+                  Killed);
+  REQUIRE(seen > 0);
+  return seen;
 }
 
 }  // namespace
@@ -134,6 +159,49 @@ TEST_CASE("classify_out_of_core gives the in-memory labels point for point (LAS,
   }
 }
 
+TEST_CASE("classify_out_of_core adapts the priors as classify_cloud does, and resumes after the adaptation") {
+  const std::string folder = dvs_test::fresh_folder("ooc_adapt");
+  const std::string las = folder + "/streets.las";
+  dvs::write_las(las, streets(2));
+  auto net = sharp_network();
+  dvs::PointCloud cloud = dvs::read_cloud(las);
+  cloud.choose_offset();
+  dvs::ClassifyConfig config = refined_config();
+  const dvs::Classification plain = dvs::classify_cloud(net, cloud, config);
+  config.adapt_prior_exponent = 1.0;
+  const dvs::Classification memory = dvs::classify_cloud(net, cloud, config);
+  REQUIRE(memory.adapted_weights.size() == 9);
+  CHECK(memory.classes != plain.classes);  // the weights change labels, so equal labels below say something
+
+  config.tile_size = 1.4;  // tiles smaller than the reach, as above
+  const std::string work = folder + "/work";
+  std::vector<std::string> stages;
+  const dvs::OutOfCoreResult r =
+      dvs::classify_out_of_core(net, las, config, spilling_config(work), [&](const std::string& s, dvs::index_t, dvs::index_t) {
+        if (stages.empty() || stages.back() != s) stages.push_back(s);
+      });
+  CHECK(stages == std::vector<std::string>{"summary", "spill", "pass 1 of 2", "priors", "pass 2 of 2", "merge"});
+  REQUIRE(r.adapted_priors.size() == memory.adapted_priors.size());
+  // The EM sums the centres in another order and stops within its tolerance (1e-7 a prior).
+  for (std::size_t c = 0; c < r.adapted_priors.size(); ++c) {
+    CHECK(r.adapted_priors[c] == doctest::Approx(memory.adapted_priors[c]).epsilon(1e-5));
+    CHECK(r.adapted_weights[c] == doctest::Approx(memory.adapted_weights[c]).epsilon(1e-5));
+  }
+  CHECK(r.refined_points == memory.refined_points);
+  check_same_labels(r, memory);
+  dvs::remove_out_of_core_work(work);
+
+  // Killed in the refine pass, after the adaptation: started again, it keeps the recorded priors
+  // and classifies only the tiles left.
+  const dvs::index_t seen = kill_halfway_through_pass_2(net, las, config, spilling_config(work));
+  CHECK(std::filesystem::exists(work + "/adapted.txt"));
+  const dvs::OutOfCoreResult resumed = dvs::classify_out_of_core(net, las, config, spilling_config(work));
+  CHECK(resumed.resumed == r.tiles + seen);
+  CHECK(resumed.adapted_priors == r.adapted_priors);
+  CHECK(read_results(resumed).classes == memory.classes);
+  dvs::remove_out_of_core_work(work);
+}
+
 TEST_CASE("classify_out_of_core resumes a killed run without classifying done tiles again") {
   const std::string folder = dvs_test::fresh_folder("ooc_resume");
   const std::string las = folder + "/streets.las";
@@ -148,17 +216,7 @@ TEST_CASE("classify_out_of_core resumes a killed run without classifying done ti
   dvs::remove_out_of_core_work(work);
 
   // Killed in the middle of the second pass.
-  struct Killed {};
-  dvs::index_t seen = 0;
-  CHECK_THROWS_AS(dvs::classify_out_of_core(net, las, config, ooc,
-                                            [&](const std::string& stage, dvs::index_t done, dvs::index_t total) {
-                                              if (stage == "pass 2 of 2" && done == total / 2) {
-                                                seen = done;
-                                                throw Killed{};
-                                              }
-                                            }),
-                  Killed);
-  REQUIRE(seen > 0);
+  const dvs::index_t seen = kill_halfway_through_pass_2(net, las, config, ooc);
   CHECK(!std::filesystem::exists(work + "/results.bin"));
   const dvs::OutOfCoreResult resumed = dvs::classify_out_of_core(net, las, config, ooc);
   CHECK(resumed.resumed == whole.tiles + seen);

@@ -94,7 +94,7 @@ TEST_CASE("choose_prior_correction adapts where a fixed correction fits the file
   const dvs::PriorShiftComparison& r = choice.comparison;
   CHECK(choice.corrections[r.chosen].adapt);
   CHECK(choice.adapt_exponent == choice.corrections[r.chosen].exponent);
-  // The fallback: the fixed correction of least regret.
+  // Recorded beside the adapted choice: the fixed correction of least regret.
   std::size_t fixed = 0;
   for (std::size_t k = 1; k < 5; ++k)
     if (r.regret[k] < r.regret[fixed]) fixed = k;
@@ -103,7 +103,7 @@ TEST_CASE("choose_prior_correction adapts where a fixed correction fits the file
   const std::string text = dvs::format_prior_choice(choice);
   CHECK(text.find("adapted priors ^ ") != std::string::npos);
   CHECK(text.find("<- chosen") != std::string::npos);
-  CHECK(text.find("out of core (no adaptation there): training-file frequencies ^ ") != std::string::npos);
+  CHECK(text.find("the fixed correction of least regret, recorded beside: training-file frequencies ^ ") != std::string::npos);
 
   // Without adapted candidates the choice is the fixed one of least regret, with no fallback line.
   dvs::PriorChoiceConfig fixed_only;
@@ -112,7 +112,7 @@ TEST_CASE("choose_prior_correction adapts where a fixed correction fits the file
   CHECK(f_only.adapt_exponent < 0.0);
   CHECK(f_only.exponent == choice.exponent);
   CHECK(f_only.comparison.chosen == fixed);
-  CHECK(dvs::format_prior_choice(f_only).find("out of core") == std::string::npos);
+  CHECK(dvs::format_prior_choice(f_only).find("recorded beside") == std::string::npos);
 
   CHECK_THROWS_WITH_AS(dvs::choose_prior_correction(truth, rows, names, std::vector<double>{1.0}), doctest::Contains("1 class frequencies for 2 classes"),
                        dvs::error);
@@ -121,7 +121,7 @@ TEST_CASE("choose_prior_correction adapts where a fixed correction fits the file
   CHECK_THROWS_WITH_AS(dvs::choose_prior_correction(truth, rows, names, f, none), doctest::Contains("no fixed exponent"), dvs::error);
 }
 
-TEST_CASE("use_recorded_prior: adapted priors where recorded and allowed, else the recorded f^a") {
+TEST_CASE("use_recorded_prior: adapted priors where recorded, else the recorded f^a") {
   dvs::ModelInfo info;
   info.class_frequencies = {0.8, 0.2};
   dvs::ClassifyConfig config;
@@ -137,7 +137,4 @@ TEST_CASE("use_recorded_prior: adapted priors where recorded and allowed, else t
   dvs::use_recorded_prior(info, config);
   CHECK(config.class_weights.empty());
   CHECK(config.adapt_prior_exponent == 1.0);
-  dvs::use_recorded_prior(info, config, false);  // out of core: the fixed fallback
-  CHECK(config.class_weights == dvs::prior_weights(info.class_frequencies, 0.5));
-  CHECK(config.adapt_prior_exponent < 0.0);
 }

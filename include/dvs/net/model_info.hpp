@@ -20,7 +20,7 @@ struct ModelInfo {
   /// network's posteriors are corrected with weights f^prior_exponent (data/prior_correction.hpp).
   std::vector<double> class_frequencies;
   /// The exponent a of the correction f^a recorded when training ended; negative: none recorded.
-  /// With prior_adapt_exponent, the fixed correction used where priors cannot be adapted.
+  /// With prior_adapt_exponent, the fixed correction of least regret, recorded beside it (dvs info shows it).
   double prior_exponent = -1.0;
   /// >= 0: the recorded correction adapts to each cloud, weights pi^A with pi the cloud's own
   /// class priors (EM on the network's posteriors); negative: none (f^prior_exponent is the default).

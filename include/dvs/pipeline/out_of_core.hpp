@@ -31,7 +31,14 @@
 /// sweeps its own, and all wait for the pass to end before the next (the boundaries of a refine
 /// pass read the neighbours' previous results); worker 0 merges.
 ///
-/// Not supported here (a clear error): keep_probabilities, adapt_prior_exponent, and inputs CloudChunkReader cannot
+/// With adapt_prior_exponent, the coarse pass writes each tile's centre probabilities instead of
+/// its classes; once every tile is done, worker 0 runs the EM of classify_cloud() over all the
+/// coarse centres (each weighing as the points it labels; held in memory, 4 bytes a class and
+/// 8 more a centre: one centre per coarse cell, not per point) and records the priors and weights in
+/// `adapted.txt`; then every tile's coarse classes are made from its probabilities under those
+/// weights, and the refine passes use them as class weights.
+///
+/// Not supported here (a clear error): keep_probabilities, and inputs CloudChunkReader cannot
 /// read in chunks (ascii PLY, Semantic3D text with its .labels, KITTI, NPY).
 #include <algorithm>
 #include <chrono>
@@ -62,6 +69,8 @@
 #include "dvs/core/linkage.hpp"
 #include "dvs/core/scoped_seconds.hpp"
 #include "dvs/data/class_boundary.hpp"
+#include "dvs/data/prior_adaptation.hpp"
+#include "dvs/data/prior_correction.hpp"
 #include "dvs/data/micrometre_grid.hpp"
 #include "dvs/data/point_cloud.hpp"
 #include "dvs/data/subsample.hpp"
@@ -112,11 +121,14 @@ struct OutOfCoreResult {
   double tile_size = 0.0;       ///< the tile edge used (metres, a multiple of every cell)
   std::array<double, 3> offset{0.0, 0.0, 0.0};
   std::string results_path;     ///< per point in input order: int32 class, float confidence
+  /// With adapt_prior_exponent: the cloud's estimated class priors, and the weights they gave.
+  std::vector<double> adapted_priors, adapted_weights;
   OutOfCoreTimings timings;
 };
 
-/// Progress of classify_out_of_core(): a stage ("summary", "spill", "pass 1 of 3", "merge") and
-/// its units done of total (bytes of the input read; this worker's tiles in a pass; points merged).
+/// Progress of classify_out_of_core(): a stage ("summary", "spill", "pass 1 of 3", with adapted
+/// priors "priors" after the first pass, "merge") and its units done of total (bytes of the input
+/// read; this worker's tiles in a pass or relabelled under the adapted priors; points merged).
 using OutOfCoreProgress = std::function<void(const std::string& stage, index_t done, index_t total)>;
 
 /// The classes and confidences of results.bin, read a range at a time.
@@ -196,6 +208,21 @@ DVS_INLINE SpillIndex spill_points(const std::string& input, const OutOfCoreConf
 DVS_INLINE std::vector<TileKey> tiles_by_points(const std::map<TileKey, index_t>& counts, int rank, int workers);
 DVS_INLINE void merge_results(const std::string& work, const SpillIndex& index, int last_pass, const OutOfCoreProgress& progress);
 
+/// A tile's coarse centres under adaptation (pass0/TILE.prob): for each of the tile's own points
+/// (spill order) the centre that labels it, then each centre's class probabilities.
+struct TileProbabilities {
+  std::vector<std::int32_t> centre_of_point;
+  std::vector<float> probabilities;  ///< centres x classes
+};
+DVS_INLINE void write_tile_probabilities(const std::string& path, std::span<const index_t> centre_of_point,
+                                         std::span<const float> probabilities);
+DVS_INLINE TileProbabilities read_tile_probabilities(const std::string& path, std::size_t points, index_t classes);
+/// The EM over every tile's coarse centres (as classify_cloud() runs it over the cloud's), written
+/// to WORK/adapted.txt: the priors, then the weights pi^exponent.
+DVS_INLINE void adapt_tile_priors(const std::string& work, const SpillIndex& index, index_t classes, double exponent);
+DVS_INLINE void read_adapted_priors(const std::string& work, index_t classes, std::vector<double>& priors,
+                                    std::vector<double>& weights);
+
 inline void wait_for_all(const BatchReduction* across) {
   if (across == nullptr) return;
   double token = 0.0;
@@ -240,8 +267,6 @@ OutOfCoreResult classify_out_of_core(Network<Arch>& net, const std::string& inpu
   OutOfCoreResult result;
   OutOfCoreTimings& timings = result.timings;
   if (config.keep_probabilities) fail("classify_out_of_core", "keep_probabilities is not supported out of core");
-  if (config.adapt_prior_exponent >= 0.0)
-    fail("classify_out_of_core", "adapted priors are not supported out of core (they need every centre's probabilities)");
   if (ooc.work_dir.empty()) fail("classify_out_of_core", "no work folder given");
   std::string why;
   if (!CloudChunkReader::supports(input, &why, ooc.read))
@@ -268,7 +293,7 @@ OutOfCoreResult classify_out_of_core(Network<Arch>& net, const std::string& inpu
       << "\ndelimiter " << static_cast<int>(ooc.read.delimiter)
       << "\nclass_weights";
   for (const double w : config.class_weights) job << " " << w;
-  job << "\n";
+  job << "\nadapt " << config.adapt_prior_exponent << "\n";
 
   const BatchReduction* across = config.across != nullptr && config.across->workers() > 1 ? config.across : nullptr;
   const bool leader = across == nullptr || across->rank() == 0;
@@ -290,6 +315,10 @@ OutOfCoreResult classify_out_of_core(Network<Arch>& net, const std::string& inpu
 
   ClassifyConfig local = config;  // each tile is one region: no tiling, no dealing inside it
   local.across = nullptr;
+  const bool adapt = config.adapt_prior_exponent >= 0.0;
+  local.adapt_prior_exponent = -1.0;
+  local.keep_probabilities = adapt;  // the coarse pass's, for the EM; the refine passes take its weights
+  const index_t num_classes = net.num_classes();
   const detail::Tiling one_tile;
   const int passes = 1 + static_cast<int>(config.refine_cells.size());
   const std::vector<detail::TileKey> mine =
@@ -306,7 +335,9 @@ OutOfCoreResult classify_out_of_core(Network<Arch>& net, const std::string& inpu
       if (progress) progress(stage, done, static_cast<index_t>(mine.size()));
       ++done;
       const std::string out_path = (pass_dir / (detail::tile_name(key) + ".res")).string();
-      if (fs::exists(out_path)) {
+      const bool probabilities_out = adapt && pass == 0;
+      const std::string prob_path = (pass_dir / (detail::tile_name(key) + ".prob")).string();
+      if (fs::exists(out_path) || (probabilities_out && fs::exists(prob_path))) {
         ++result.resumed;
         continue;
       }
@@ -368,9 +399,11 @@ OutOfCoreResult classify_out_of_core(Network<Arch>& net, const std::string& inpu
           centre_of_target = fine.representative;
         }
       }
+      std::vector<float> found_probabilities;
       if (!centres.empty()) {
-        const detail::CentreResults found =
+        detail::CentreResults found =
             detail::classify_centres(net, cloud, one_tile, centres, local, views, {}, {}, timings.classify);
+        found_probabilities = std::move(found.probabilities);
         const ScopedSeconds transferring(timings.classify.transfer);
         for (std::size_t q = 0; q < targets.size(); ++q) {
           const auto c = static_cast<std::size_t>(centre_of_target[q]);
@@ -383,12 +416,48 @@ OutOfCoreResult classify_out_of_core(Network<Arch>& net, const std::string& inpu
         result.refined_points += static_cast<index_t>(targets.size());
       }
       ++result.tile_passes;
+      if (probabilities_out) {
+        detail::write_tile_probabilities(prob_path, centre_of_target,
+                                         centres.empty() ? std::span<const float>{} : std::span<const float>(found_probabilities));
+        continue;
+      }
       AtomicFile file(out_path);
       file.write(results.data(), results.size() * sizeof(detail::TileResult));
       file.commit();
     }
     if (progress) progress(stage, done, static_cast<index_t>(mine.size()));
     detail::wait_for_all(across);
+    if (adapt && pass == 0) {
+      if (leader && !fs::exists(fs::path(work) / "adapted.txt"))
+        detail::adapt_tile_priors(work, index, num_classes, config.adapt_prior_exponent);
+      detail::wait_for_all(across);
+      detail::read_adapted_priors(work, num_classes, result.adapted_priors, result.adapted_weights);
+      local.class_weights = result.adapted_weights;
+      local.keep_probabilities = false;
+      // Each tile's coarse classes under the weights, as classify_cloud() relabels its coarse centres.
+      index_t relabelled = 0;
+      for (const detail::TileKey& key : mine) {
+        if (progress) progress("priors", relabelled, static_cast<index_t>(mine.size()));
+        ++relabelled;
+        const std::string out_path = (pass_dir / (detail::tile_name(key) + ".res")).string();
+        if (fs::exists(out_path)) continue;
+        const auto own = static_cast<std::size_t>(index.counts.at(key));
+        const detail::TileProbabilities tile =
+            detail::read_tile_probabilities((pass_dir / (detail::tile_name(key) + ".prob")).string(), own, num_classes);
+        std::vector<detail::TileResult> results(own);
+        for (std::size_t j = 0; j < own; ++j) {
+          const auto centre = static_cast<std::size_t>(tile.centre_of_point[j]);
+          const WeightedChoice choice = apply_class_weights(
+              tile.probabilities.data() + centre * static_cast<std::size_t>(num_classes), result.adapted_weights);
+          results[j] = {static_cast<std::int32_t>(choice.best), choice.confidence};
+        }
+        AtomicFile file(out_path);
+        file.write(results.data(), results.size() * sizeof(detail::TileResult));
+        file.commit();
+      }
+      if (progress) progress("priors", relabelled, static_cast<index_t>(mine.size()));
+      detail::wait_for_all(across);
+    }
   }
   const std::string results_path = (fs::path(work) / "results.bin").string();
   if (leader && !fs::exists(results_path)) {
@@ -631,6 +700,71 @@ DVS_INLINE void merge_results(const std::string& work, const SpillIndex& index, 
   ::munmap(map, bytes);
   if (!synced) fail(temp, "cannot be written (is the disk full?)");
   fs::rename(temp, path);
+}
+
+DVS_INLINE void write_tile_probabilities(const std::string& path, std::span<const index_t> centre_of_point,
+                                         std::span<const float> probabilities) {
+  std::vector<std::int32_t> centres(centre_of_point.begin(), centre_of_point.end());
+  AtomicFile file(path);
+  file.write(centres.data(), centres.size() * sizeof(std::int32_t));
+  file.write(probabilities.data(), probabilities.size() * sizeof(float));
+  file.commit();
+}
+
+DVS_INLINE TileProbabilities read_tile_probabilities(const std::string& path, std::size_t points, index_t classes) {
+  std::error_code ec;
+  const auto bytes = std::filesystem::file_size(path, ec);
+  const std::size_t row = sizeof(float) * static_cast<std::size_t>(classes);
+  const std::size_t head = sizeof(std::int32_t) * points;
+  if (ec || bytes < head || (bytes - head) % row != 0)
+    fail(path, "is missing or damaged (the work folder is damaged; remove it)");
+  TileProbabilities tile;
+  tile.centre_of_point.resize(points);
+  tile.probabilities.resize((bytes - head) / sizeof(float));
+  std::ifstream in(path, std::ios::binary);
+  in.read(reinterpret_cast<char*>(tile.centre_of_point.data()), static_cast<std::streamsize>(head));
+  in.read(reinterpret_cast<char*>(tile.probabilities.data()), static_cast<std::streamsize>(bytes - head));
+  if (!in) fail(path, "cannot be read (the work folder is damaged; remove it)");
+  const auto centres = static_cast<std::int32_t>(tile.probabilities.size() / static_cast<std::size_t>(classes));
+  for (const std::int32_t c : tile.centre_of_point)
+    if (c < 0 || c >= centres) fail(path, "names a centre it does not hold (the work folder is damaged; remove it)");
+  return tile;
+}
+
+DVS_INLINE void adapt_tile_priors(const std::string& work, const SpillIndex& index, index_t classes, double exponent) {
+  namespace fs = std::filesystem;
+  std::vector<float> probabilities;
+  std::vector<double> points_of;
+  for (const auto& [key, count] : index.counts) {
+    const TileProbabilities tile =
+        read_tile_probabilities((fs::path(work) / "pass0" / (tile_name(key) + ".prob")).string(), static_cast<std::size_t>(count), classes);
+    const std::size_t first = points_of.size();
+    points_of.resize(first + tile.probabilities.size() / static_cast<std::size_t>(classes), 0.0);
+    for (const std::int32_t c : tile.centre_of_point) points_of[first + static_cast<std::size_t>(c)] += 1.0;
+    probabilities.insert(probabilities.end(), tile.probabilities.begin(), tile.probabilities.end());
+  }
+  const std::vector<double> priors = adapt_priors(probabilities, classes, {}, points_of).priors;
+  const std::vector<double> weights = prior_weights(priors, exponent);
+  std::ostringstream text;
+  text.precision(17);
+  for (const std::vector<double>* row : {&priors, &weights}) {
+    for (std::size_t c = 0; c < row->size(); ++c) text << (c == 0 ? "" : " ") << (*row)[c];
+    text << "\n";
+  }
+  AtomicFile file((fs::path(work) / "adapted.txt").string());
+  file.write(text.str());
+  file.commit();
+}
+
+DVS_INLINE void read_adapted_priors(const std::string& work, index_t classes, std::vector<double>& priors,
+                                    std::vector<double>& weights) {
+  const std::string path = (std::filesystem::path(work) / "adapted.txt").string();
+  std::ifstream in(path);
+  priors.assign(static_cast<std::size_t>(classes), 0.0);
+  weights.assign(static_cast<std::size_t>(classes), 0.0);
+  for (double& p : priors) in >> p;
+  for (double& w : weights) in >> w;
+  if (!in) fail(path, "cannot be read (the work folder is damaged; remove it)");
 }
 
 }  // namespace detail

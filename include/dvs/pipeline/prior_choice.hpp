@@ -47,7 +47,7 @@ struct PriorChoice {
   std::vector<ClassMixScene> scenes;
   PriorShiftComparison comparison;
   /// The fixed correction of least regret (ties: the best mean over the scenes, then the first):
-  /// the choice when it is fixed, the fallback of the out-of-core path when the choice adapts.
+  /// the choice when it is fixed; when the choice adapts, recorded beside it (dvs info shows it).
   double exponent = 0.0;
   /// >= 0: the choice adapts, weights pi^adapt_exponent; negative: the choice is f^exponent.
   double adapt_exponent = -1.0;
@@ -83,12 +83,11 @@ PriorChoice choose_prior_by_regret(Network<Arch>& net, const std::vector<std::st
 }
 
 /// Sets `config`'s prior correction to the one `info` records, dvs classify's default: the
-/// cloud's own priors when recorded and `adapt` allows it (the out-of-core path cannot), else
-/// f^prior_exponent (none when nothing is recorded).
-inline void use_recorded_prior(const ModelInfo& info, ClassifyConfig& config, bool adapt = true) {
+/// cloud's own priors when recorded, else f^prior_exponent (none when nothing is recorded).
+inline void use_recorded_prior(const ModelInfo& info, ClassifyConfig& config) {
   config.class_weights.clear();
   config.adapt_prior_exponent = -1.0;
-  if (adapt && info.prior_adapt_exponent >= 0.0)
+  if (info.prior_adapt_exponent >= 0.0)
     config.adapt_prior_exponent = info.prior_adapt_exponent;
   else
     config.class_weights = recorded_prior_weights(info);
@@ -105,7 +104,7 @@ DVS_INLINE PriorChoice choose_prior_correction(std::span<const std::int32_t> tru
   if (static_cast<index_t>(frequencies.size()) != classes)
     fail("choose_prior_correction", std::to_string(frequencies.size()) + " class frequencies for " +
                                         std::to_string(classes) + " classes");
-  if (choice.exponents.empty()) fail("choose_prior_correction", "no fixed exponent to compare (the out-of-core fallback needs one)");
+  if (choice.exponents.empty()) fail("choose_prior_correction", "no fixed exponent to compare (one is recorded even beside an adapted choice)");
   for (const double a : choice.exponents)
     if (!(a >= 0.0) || !std::isfinite(a)) fail("choose_prior_correction", "exponents must be finite and >= 0");
   for (const double a : choice.adapt_exponents)
@@ -142,7 +141,8 @@ DVS_INLINE std::string format_prior_choice(const PriorChoice& choice) {
     out += buf;
   }
   if (choice.adapt_exponent >= 0.0) {
-    std::snprintf(buf, sizeof buf, "\n  out of core (no adaptation there): training-file frequencies ^ %g", choice.exponent);
+    std::snprintf(buf, sizeof buf, "\n  the fixed correction of least regret, recorded beside: training-file frequencies ^ %g",
+                  choice.exponent);
     out += buf;
   }
   return out;

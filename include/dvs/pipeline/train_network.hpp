@@ -104,7 +104,7 @@ struct TrainResult {
   std::vector<EpochRecord> history;
   /// The prior correction recorded in the checkpoints when the run finished (ModelInfo's fields
   /// of the same names): f^prior_exponent, or with prior_adapt_exponent >= 0 adapted priors
-  /// pi^prior_adapt_exponent (prior_exponent then the out-of-core fallback). -1: not yet.
+  /// pi^prior_adapt_exponent (prior_exponent then the fixed correction of least regret, recorded beside). -1: not yet.
   double prior_exponent = -1.0;
   double prior_adapt_exponent = -1.0;
   /// How it was chosen, by the rule that chose it (the other stays empty, as both do for a fixed exponent).
