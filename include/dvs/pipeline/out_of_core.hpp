@@ -405,7 +405,8 @@ OutOfCoreResult classify_out_of_core(Network<Arch>& net, const std::string& inpu
             detail::classify_centres(net, cloud, one_tile, centres, local, views, {}, {}, timings.classify);
         found_probabilities = std::move(found.probabilities);
         const ScopedSeconds transferring(timings.classify.transfer);
-        for (std::size_t q = 0; q < targets.size(); ++q) {
+        // Under adaptation the coarse classes wait for the weights (below): nothing to transfer yet.
+        for (std::size_t q = 0; q < (probabilities_out ? 0 : targets.size()); ++q) {
           const auto c = static_cast<std::size_t>(centre_of_target[q]);
           results[static_cast<std::size_t>(targets[q])] = {found.classes[c], found.confidence[c]};
         }
@@ -444,13 +445,15 @@ OutOfCoreResult classify_out_of_core(Network<Arch>& net, const std::string& inpu
         const auto own = static_cast<std::size_t>(index.counts.at(key));
         const detail::TileProbabilities tile =
             detail::read_tile_probabilities((pass_dir / (detail::tile_name(key) + ".prob")).string(), own, num_classes);
-        std::vector<detail::TileResult> results(own);
-        for (std::size_t j = 0; j < own; ++j) {
-          const auto centre = static_cast<std::size_t>(tile.centre_of_point[j]);
-          const WeightedChoice choice = apply_class_weights(
-              tile.probabilities.data() + centre * static_cast<std::size_t>(num_classes), result.adapted_weights);
-          results[j] = {static_cast<std::int32_t>(choice.best), choice.confidence};
+        // One choice per centre, then each point takes its centre's (as transfer_labels does).
+        const std::size_t row = static_cast<std::size_t>(num_classes);
+        std::vector<detail::TileResult> of_centre(tile.probabilities.size() / row);
+        for (std::size_t k = 0; k < of_centre.size(); ++k) {
+          const WeightedChoice choice = apply_class_weights(tile.probabilities.data() + k * row, result.adapted_weights);
+          of_centre[k] = {choice.best, choice.confidence};
         }
+        std::vector<detail::TileResult> results(own);
+        for (std::size_t j = 0; j < own; ++j) results[j] = of_centre[static_cast<std::size_t>(tile.centre_of_point[j])];
         AtomicFile file(out_path);
         file.write(results.data(), results.size() * sizeof(detail::TileResult));
         file.commit();
