@@ -21,6 +21,7 @@
 #include "dvs/data/label_smoothing.hpp"
 #include "dvs/data/prior_adaptation.hpp"
 #include "dvs/data/prior_correction.hpp"
+#include "dvs/data/probability_average.hpp"
 #include "dvs/eval/confusion_matrix.hpp"
 #include "dvs/eval/prior_shift.hpp"
 #include "dvs/io/atomic_file.hpp"
@@ -283,6 +284,82 @@ int run_reweight(const ReweightCommand& c) {
   write.label_field = "class";
   dvs::write_cloud(c.output, cloud, write);
   std::printf("wrote %s: %lld of %zu points changed class\n", c.output.c_str(), changed, n);
+  return 0;
+}
+
+struct AverageCommand {
+  std::vector<std::string> inputs;  ///< classifications of one cloud, the same points in the same order
+  std::string output, class_map;
+};
+
+/// The first point at which `cloud` is not `first` (another point count, or a point elsewhere),
+/// as an error naming both files: averaging the classes of different points would be meaningless.
+void check_same_points(const dvs::PointCloud& first, const std::string& first_path, const dvs::PointCloud& cloud,
+                       const std::string& path) {
+  if (cloud.size() != first.size())
+    dvs::fail(path, "has " + std::to_string(cloud.size()) + " points where " + first_path + " has " +
+                        std::to_string(first.size()) + " (give classifications of one cloud)");
+  for (std::size_t i = 0; i < first.x.size(); ++i)
+    if (cloud.x[i] != first.x[i] || cloud.y[i] != first.y[i] || cloud.z[i] != first.z[i]) {
+      char where[160];
+      std::snprintf(where, sizeof where, "point %zu is at (%.3f, %.3f, %.3f) where %s has (%.3f, %.3f, %.3f)", i, cloud.x[i],
+                    cloud.y[i], cloud.z[i], first_path.c_str(), first.x[i], first.y[i], first.z[i]);
+      dvs::fail(path, std::string(where) + " (give classifications of one cloud, in the same point order)");
+    }
+}
+
+int run_average(const AverageCommand& c) {
+  if (c.inputs.size() < 2) dvs::fail("dvs average", "give at least two classified files to average");
+  const dvs::ClassMap map = dvs::resolve_class_map(c.class_map);
+  const dvs::index_t classes = map.num_classes();
+  dvs::ReadOptions read;
+  read.label_field = "class";
+  dvs::PointCloud out = dvs::read_cloud(c.inputs.front(), read);
+  std::vector<std::vector<float>> members;
+  std::vector<std::vector<std::int32_t>> member_labels;
+  members.push_back(probability_rows(out, map, c.inputs.front(), c.class_map));
+  member_labels.push_back(out.labels);
+  for (std::size_t m = 1; m < c.inputs.size(); ++m) {
+    const dvs::PointCloud cloud = dvs::read_cloud(c.inputs[m], read);
+    check_same_points(out, c.inputs.front(), cloud, c.inputs[m]);
+    members.push_back(probability_rows(cloud, map, c.inputs[m], c.class_map));
+    member_labels.push_back(cloud.labels);
+  }
+  const std::vector<float> mean = dvs::average_probability_rows(members, classes);
+  members.clear();
+  const auto n = static_cast<std::size_t>(out.size());
+  const auto width = static_cast<std::size_t>(classes);
+  // The network's own argmax of the mean: a prior correction is dvs reweight's, applied after.
+  const std::vector<double> unweighted(width, 1.0);
+  std::vector<std::int32_t> labels(n);
+  std::vector<float> confidence(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const dvs::WeightedChoice choice = dvs::apply_class_weights(mean.data() + i * width, unweighted);
+    labels[i] = choice.best;
+    confidence[i] = choice.confidence;
+  }
+  const auto names = map.names();
+  for (std::size_t k = 0; k < width; ++k) {
+    std::vector<float> column(n);
+    for (std::size_t i = 0; i < n; ++i) column[i] = mean[i * width + k];
+    out.set_attribute(probability_field(names[k]), std::move(column));
+  }
+  std::string changed;
+  for (std::size_t m = 0; m < c.inputs.size(); ++m) {
+    long long differ = 0;
+    if (member_labels[m].size() == n)
+      for (std::size_t i = 0; i < n; ++i) differ += member_labels[m][i] != labels[i] ? 1 : 0;
+    changed += (m == 0 ? "" : ", ") + std::to_string(differ) + " from " + c.inputs[m] + "'s";
+  }
+  out.labels = std::move(labels);
+  out.set_attribute("confidence", std::move(confidence));
+  if (out.find_attribute("red") != nullptr) set_class_colours(out, class_colours(names, classes, c.class_map));
+  dvs::WriteOptions write;
+  write.label_field = "class";
+  dvs::write_cloud(c.output, out, write);
+  std::printf("wrote %s: the mean probabilities of %zu classifications of %zu points, each point the class of the "
+              "highest mean, without prior correction (dvs reweight applies one); classes differing %s\n",
+              c.output.c_str(), c.inputs.size(), n, changed.c_str());
   return 0;
 }
 
@@ -636,6 +713,17 @@ int main(int argc, char** argv) {
   rw->add_option("--label-field", reweight.priors_read.label_field, "label field of the --priors-from files");
   rw->add_option("--columns", reweight.priors_read.columns, "column spec of text --priors-from files");
 
+  // average
+  AverageCommand average;
+  auto* av = app.add_subcommand("average", "average the class probabilities of several classifications of one cloud (an "
+                                           "ensemble of networks or seeds); each point gets the class of the highest mean");
+  av->add_option("inputs", average.inputs, "files classified with dvs classify --probabilities, the same points in the same order")
+      ->required();
+  av->add_option("-o,--out", average.output, "output point file: the first input's fields, with the mean prob_ fields, class "
+                                             "and confidence")
+      ->required();
+  av->add_option("--class-map", average.class_map, "the models' classes (names the prob_ fields)")->required();
+
   // prior-shift
   PriorShiftCommand shift;
   auto* ps = app.add_subcommand("prior-shift",
@@ -818,6 +906,7 @@ int main(int argc, char** argv) {
     if (e->parsed()) return run_eval(eval);
     if (sm->parsed()) return run_smooth(smooth);
     if (rw->parsed()) return run_reweight(reweight);
+    if (av->parsed()) return run_average(average);
     if (ps->parsed()) {
       if (shift_no_adapt) shift.adapt_exponents.clear();
       return run_prior_shift(shift);

@@ -66,6 +66,7 @@
 set -euo pipefail
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+source "$root/scripts/least_regret.sh"
 fold=1
 candidates="--refine 0.5,0.25;--refine 0.5,0.25 --views 4;--refine 0.5,0.25 --smooth 10;--refine 0.5,0.25 --smooth 10 --smooth-keep 3,4"
 exponents="0 0.25 0.5 0.75 1"
@@ -190,14 +191,10 @@ validate() {
   rm -f "$folder/val.prior.ply" "$folder/val.prior.txt"
   if [ "$shift_factors" != none ]; then
     # The same corrections on the validation file's labelled points and on its shifted class mixes.
-    local shift_args=(--exponents "$(echo $exponents | tr ' ' ,)" --shift-factors "$(echo $shift_factors | tr ' ' ,)")
-    if [ -n "$adapt_exponents" ]; then shift_args+=(--adapt-exponents "$(echo $adapt_exponents | tr ' ' ,)"); else shift_args+=(--no-adapt); fi
-    "$dvs" prior-shift "$val_pred" --truth "$val_file" --class-map oakland3d-5 --priors-from "${train_files[@]}" \
-      "${shift_args[@]}" --csv "$out/prior_shift$sfx.csv" > "$out/prior_shift$sfx.txt"
+    least_regret "$val_pred" "$out/prior_shift$sfx"
     sed -n '/^mIoU of each/,$p' "$out/prior_shift$sfx.txt" | sed 's/^/   /'
-    local kind a regret
-    read -r kind a regret < <(awk -F, 'NR > 1 && $NF == 1 { print $2, $3, $(NF - 1) }' "$out/prior_shift$sfx.csv")
-    if [ "$kind" = adapted ]; then ck_prior_args=(--adapt-priors "$a") ck_prior_text="adapted priors ^ $a"
+    local a=$regret_exponent
+    if [ "$regret_kind" = adapted ]; then ck_prior_args=(--adapt-priors "$a") ck_prior_text="adapted priors ^ $a"
     else ck_prior_args=(--prior-exponent "$a") ck_prior_text="training-file frequencies ^ $a"; fi
     choice+=("$ck checkpoint, prior correction by the least regret over shifted scenes (dvs prior-shift, factors $shift_factors; prior_shift$sfx.txt): $ck_prior_text, regret $regret")
   fi

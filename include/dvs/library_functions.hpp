@@ -16,6 +16,7 @@
 #include "dvs/data/label_transfer.hpp"
 #include "dvs/data/prior_adaptation.hpp"
 #include "dvs/data/prior_correction.hpp"
+#include "dvs/data/probability_average.hpp"
 #include "dvs/data/spatial_index.hpp"
 #include "dvs/data/subsample.hpp"
 #include "dvs/data/voxelizer.hpp"

@@ -81,7 +81,7 @@ const char* const train_args =
 TEST_CASE("dvs --help and every subcommand's --help list their options") {
   const Result top = run_dvs("--help");
   CHECK(top.status == 0);
-  for (const char* sub : {"train", "classify", "eval", "smooth", "reweight", "prior-shift", "info", "synth", "plot", "forward"}) CHECK(contains(top.out, sub));
+  for (const char* sub : {"train", "classify", "eval", "smooth", "reweight", "average", "prior-shift", "info", "synth", "plot", "forward"}) CHECK(contains(top.out, sub));
   CHECK(contains(run_dvs("train --help").out, "--points-per-class"));
   CHECK(contains(run_dvs("classify --help").out, "--png"));
   CHECK(contains(run_dvs("eval --help").out, "--truth"));
@@ -374,6 +374,71 @@ TEST_CASE("dvs classify --probabilities, then dvs reweight relabels from the pro
   CHECK_FALSE(fs::exists(at("bad.ply")));
   check_one_line_failure(run_dvs("classify --model run/best.safetensors val.ply -o bad.ply --class-weights 1 2"), "2 weight(s) for 9");
   CHECK_FALSE(fs::exists(at("bad.ply")));
+}
+
+TEST_CASE("dvs average gives every point the mean of several classifications' probabilities; dvs reweight corrects it") {
+  prepare();
+  // Two classifications of val.ply that differ: 1 m and 2 m cells.
+  for (const char* cell : {"1", "2"}) {
+    const Result r = run_dvs(std::string("classify --model run/best.safetensors val.ply -o avg_") + cell + ".ply --probabilities --cell " +
+                             cell + " --no-refine --prior-exponent 0");
+    REQUIRE_MESSAGE(r.status == 0, r.err);
+  }
+  const Result both = run_dvs("average avg_1.ply avg_2.ply -o avg_mean.ply --class-map synthetic_street");
+  REQUIRE_MESSAGE(both.status == 0, both.err);
+  CHECK(contains(both.out, "the mean probabilities of 2 classifications"));
+  const dvs::PointCloud one = dvs::read_ply(at("avg_1.ply")), two = dvs::read_ply(at("avg_2.ply"));
+  const dvs::PointCloud mean = dvs::read_ply(at("avg_mean.ply"));
+  REQUIRE(mean.size() == one.size());
+  CHECK(mean.x == one.x);
+  for (const auto& name : {"prob_ground", "prob_vegetation", "prob_trash_can"}) {
+    REQUIRE_MESSAGE(one.find_attribute(name) != nullptr, name);
+    REQUIRE_MESSAGE(mean.find_attribute(name) != nullptr, name);
+  }
+  const auto* const confidence = mean.find_attribute("confidence");
+  REQUIRE(confidence != nullptr);
+  int differing = 0;
+  for (std::size_t i = 0; i < one.x.size(); ++i) {
+    // Each point's class is the argmax of the mean, its confidence that mean.
+    float top = -1.0f;
+    std::int32_t best = -1;
+    std::size_t k = 0;
+    for (const auto& attribute : mean.attributes) {
+      if (attribute.name.rfind("prob_", 0) != 0) continue;
+      const float a = one.find_attribute(attribute.name)->values[i], b = two.find_attribute(attribute.name)->values[i];
+      REQUIRE(attribute.values[i] == doctest::Approx((a + b) / 2.0f).epsilon(1e-6));
+      if (attribute.values[i] > top) {
+        top = attribute.values[i];
+        best = static_cast<std::int32_t>(k);
+      }
+      ++k;
+    }
+    REQUIRE(k == 9);
+    REQUIRE(mean.labels[i] == best);
+    REQUIRE(confidence->values[i] == doctest::Approx(top).epsilon(1e-6));
+    differing += one.labels[i] != two.labels[i] ? 1 : 0;
+  }
+  CHECK(differing > 0);  // else the test would not tell a mean from a copy
+  // The members' order does not matter; a member averaged with itself is itself.
+  REQUIRE(run_dvs("average avg_2.ply avg_1.ply -o avg_mean21.ply --class-map synthetic_street").status == 0);
+  CHECK(dvs::read_ply(at("avg_mean21.ply")).labels == mean.labels);
+  REQUIRE(run_dvs("average avg_1.ply avg_1.ply -o avg_self.ply --class-map synthetic_street").status == 0);
+  const dvs::PointCloud self = dvs::read_ply(at("avg_self.ply"));
+  CHECK(self.labels == one.labels);
+  CHECK(self.find_attribute("prob_pole")->values == one.find_attribute("prob_pole")->values);
+  // The mean is a classified file with probabilities: dvs reweight corrects it.
+  const Result corrected = run_dvs("reweight avg_mean.ply -o avg_mean_prior.ply --class-map synthetic_street --priors-from train.ply "
+                                   "--prior-exponent 1");
+  REQUIRE_MESSAGE(corrected.status == 0, corrected.err);
+  CHECK(contains(corrected.out, "wrote avg_mean_prior.ply"));
+
+  // Bad input: one line naming the problem, no output.
+  check_one_line_failure(run_dvs("average avg_1.ply -o avg_bad.ply --class-map synthetic_street"), "at least two");
+  check_one_line_failure(run_dvs("average avg_1.ply val.ply -o avg_bad.ply --class-map synthetic_street"), "prob_ground");
+  REQUIRE(run_dvs("classify --model run/best.safetensors train.ply -o avg_train.ply --probabilities --cell 1 --no-refine").status == 0);
+  check_one_line_failure(run_dvs("average avg_1.ply avg_train.ply -o avg_bad.ply --class-map synthetic_street"),
+                         "give classifications of one cloud");
+  CHECK_FALSE(fs::exists(at("avg_bad.ply")));
 }
 
 TEST_CASE("dvs prior-shift scores each correction in each shifted scene; its own-mix column is dvs reweight then dvs eval") {

@@ -9,6 +9,7 @@ dvs_add_test(test_data
   test_label_smoothing.cpp
   test_prior_correction.cpp
   test_prior_adaptation.cpp
+  test_probability_average.cpp
   test_grid_view.cpp
   test_class_boundary.cpp
   SUITES real_data)
