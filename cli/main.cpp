@@ -346,10 +346,14 @@ int run_average(const AverageCommand& c) {
   }
   std::string changed;
   for (std::size_t m = 0; m < c.inputs.size(); ++m) {
+    changed += m == 0 ? "" : ", ";
+    if (member_labels[m].size() != n) {
+      changed += c.inputs[m] + " has no class field";
+      continue;
+    }
     long long differ = 0;
-    if (member_labels[m].size() == n)
-      for (std::size_t i = 0; i < n; ++i) differ += member_labels[m][i] != labels[i] ? 1 : 0;
-    changed += (m == 0 ? "" : ", ") + std::to_string(differ) + " from " + c.inputs[m] + "'s";
+    for (std::size_t i = 0; i < n; ++i) differ += member_labels[m][i] != labels[i] ? 1 : 0;
+    changed += std::to_string(differ) + " from " + c.inputs[m] + "'s";
   }
   out.labels = std::move(labels);
   out.set_attribute("confidence", std::move(confidence));
