@@ -292,8 +292,8 @@ struct AverageCommand {
   std::string output, class_map;
 };
 
-/// The first point at which `cloud` is not `first` (another point count, or a point elsewhere),
-/// as an error naming both files: averaging the classes of different points would be meaningless.
+/// Fails, naming both files and the first point that differs, unless `cloud` holds `first`'s points
+/// in its order: averaging the classes of different points would be meaningless.
 void check_same_points(const dvs::PointCloud& first, const std::string& first_path, const dvs::PointCloud& cloud,
                        const std::string& path) {
   if (cloud.size() != first.size())
