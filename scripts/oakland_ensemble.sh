@@ -94,35 +94,38 @@ unnoted() { grep -v ' points with ignored labels (' >&2 || true; }
 echo "== oakland_ensemble.sh: ${#folders[@]} members, validating on $val"
 avg_val="$out/val/oakland_part2_$val.avg.ply"
 "$dvs" average "${val_preds[@]}" -o "$avg_val" --class-map oakland3d-5 | sed 's/^/   /'
+# set_correction KIND A: prior_args (for dvs reweight) and prior_text of the correction of KIND
+# ("adapted": the file's own priors by EM; otherwise the training files' frequencies) ^ A.
+set_correction() {
+  if [ "$1" = adapted ]; then prior_args=(--adapt-priors --prior-exponent "$2") prior_text="adapted priors ^ $2"
+  else prior_args=(--priors-from "${train_files[@]}" --prior-exponent "$2") prior_text="training-file frequencies ^ $2"; fi
+}
 # choose_correction NAME PLY TAG: the prior correction of the classified validation file PLY, chosen as
 # oakland_heldout.sh chooses one (the validation mIoU of each, then by default dvs prior-shift's
 # least regret); sets prior_args, prior_text and chosen_miou (PLY's mIoU with it, by dvs reweight).
 # TAG names its prior_shift table (OUT/prior_shiftTAG.{txt,csv}).
 choose_correction() {
-  local name=$1 pred=$2 tag=$3 best_miou=-1 m a kind text best_args=() best_text=""
+  local name=$1 pred=$2 tag=$3 best_miou=-1 m spec best_args=() best_text=""
   local try="$out/val/try$tag"
-  for kind in $(printf 'f:%s ' $exponents) $(printf 'adapted:%s ' $adapt_exponents); do
-    a=${kind#*:}
-    if [ "${kind%%:*}" = adapted ]; then prior_args=(--adapt-priors --prior-exponent "$a") text="adapted priors ^ $a"
-    else prior_args=(--priors-from "${train_files[@]}" --prior-exponent "$a") text="training-file frequencies ^ $a"; fi
+  local -A miou_of_text=()
+  for spec in $(printf 'f:%s ' $exponents) $(printf 'adapted:%s ' $adapt_exponents); do
+    set_correction "${spec%%:*}" "${spec#*:}"
     correct "$pred" "$try.ply"
     "$dvs" eval --class-map oakland3d-5 --pred "$try.ply" --truth "$val_file" > "$try.txt" 2> >(unnoted)
     m=$(miou_of "$try.txt")
-    choice+=("$name, $text: $val mIoU $m")
-    if better "$m" "$best_miou"; then best_miou=$m best_args=("${prior_args[@]}") best_text=$text; fi
+    miou_of_text[$prior_text]=$m
+    choice+=("$name, $prior_text: $val mIoU $m")
+    if better "$m" "$best_miou"; then best_miou=$m best_args=("${prior_args[@]}") best_text=$prior_text; fi
   done
+  rm -f "$try.ply" "$try.txt"
   prior_args=("${best_args[@]}") prior_text=$best_text chosen_miou=$best_miou
   if [ "$shift_factors" != none ]; then
     least_regret "$pred" "$out/prior_shift$tag" 2> >(unnoted)
-    a=$regret_exponent
-    if [ "$regret_kind" = adapted ]; then prior_args=(--adapt-priors --prior-exponent "$a") prior_text="adapted priors ^ $a"
-    else prior_args=(--priors-from "${train_files[@]}" --prior-exponent "$a") prior_text="training-file frequencies ^ $a"; fi
+    set_correction "$regret_kind" "$regret_exponent"
+    # One of the corrections tried above: its mIoU is known.
+    chosen_miou=${miou_of_text[$prior_text]:?"dvs prior-shift chose $prior_text, which was not tried"}
     choice+=("$name, prior correction by the least regret over shifted scenes (dvs prior-shift, factors $shift_factors; prior_shift$tag.txt): $prior_text, regret $regret")
-    correct "$pred" "$try.ply"
-    "$dvs" eval --class-map oakland3d-5 --pred "$try.ply" --truth "$val_file" > "$try.txt" 2> >(unnoted)
-    chosen_miou=$(miou_of "$try.txt")
   fi
-  rm -f "$try.ply" "$try.txt"
   choice+=("$name, chosen prior correction: $prior_text ($val mIoU $chosen_miou)")
 }
 
