@@ -42,6 +42,10 @@
 #   --val-cell S          the epochs' validation classifies one centre per cell of S metres
 #                         (default 1, as dvs classify's cells: at the finest voxel size each epoch of
 #                         MS1 took 14 minutes of this 2-core machine for ah alone)
+#   --move-to-training LIST  scoring files (comma-separated) moved into the training files, scored no
+#                         more: a diagnostic, not the protocol (does a file with what the training
+#                         half lacks, e.g. fold 2's tall facades in ad, change the other files'
+#                         errors?); its figures are not held out
 #   --refit               after scoring the held-out network, train it again on the training half
 #                         and the validation file together, with every choice kept (the chosen
 #                         checkpoint's number of epochs: all of --epochs for "last", the best
@@ -83,6 +87,7 @@ sparsify=""
 mix=""
 lr_decay=""
 refit=0
+moved=""
 data=""
 dvs="$root/build/cli/dvs"
 out=oakland_heldout_out
@@ -106,6 +111,7 @@ while [ $# -gt 0 ]; do
     --mix) mix=${2:?--mix needs a probability, in (0, 1]}; shift 2 ;;
     --lr-decay) lr_decay=${2:?--lr-decay needs a factor, in (0, 1]}; shift 2 ;;
     --refit) refit=1; shift ;;
+    --move-to-training) moved=${2:?--move-to-training needs scoring files, e.g. ad}; shift 2 ;;
     --data) data=${2:?--data needs a folder}; shift 2 ;;
     --dvs) dvs=${2:?--dvs needs the program}; shift 2 ;;
     --out) out=${2:?--out needs a folder}; shift 2 ;;
@@ -118,6 +124,12 @@ case "$fold" in
   2) train=ai,aj,ak,ao val=al score=ac,ad,ae,ag,ah ;;
   *) die "--fold: expected 1 or 2, got '$fold'" ;;
 esac
+for f in ${moved//,/ }; do
+  case ",$score," in *",$f,"*) ;; *) die "--move-to-training: '$f' is not a scoring file of fold $fold ($score)" ;; esac
+  train="$train,$f"
+  score=$(echo ",$score," | sed "s/,$f,/,/; s/^,//; s/,\$//")
+done
+[ -n "$score" ] || die "--move-to-training: no scoring file left"
 [ -n "$checkpoints" ] || die "--checkpoints: give best, last or both"
 for ck in $checkpoints; do
   case "$ck" in best|last) ;; *) die "--checkpoints: expected best and/or last, got '$ck'" ;; esac
@@ -156,7 +168,7 @@ run_folder() {
 }
 IFS=';' read -r -a settings <<< "$candidates"
 [ ${#settings[@]} -gt 0 ] || die "--candidates: no setting"
-choice=("fold $fold: train $train, validate $val, score $score; $model seed $seed, $epochs epochs x $points points/class${sparsify:+, --sparsify $sparsify}${mix:+, --mix $mix}${lr_decay:+, --lr-decay $lr_decay}")
+choice=("fold $fold${moved:+ with $moved moved to training (a diagnostic: not held out)}: train $train, validate $val, score $score; $model seed $seed, $epochs epochs x $points points/class${sparsify:+, --sparsify $sparsify}${mix:+, --mix $mix}${lr_decay:+, --lr-decay $lr_decay}")
 
 # validate CK: for checkpoint CK (best or last), steps 1 and 2 on the validation file; sets
 # ck_prior_args, ck_prior_text, ck_k (the chosen candidate) and ck_miou (its mIoU there). The
