@@ -3,8 +3,10 @@
 after training can win back. Scored to see: nothing here is a choice, and nothing it prints may
 choose a setting (the scoring files decide it).
 
-Usage: scripts/oakland_diagnose.py RUN [--dvs PATH] [--data DIR] [--exponents "0 0.5 ..."]
+Usage: scripts/oakland_diagnose.py RUN [--files ac,ae,...] [--dvs PATH] [--data DIR] [--exponents "0 0.5 ..."]
   RUN        the --out folder of a finished oakland_heldout.sh run (RUN/score/ complete)
+  --files    the scoring files looked at (default: all of the run's; a subset compares runs that
+             scored different files, e.g. one with a file moved to training, like with like)
   --dvs      the dvs program (default build/cli/dvs)
   --data     the Oakland 3-D folder (default: as the run's score/settings.txt says)
   --exponents the exponents A of both kinds of prior correction (default "0 0.5 0.75 1 1.25 1.5 2")
@@ -157,7 +159,7 @@ def iou_of(text, class_name):
 
 
 def correction_ceiling(run, settings, data, dvs, exponents):
-    print("\n3. Scoring files together under every prior correction (by dvs reweight; scored to see)")
+    print(f"\n3. Scoring files ({settings['score']}) together under every prior correction (by dvs reweight; scored to see)")
     print(f"{'correction':<36} {'mIoU':>6} {'facade':>7} {'pole':>6} {'wire':>6}")
     training = [os.path.join(data, f"oakland_part2_{n}.xyz_label_conf") for n in settings["train"].split(",")]
     scoring = settings["score"].split(",")
@@ -198,8 +200,14 @@ def main():
     parser.add_argument("--dvs", default=os.path.join(ROOT, "build", "cli", "dvs"))
     parser.add_argument("--data")
     parser.add_argument("--exponents", default="0 0.5 0.75 1 1.25 1.5 2")
+    parser.add_argument("--files")
     args = parser.parse_args()
     settings = read_settings(args.run)
+    if args.files:
+        for name in args.files.split(","):
+            if name not in settings["score"].split(","):
+                die(f"--files: '{name}' is not one of the run's scoring files ({settings['score']})")
+        settings["score"] = args.files
     data = args.data or settings["data"]
     if not os.access(args.dvs, os.X_OK):
         die(f"{args.dvs}: not found; build first (cmake --build build --target dvs_cli) or give --dvs")
