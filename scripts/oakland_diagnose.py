@@ -26,8 +26,8 @@ Why a script: the numbers of docs/results.md ("What stops fold 2 short of its ta
 """
 import argparse
 import csv
+import json
 import os
-import re
 import subprocess
 import sys
 import tempfile
@@ -152,12 +152,6 @@ def facade_as_pole(run, settings, to_class):
     print(f"{'all':<5} {total_wrong:>12} {'':>21} {total_missed:>12} {total_found:>12} {total_poles:>6}")
 
 
-def iou_of(text, class_name):
-    block = text[text.rfind("files:"):] if "files:" in text else text
-    match = re.search(rf"^{class_name}\s+\d+\s+\d+\s+\S+\s+\S+\s+\S+\s+(\S+)", block, re.M)
-    return float(match.group(1)) if match else float("nan")
-
-
 def correction_ceiling(run, settings, data, dvs, exponents):
     print(f"\n3. Scoring files ({settings['score']}) together under every prior correction (by dvs reweight; scored to see)")
     print(f"{'correction':<36} {'mIoU':>6} {'facade':>7} {'pole':>6} {'wire':>6}")
@@ -181,14 +175,18 @@ def correction_ceiling(run, settings, data, dvs, exponents):
                     if done.returncode != 0:
                         die(f"dvs reweight {source}: {done.stderr.strip()}")
                     preds.append(target)
-                done = subprocess.run([dvs, "eval", "--class-map", "oakland3d-5", "--pred", *preds, "--truth", *truths],
-                                      capture_output=True, text=True)
+                scores = os.path.join(tmp, "eval.json")
+                done = subprocess.run([dvs, "eval", "--class-map", "oakland3d-5", "--pred", *preds, "--truth", *truths,
+                                       "--json", scores], capture_output=True, text=True)
                 if done.returncode != 0:
                     die(f"dvs eval: {done.stderr.strip()}")
-                miou = float(re.findall(r"  mIoU ([0-9.]+)", done.stdout)[-1])
+                with open(scores) as f:
+                    result = json.load(f)
+                miou = result["mean_iou"]
+                iou = {c["name"]: c["iou"] for c in result["classes"]}
                 text = f"{'training-file frequencies' if kind == 'f' else 'own priors (EM)'} ^ {a}"
-                print(f"{text:<36} {100 * miou:>6.1f} {100 * iou_of(done.stdout, 'facade'):>7.1f} "
-                      f"{100 * iou_of(done.stdout, 'pole'):>6.1f} {100 * iou_of(done.stdout, 'wire'):>6.1f}")
+                print(f"{text:<36} {100 * miou:>6.1f} {100 * iou['facade']:>7.1f} "
+                      f"{100 * iou['pole']:>6.1f} {100 * iou['wire']:>6.1f}")
                 if best is None or miou > best[0]:
                     best = (miou, text)
     print(f"best: {best[1]}, mIoU {100 * best[0]:.1f}")

@@ -68,10 +68,12 @@ for m in "${folders[@]}"; do
   val_preds+=("$m/val_$k$sfx")
   member_lines+=("member $m: ${first#*; }; ${chosen#chosen: }")
 done
-# "fold F: train A,B,.., validate V, score C,D,.."
-train=$(sed -n 's/^fold [0-9]*: train \([a-z,]*\), validate \([a-z]*\), score \([a-z,]*\)$/\1/p' <<< "$fold_line")
-val=$(sed -n 's/^fold [0-9]*: train \([a-z,]*\), validate \([a-z]*\), score \([a-z,]*\)$/\2/p' <<< "$fold_line")
-score=$(sed -n 's/^fold [0-9]*: train \([a-z,]*\), validate \([a-z]*\), score \([a-z,]*\)$/\3/p' <<< "$fold_line")
+# "fold F: train A,B,.., validate V, score C,D,.." ("fold F with X moved to training (...): ..." after
+# oakland_heldout.sh --move-to-training)
+fold_files='^fold [0-9].*: train \([a-z,]*\), validate \([a-z]*\), score \([a-z,]*\)$'
+train=$(sed -n "s/$fold_files/\\1/p" <<< "$fold_line")
+val=$(sed -n "s/$fold_files/\\2/p" <<< "$fold_line")
+score=$(sed -n "s/$fold_files/\\3/p" <<< "$fold_line")
 [ -n "$train" ] && [ -n "$val" ] && [ -n "$score" ] || die "${folders[0]}/choice.txt: cannot read the fold from '$fold_line'"
 for i in "${!val_preds[@]}"; do
   val_preds[$i]="${val_preds[$i]}/classified/oakland_part2_$val.ply"
